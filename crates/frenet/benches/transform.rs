@@ -14,7 +14,9 @@ fn transform(c: &mut Criterion) {
         .trajectories
         .iter()
         .map(|t| {
-            let f = w.paths[t.path].to_frenet_trajectory(&t.points).expect("forward");
+            let f = w.paths[t.path]
+                .to_frenet_trajectory(&t.points)
+                .expect("forward");
             f.iter().map(|p| (p.s, p.d)).collect()
         })
         .collect();
@@ -25,7 +27,9 @@ fn transform(c: &mut Criterion) {
         b.iter(|| {
             for t in &w.trajectories {
                 out.clear();
-                w.paths[t.path].to_frenet_into(&t.points, &mut out).expect("forward");
+                w.paths[t.path]
+                    .to_frenet_into(&t.points, &mut out)
+                    .expect("forward");
                 black_box(&out);
             }
         })
@@ -35,7 +39,9 @@ fn transform(c: &mut Criterion) {
         b.iter(|| {
             for (t, sd) in w.trajectories.iter().zip(&frenet) {
                 back.clear();
-                w.paths[t.path].to_cartesian_into(sd, &mut back).expect("inverse");
+                w.paths[t.path]
+                    .to_cartesian_into(sd, &mut back)
+                    .expect("inverse");
                 black_box(&back);
             }
         })
@@ -44,7 +50,11 @@ fn transform(c: &mut Criterion) {
         b.iter(|| {
             for t in &w.trajectories {
                 for &p in &t.points {
-                    black_box(w.paths[t.path].to_frenet_brute_force(p).expect("brute force"));
+                    black_box(
+                        w.paths[t.path]
+                            .to_frenet_brute_force(p)
+                            .expect("brute force"),
+                    );
                 }
             }
         })

@@ -23,7 +23,9 @@ pub enum FrenetError {
     },
     /// The path reverses direction at a vertex (turn of [`crate::MAX_TURN_DEG`] or
     /// more), where no normal bisector exists.
-    #[error("reference path turns back by {turn_deg:.3}° at input vertex {index} (limit {limit_deg}°)")]
+    #[error(
+        "reference path turns back by {turn_deg:.3}° at input vertex {index} (limit {limit_deg}°)"
+    )]
     Cusp {
         /// Index of the vertex in the input slice.
         index: usize,

@@ -259,7 +259,10 @@ impl ReferencePath {
                     y: p.y,
                 });
             }
-            if vertices.last().is_some_and(|&q| q.distance(p) < MIN_SEGMENT_M) {
+            if vertices
+                .last()
+                .is_some_and(|&q| q.distance(p) < MIN_SEGMENT_M)
+            {
                 continue;
             }
             vertices.push(p);
@@ -403,7 +406,11 @@ impl ReferencePath {
     ///
     /// # Errors
     /// [`FrenetError::BadInput`] naming the first bad point's index.
-    pub fn to_frenet_into(&self, points: &[Point2], out: &mut Vec<FrenetPoint>) -> Result<(), FrenetError> {
+    pub fn to_frenet_into(
+        &self,
+        points: &[Point2],
+        out: &mut Vec<FrenetPoint>,
+    ) -> Result<(), FrenetError> {
         let mut sweep = self.sweep();
         out.reserve(points.len());
         for (index, &p) in points.iter().enumerate() {
@@ -436,7 +443,11 @@ impl ReferencePath {
     ///
     /// # Errors
     /// [`FrenetError::BadInput`] naming the first bad pair's index.
-    pub fn to_cartesian_into(&self, sd: &[(f64, f64)], out: &mut Vec<Point2>) -> Result<(), FrenetError> {
+    pub fn to_cartesian_into(
+        &self,
+        sd: &[(f64, f64)],
+        out: &mut Vec<Point2>,
+    ) -> Result<(), FrenetError> {
         let mut sweep = self.sweep();
         out.reserve(sd.len());
         for (index, &(s, d)) in sd.iter().enumerate() {
@@ -514,7 +525,10 @@ impl ReferencePath {
     /// Non-finite inputs are treated as 0.
     pub fn velocity_to_city(&self, s_m: f64, v_frenet_mps: (f64, f64)) -> (f64, f64) {
         let (c, s) = self.tangent_at(finite_or_zero(s_m));
-        let (va, vl) = (finite_or_zero(v_frenet_mps.0), finite_or_zero(v_frenet_mps.1));
+        let (va, vl) = (
+            finite_or_zero(v_frenet_mps.0),
+            finite_or_zero(v_frenet_mps.1),
+        );
         (va * c - vl * s, va * s + vl * c)
     }
 
@@ -614,7 +628,8 @@ impl ReferencePath {
         let Some(best) = top.best() else {
             return self.brute_force(p);
         };
-        let reach = (best.abs_d * (1.0 + TIE_REL) + TIE_ABS_M) * self.normal_scale_max + REACH_SAFETY_M;
+        let reach =
+            (best.abs_d * (1.0 + TIE_REL) + TIE_ABS_M) * self.normal_scale_max + REACH_SAFETY_M;
         self.verify(p, hit, reach, &mut top);
         self.finish(&top, p)
     }
@@ -675,7 +690,8 @@ impl ReferencePath {
                     }
                 }
                 _ => {
-                    let from = c.first + self.projections[c.first..c.end].partition_point(|pr| pr.1 < lo);
+                    let from =
+                        c.first + self.projections[c.first..c.end].partition_point(|pr| pr.1 < lo);
                     for j in from..c.end {
                         if self.projections[j].0 > hi {
                             break;
@@ -730,7 +746,11 @@ impl ReferencePath {
 
 /// Splits the segments into chunks whose tangents spread by at most
 /// [`CHUNK_SPREAD_RAD`], and projects each segment's end vertices on its chunk axis.
-fn build_chunks(vertices: &[Point2], segments: &[Segment], turns: &[f64]) -> (Vec<Chunk>, Vec<(f64, f64)>) {
+fn build_chunks(
+    vertices: &[Point2],
+    segments: &[Segment],
+    turns: &[f64],
+) -> (Vec<Chunk>, Vec<(f64, f64)>) {
     let n = segments.len();
     let mut chunks = Vec::new();
     let mut projections = vec![(0.0, 0.0); n];
@@ -788,7 +808,11 @@ fn finite_or_zero(x: f64) -> f64 {
 /// Wraps an angle (radians) into (−π, π].
 fn wrap_angle(a: f64) -> f64 {
     let w = a.sin().atan2(a.cos());
-    if w <= -std::f64::consts::PI { std::f64::consts::PI } else { w }
+    if w <= -std::f64::consts::PI {
+        std::f64::consts::PI
+    } else {
+        w
+    }
 }
 
 /// Transforms consecutive points of one trajectory, starting each search where the

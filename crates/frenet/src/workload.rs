@@ -110,7 +110,10 @@ pub fn centerline(kind: PathKind, rng: &mut SplitMix64) -> (Vec<Point2>, f64) {
         PathKind::Straight => {}
         PathKind::Arc => {
             let max_arc_segments = ((std::f64::consts::PI * radius_m / spacing_m) as usize).max(1);
-            let arc = rng.range(segments / 3, segments).min(max_arc_segments).max(1);
+            let arc = rng
+                .range(segments / 3, segments)
+                .min(max_arc_segments)
+                .max(1);
             let lead_in = rng.range(0, segments - arc);
             curvature[lead_in..lead_in + arc].fill(sign / radius_m);
             min_radius_m = radius_m;
@@ -132,7 +135,10 @@ pub fn centerline(kind: PathKind, rng: &mut SplitMix64) -> (Vec<Point2>, f64) {
         // Chord of an arc of length `spacing_m`: rotate by half the arc's turn first.
         let turn = k * spacing_m;
         heading += turn / 2.0;
-        p = Point2::new(p.x + spacing_m * heading.cos(), p.y + spacing_m * heading.sin());
+        p = Point2::new(
+            p.x + spacing_m * heading.cos(),
+            p.y + spacing_m * heading.sin(),
+        );
         heading += turn / 2.0;
         points.push(p);
     }

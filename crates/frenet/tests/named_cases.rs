@@ -16,7 +16,10 @@ fn path(points: &[(f64, f64)]) -> ReferencePath {
 fn fwd(path: &ReferencePath, q: Point2) -> FrenetPoint {
     let fast = path.to_frenet(q).expect("finite");
     let oracle = path.to_frenet_brute_force(q).expect("finite");
-    assert_eq!(fast, oracle, "fast search differs from the brute force at {q:?}");
+    assert_eq!(
+        fast, oracle,
+        "fast search differs from the brute force at {q:?}"
+    );
     fast
 }
 
@@ -37,7 +40,11 @@ fn vertical_segment_upwards() {
     let f = fwd(&up, p(4.5, 5.0)); // east = right
     assert_eq!((f.s, f.d), (15.0, -1.5));
     assert_eq!(up.to_cartesian(15.0, -1.5).expect("finite"), p(4.5, 5.0));
-    assert!(close(up.tangent_angle_at(3.0), std::f64::consts::FRAC_PI_2, 1e-15));
+    assert!(close(
+        up.tangent_angle_at(3.0),
+        std::f64::consts::FRAC_PI_2,
+        1e-15
+    ));
 }
 
 #[test]
@@ -51,7 +58,14 @@ fn vertical_segment_downwards() {
 
 #[test]
 fn duplicated_vertices_are_dropped() {
-    let with_dups = path(&[(0.0, 0.0), (0.0, 0.0), (5.0, 0.0), (5.0, 0.0), (5.0, 0.0), (10.0, 0.0)]);
+    let with_dups = path(&[
+        (0.0, 0.0),
+        (0.0, 0.0),
+        (5.0, 0.0),
+        (5.0, 0.0),
+        (5.0, 0.0),
+        (10.0, 0.0),
+    ]);
     let clean = path(&[(0.0, 0.0), (5.0, 0.0), (10.0, 0.0)]);
     assert_eq!(with_dups.segment_count(), 2);
     assert_eq!(with_dups.length_m(), 10.0);
@@ -63,11 +77,11 @@ fn duplicated_vertices_are_dropped() {
 #[test]
 fn construction_errors() {
     assert_eq!(
-        ReferencePath::new(&[p(1.0, 1.0)]).unwrap_err(),
+        ReferencePath::new(&[p(1.0, 1.0)]).expect_err("must fail"),
         FrenetError::TooFewPoints { distinct: 1 }
     );
     assert_eq!(
-        ReferencePath::new(&[]).unwrap_err(),
+        ReferencePath::new(&[]).expect_err("must fail"),
         FrenetError::TooFewPoints { distinct: 0 }
     );
     assert!(matches!(
@@ -89,7 +103,7 @@ fn construction_errors() {
     ));
     let err = straight
         .to_frenet_trajectory(&[p(0.0, 0.0), p(0.5, 1e10)])
-        .unwrap_err();
+        .expect_err("must fail");
     assert!(matches!(err, FrenetError::BadInput { index: 1, .. }));
 }
 
@@ -114,9 +128,15 @@ fn kink_convex_wedge_is_continuous_monotone_and_invertible() {
         let f = fwd(&path, q);
         assert_eq!(f.status, Status::Interior);
         assert!(f.d < 0.0, "convex side is to the right: {f:?}");
-        assert!(roundtrip_error(&path, q) < 1e-12, "wedge point {q:?} must invert");
+        assert!(
+            roundtrip_error(&path, q) < 1e-12,
+            "wedge point {q:?} must invert"
+        );
         if let Some(prev) = prev {
-            assert!(f.s >= prev.s - 1e-12, "s must not decrease: {prev:?} -> {f:?}");
+            assert!(
+                f.s >= prev.s - 1e-12,
+                "s must not decrease: {prev:?} -> {f:?}"
+            );
             max_jump = max_jump.max(f.s - prev.s);
         }
         prev = Some(f);
@@ -187,7 +207,10 @@ fn quarter_circle_inside_outside_centre_and_behind() {
     let chord_len = 20.0 * (0.5f64.to_radians()).sin();
     assert!(close(arc.length_m(), 90.0 * chord_len, 1e-9));
     // On the concave (left) side, 5 m from the arc at 45°: d ≈ 5 (distance to the chord line).
-    let q = p(5.0 * 45f64.to_radians().cos(), 5.0 * 45f64.to_radians().sin());
+    let q = p(
+        5.0 * 45f64.to_radians().cos(),
+        5.0 * 45f64.to_radians().sin(),
+    );
     let f = fwd(&arc, q);
     assert_eq!(f.status, Status::Interior);
     assert!(close(f.s, arc.length_m() / 2.0, 1e-9), "{f:?}");
@@ -195,7 +218,10 @@ fn quarter_circle_inside_outside_centre_and_behind() {
     assert!(close(f.d, 5.0 * 0.5f64.to_radians().cos(), 1e-9), "{f:?}");
     assert!(roundtrip_error(&arc, q) < 1e-12);
     // Convex (right) side, 30 m out.
-    let q = p(40.0 * 30f64.to_radians().cos(), 40.0 * 30f64.to_radians().sin());
+    let q = p(
+        40.0 * 30f64.to_radians().cos(),
+        40.0 * 30f64.to_radians().sin(),
+    );
     let f = fwd(&arc, q);
     assert_eq!(f.status, Status::Interior);
     assert!(f.d < -29.0 && roundtrip_error(&arc, q) < 1e-9);
@@ -231,7 +257,10 @@ fn u_turn_medial_line_is_ambiguous() {
     assert!(roundtrip_error(&u, p(-1.0, 10.0)) < 1e-12);
     let f = fwd(&u, p(-3.0, 10.0)); // east of the southbound leg: left
     assert_eq!(f.status, Status::Interior);
-    assert!(close(f.s, 44.0 - 200.0 / 19.0, 1e-12) && close(f.d, 1.0, 1e-12), "{f:?}");
+    assert!(
+        close(f.s, 44.0 - 200.0 / 19.0, 1e-12) && close(f.d, 1.0, 1e-12),
+        "{f:?}"
+    );
 }
 
 #[test]
@@ -255,7 +284,10 @@ fn city_scale_offset_keeps_precision() {
         for d in [-3.7, -1.0, 0.0, 0.4, 3.9] {
             let q = curve.to_cartesian(s, d).expect("finite");
             let f = fwd(&curve, q);
-            assert!(close(f.s, s, 1e-9) && close(f.d, d, 1e-9), "({s}, {d}) -> {f:?}");
+            assert!(
+                close(f.s, s, 1e-9) && close(f.d, d, 1e-9),
+                "({s}, {d}) -> {f:?}"
+            );
             worst = worst.max(curve.to_cartesian(f.s, f.d).expect("finite").distance(q));
         }
     }
@@ -268,16 +300,31 @@ fn headings_and_velocities_rotate_by_the_frame_tangent() {
     // On the first segment (heading east), tangent angle 0 before the tilt sets in.
     assert!(close(path.tangent_angle_at(-3.0), 0.0, 1e-15));
     // At the vertex the frame tangent is the mean direction, 30°.
-    assert!(close(path.tangent_angle_at(10.0), 30f64.to_radians(), 1e-12));
-    assert!(close(path.tangent_angle_at(25.0), 60f64.to_radians(), 1e-12));
+    assert!(close(
+        path.tangent_angle_at(10.0),
+        30f64.to_radians(),
+        1e-12
+    ));
+    assert!(close(
+        path.tangent_angle_at(25.0),
+        60f64.to_radians(),
+        1e-12
+    ));
     let h = path.heading_to_frenet(10.0, 45f64.to_radians());
     assert!(close(h, 15f64.to_radians(), 1e-12));
-    assert!(close(path.heading_to_city(10.0, h), 45f64.to_radians(), 1e-12));
+    assert!(close(
+        path.heading_to_city(10.0, h),
+        45f64.to_radians(),
+        1e-12
+    ));
     let v = path.velocity_to_frenet(10.0, (3.0, 4.0));
     let back = path.velocity_to_city(10.0, v);
     assert!(close(back.0, 3.0, 1e-12) && close(back.1, 4.0, 1e-12));
     assert!(close(v.0.hypot(v.1), 5.0, 1e-12));
-    assert_eq!(path.heading_to_frenet(f64::NAN, f64::INFINITY), path.heading_to_frenet(0.0, 0.0));
+    assert_eq!(
+        path.heading_to_frenet(f64::NAN, f64::INFINITY),
+        path.heading_to_frenet(0.0, 0.0)
+    );
 }
 
 #[test]
@@ -289,4 +336,44 @@ fn orthogonal_projection_matches_in_straight_parts() {
     // The interpolated normals tilt along the first segment: s is shifted by at
     // most |d| tan(30°).
     assert!((s - f.s).abs() <= 30f64.to_radians().tan() + 1e-12);
+}
+
+/// On a circle sampled every 6° (radius 20 m), the true position of a point along
+/// the curve is its polar angle. The interpolated normals track it far better
+/// than orthogonal projection onto the chords, which jumps at every vertex.
+#[test]
+fn interpolated_normals_track_the_sampled_circle() {
+    let (radius, step_deg) = (20.0, 6.0);
+    let pts: Vec<(f64, f64)> = (0..=30)
+        .map(|k| {
+            let a = (k as f64 * step_deg).to_radians();
+            (radius * a.cos(), radius * a.sin())
+        })
+        .collect();
+    let arc = path(&pts);
+    // Arc length per radian along the chords.
+    let chord_per_rad = arc.length_m() / (30.0 * step_deg).to_radians();
+    let (mut ours, mut orthogonal): (f64, f64) = (0.0, 0.0);
+    // Skip the end chords, where the normal is the chord's own, not a bisector.
+    for k in 60..1740 {
+        let angle = (k as f64 * 0.1).to_radians();
+        for r in [16.0, 18.5, 21.5, 24.0] {
+            let q = p(r * angle.cos(), r * angle.sin());
+            let truth = angle * chord_per_rad;
+            let f = fwd(&arc, q);
+            assert_eq!(f.status, Status::Interior);
+            ours = ours.max((f.s - truth).abs());
+            let (s, _) = arc.orthogonal_projection(q).expect("finite");
+            orthogonal = orthogonal.max((s - truth).abs());
+        }
+    }
+    eprintln!("max |s - polar position|: ours {ours:.4e} m, orthogonal {orthogonal:.4e} m");
+    assert!(
+        ours < 0.01,
+        "interpolated normals: {ours} m from the polar position"
+    );
+    assert!(
+        orthogonal > 10.0 * ours,
+        "orthogonal {orthogonal} m vs ours {ours} m"
+    );
 }

@@ -41,7 +41,10 @@ fn points_near(path: &ReferencePath, seed: u64, count: usize, spread: f64) -> Ve
     (0..count)
         .map(|_| {
             let c = v[rng.range(0, v.len() - 1)];
-            Point2::new(c.x + rng.uniform(-spread, spread), c.y + rng.uniform(-spread, spread))
+            Point2::new(
+                c.x + rng.uniform(-spread, spread),
+                c.y + rng.uniform(-spread, spread),
+            )
         })
         .collect()
 }
@@ -160,16 +163,42 @@ fn grids_around_folded_shapes_match_brute_force() {
         })
         .collect();
     let shapes: Vec<Vec<(f64, f64)>> = vec![
-        vec![(0.0, 0.0), (4.0, 0.0), (6.0, 2.0), (8.0, 2.0), (10.0, 0.0), (14.0, 0.0)],
-        vec![(0.0, 0.0), (10.0, 0.0), (12.0, 1.0), (12.5, 3.0), (12.0, 5.0), (10.0, 6.0), (0.0, 6.0)],
-        vec![(0.0, 0.0), (3.0, 1.0), (6.0, 0.0), (9.0, 1.0), (12.0, 0.0), (15.0, 1.0)],
+        vec![
+            (0.0, 0.0),
+            (4.0, 0.0),
+            (6.0, 2.0),
+            (8.0, 2.0),
+            (10.0, 0.0),
+            (14.0, 0.0),
+        ],
+        vec![
+            (0.0, 0.0),
+            (10.0, 0.0),
+            (12.0, 1.0),
+            (12.5, 3.0),
+            (12.0, 5.0),
+            (10.0, 6.0),
+            (0.0, 6.0),
+        ],
+        vec![
+            (0.0, 0.0),
+            (3.0, 1.0),
+            (6.0, 0.0),
+            (9.0, 1.0),
+            (12.0, 0.0),
+            (15.0, 1.0),
+        ],
         spiral,
     ];
     for shape in shapes {
         let pts: Vec<Point2> = shape.iter().map(|&(x, y)| Point2::new(x, y)).collect();
         let path = ReferencePath::new(&pts).expect("valid");
-        let (min_x, max_x) = pts.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.x), a.1.max(p.x)));
-        let (min_y, max_y) = pts.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.y), a.1.max(p.y)));
+        let (min_x, max_x) = pts
+            .iter()
+            .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.x), a.1.max(p.x)));
+        let (min_y, max_y) = pts
+            .iter()
+            .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.y), a.1.max(p.y)));
         let mut grid = Vec::new();
         for i in 0..120 {
             for j in 0..120 {
@@ -183,7 +212,11 @@ fn grids_around_folded_shapes_match_brute_force() {
         for (q, f) in grid.iter().zip(&swept) {
             let oracle = path.to_frenet_brute_force(*q).expect("finite");
             assert_eq!(*f, oracle, "sweep at {q:?}");
-            assert_eq!(path.to_frenet(*q).expect("finite"), oracle, "single point at {q:?}");
+            assert_eq!(
+                path.to_frenet(*q).expect("finite"),
+                oracle,
+                "single point at {q:?}"
+            );
         }
     }
 }

@@ -1,0 +1,80 @@
+//! File helpers shared by the subcommands: atomic writes and numeric CSV columns.
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename,
+/// so readers never see a half-written file and an interrupted run leaves the old one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .with_context(|| format!("{}: not a file path", path.display()))?;
+    let tmp = dir.join(format!(
+        ".{}.{}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = (|| -> Result<()> {
+        let mut f =
+            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        f.write_all(bytes)
+            .with_context(|| format!("writing {}", tmp.display()))?;
+        f.sync_all()
+            .with_context(|| format!("syncing {}", tmp.display()))?;
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Reads two named numeric columns from a CSV file with a header row. Every value
+/// must be a finite number within ±[`frenet::MAX_ABS_COORD_M`]; errors name the
+/// file, the line and the column.
+pub fn read_columns(path: &Path, a: &str, b: &str) -> Result<Vec<(f64, f64)>> {
+    let file = path.display();
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .with_context(|| format!("cannot open {file}"))?;
+    let header = reader
+        .headers()
+        .with_context(|| format!("{file} line 1: cannot read the header"))?
+        .clone();
+    let find = |name: &str| {
+        header.iter().position(|h| h == name).with_context(|| {
+            let found: Vec<&str> = header.iter().collect();
+            format!(
+                "{file} line 1: missing column '{name}' (header: {})",
+                found.join(",")
+            )
+        })
+    };
+    let (ia, ib) = (find(a)?, find(b)?);
+    let mut out = Vec::new();
+    for record in reader.records() {
+        let record = record.with_context(|| format!("{file}: malformed CSV"))?;
+        let line = record.position().map_or(0, csv::Position::line);
+        let value = |index: usize, name: &str| -> Result<f64> {
+            let Some(text) = record.get(index) else {
+                bail!("{file} line {line}: missing value for column '{name}'");
+            };
+            match text.parse::<f64>() {
+                Ok(v) if v.abs() <= frenet::MAX_ABS_COORD_M => Ok(v),
+                _ => bail!(
+                    "{file} line {line}: column '{name}': '{text}' is not a finite number within ±1e9"
+                ),
+            }
+        };
+        out.push((value(ia, a)?, value(ib, b)?));
+    }
+    Ok(out)
+}
