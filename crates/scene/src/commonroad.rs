@@ -1,0 +1,410 @@
+//! CommonRoad scenario XML (formats 2018b and 2020a): lanelets become lanes and
+//! dynamic obstacles become tracks; a scene is cut into Argoverse-1-shaped windows.
+//!
+//! Dynamic obstacles are `<obstacle>` elements with `<role>dynamic</role>` in
+//! 2018b and `<dynamicObstacle>` elements in 2020a. Lanelet centerline = mean of
+//! the two bounds after resampling both by arc length; `adjacentLeft/Right` with
+//! `drivingDir="same"` become neighbours (opposite-direction ones are not lanes one
+//! can change into).
+//!
+//! Uncertain states (2018b files from real sensors) give a position set and value
+//! intervals: the set's centre and the interval midpoints are used.
+//!
+//! Windows: [`WindowOptions`] (default 2 s observed + 3 s predicted, stride 1 s)
+//! at the file's native `timeStepSize` (10 Hz gives the Argoverse 1 shape, 20 + 30
+//! steps; a 0.2 s file gives 10 + 15, positions are never interpolated). Every
+//! vehicle present at every step of a window is a focal track: one scenario per
+//! (window, focal vehicle), id `<benchmarkID>_t<first step>_<obstacle id>`.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use frenet::Point2;
+use roxmltree::Node;
+
+use crate::error::{ErrorKind, Result, SceneError};
+use crate::geom::midline;
+use crate::map::{LaneMap, RawLane};
+use crate::{DatasetKind, ObjectType, Scenario, Track, TrackCategory, TrackState};
+
+/// How a scene is cut into scenarios.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WindowOptions {
+    /// Observed duration, seconds.
+    pub obs_s: f64,
+    /// Predicted duration, seconds.
+    pub pred_s: f64,
+    /// Offset between consecutive windows, seconds.
+    pub stride_s: f64,
+}
+
+impl Default for WindowOptions {
+    fn default() -> Self {
+        Self {
+            obs_s: 2.0,
+            pred_s: 3.0,
+            stride_s: 1.0,
+        }
+    }
+}
+
+/// A parsed CommonRoad file before windowing.
+#[derive(Debug)]
+pub struct Scene {
+    /// `benchmarkID` (or the file stem).
+    pub benchmark_id: String,
+    /// `timeStepSize`, seconds.
+    pub step_s: f64,
+    /// The lanelet network.
+    pub map: Arc<LaneMap>,
+    /// Dynamic obstacles, states indexed by time step from 0 to `steps - 1`.
+    pub tracks: Vec<Track>,
+    /// Number of time steps covered by any obstacle.
+    pub steps: usize,
+}
+
+/// Reads a file and cuts it into scenarios.
+///
+/// # Errors
+/// As [`read_scene`]. A scene shorter than one window gives `Ok` with no scenarios.
+pub fn read_scenarios(path: &Path, options: &WindowOptions) -> Result<Vec<Scenario>> {
+    Ok(windows(&read_scene(path)?, path, options))
+}
+
+fn line_of(doc: &roxmltree::Document, n: Node) -> usize {
+    doc.text_pos_at(n.range().start).row as usize
+}
+
+fn child<'a, 'i>(n: Node<'a, 'i>, name: &str) -> Option<Node<'a, 'i>> {
+    n.children()
+        .find(|c| c.is_element() && c.tag_name().name() == name)
+}
+
+fn children<'a, 'i>(n: Node<'a, 'i>, name: &'static str) -> impl Iterator<Item = Node<'a, 'i>> {
+    n.children()
+        .filter(move |c| c.is_element() && c.tag_name().name() == name)
+}
+
+/// Reads the lanelet network and the dynamic obstacles of one file.
+///
+/// # Errors
+/// Malformed XML, a missing or non-numeric field, a non-finite coordinate, a
+/// duplicate id, or a state with an uncertain (non-point) position.
+pub fn read_scene(path: &Path) -> Result<Scene> {
+    let text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, &e))?;
+    if text.trim().is_empty() {
+        return Err(SceneError::in_file(path, ErrorKind::Empty));
+    }
+    let doc = roxmltree::Document::parse(&text).map_err(|e| {
+        SceneError::at_line(
+            path,
+            e.pos().row as usize,
+            ErrorKind::Invalid(format!("malformed XML: {e}")),
+        )
+    })?;
+    let root = doc.root_element();
+    if root.tag_name().name() != "commonRoad" {
+        return Err(SceneError::at_line(
+            path,
+            line_of(&doc, root),
+            ErrorKind::Unknown {
+                what: "root element",
+                name: root.tag_name().name().to_string(),
+            },
+        ));
+    }
+    let err = |n: Node, kind: ErrorKind| SceneError::at_line(path, line_of(&doc, n), kind);
+    let number = |n: Node, field: &str| -> Result<f64> {
+        let el =
+            child(n, field).ok_or_else(|| err(n, ErrorKind::MissingColumn(field.to_string())))?;
+        let t = el.text().unwrap_or("").trim();
+        let v: f64 = t.parse().map_err(|_| {
+            err(
+                el,
+                ErrorKind::BadNumber {
+                    column: field.to_string(),
+                    value: t.to_string(),
+                },
+            )
+        })?;
+        if v.abs() <= frenet::MAX_ABS_COORD_M {
+            Ok(v)
+        } else {
+            Err(err(
+                el,
+                ErrorKind::NonFinite {
+                    column: field.to_string(),
+                    value: v,
+                },
+            ))
+        }
+    };
+    let id_attr = |n: Node, attr: &str| -> Result<i64> {
+        let t = n
+            .attribute(attr)
+            .ok_or_else(|| err(n, ErrorKind::MissingColumn(attr.to_string())))?;
+        t.trim().parse().map_err(|_| {
+            err(
+                n,
+                ErrorKind::BadNumber {
+                    column: attr.to_string(),
+                    value: t.to_string(),
+                },
+            )
+        })
+    };
+    let step_s: f64 = root
+        .attribute("timeStepSize")
+        .ok_or_else(|| err(root, ErrorKind::MissingColumn("timeStepSize".into())))?
+        .trim()
+        .parse()
+        .ok()
+        .filter(|v: &f64| v.is_finite() && *v > 0.0)
+        .ok_or_else(|| {
+            err(
+                root,
+                ErrorKind::Invalid("timeStepSize is not a positive number".into()),
+            )
+        })?;
+    let benchmark_id = root.attribute("benchmarkID").map_or_else(
+        || {
+            path.file_stem()
+                .map_or_else(String::new, |s| s.to_string_lossy().into_owned())
+        },
+        str::to_string,
+    );
+
+    let mut lanes = Vec::new();
+    let mut seen = std::collections::HashSet::new();
+    let mut tracks: Vec<Track> = Vec::new();
+    let mut obstacle_ids = std::collections::HashSet::new();
+    let mut max_step = 0usize;
+    for el in root.children().filter(Node::is_element) {
+        match el.tag_name().name() {
+            "lanelet" => {
+                let id = id_attr(el, "id")?;
+                if !seen.insert(id) {
+                    return Err(err(
+                        el,
+                        ErrorKind::DuplicateId {
+                            what: "lanelet",
+                            id: id.to_string(),
+                        },
+                    ));
+                }
+                let bound = |name: &str| -> Result<Vec<Point2>> {
+                    let b = child(el, name)
+                        .ok_or_else(|| err(el, ErrorKind::MissingColumn(name.to_string())))?;
+                    let pts = children(b, "point")
+                        .map(|p| Ok(Point2::new(number(p, "x")?, number(p, "y")?)))
+                        .collect::<Result<Vec<_>>>()?;
+                    if pts.len() < 2 {
+                        return Err(err(
+                            b,
+                            ErrorKind::Invalid(format!(
+                                "{name} has {} point(s), need 2",
+                                pts.len()
+                            )),
+                        ));
+                    }
+                    Ok(pts)
+                };
+                let (left, right) = (bound("leftBound")?, bound("rightBound")?);
+                let refs = |name: &'static str| {
+                    children(el, name)
+                        .map(|n| id_attr(n, "ref"))
+                        .collect::<Result<Vec<_>>>()
+                };
+                let neighbour = |name: &str| -> Result<Option<i64>> {
+                    match child(el, name) {
+                        Some(n) if n.attribute("drivingDir") == Some("same") => {
+                            Ok(Some(id_attr(n, "ref")?))
+                        }
+                        _ => Ok(None),
+                    }
+                };
+                lanes.push(RawLane {
+                    predecessors: refs("predecessor")?,
+                    successors: refs("successor")?,
+                    left_neighbor: neighbour("adjacentLeft")?,
+                    right_neighbor: neighbour("adjacentRight")?,
+                    left_boundary: Some(left.clone()),
+                    right_boundary: Some(right.clone()),
+                    ..RawLane::new(id, midline(&left, &right))
+                });
+            }
+            "obstacle" | "dynamicObstacle" => {
+                let dynamic = el.tag_name().name() == "dynamicObstacle"
+                    || child(el, "role").and_then(|r| r.text()).map(str::trim) == Some("dynamic");
+                if !dynamic {
+                    continue;
+                }
+                let id = id_attr(el, "id")?;
+                let kind = child(el, "type")
+                    .and_then(|t| t.text())
+                    .unwrap_or("unknown")
+                    .trim();
+                let initial = child(el, "initialState")
+                    .ok_or_else(|| err(el, ErrorKind::MissingColumn("initialState".into())))?;
+                let mut states: Vec<(usize, TrackState)> = Vec::new();
+                let trajectory = child(el, "trajectory")
+                    .into_iter()
+                    .flat_map(|t| children(t, "state"));
+                for s in std::iter::once(initial).chain(trajectory) {
+                    let position = child(s, "position")
+                        .ok_or_else(|| err(s, ErrorKind::MissingColumn("position".into())))?;
+                    // An exact <point>, or the centre of an uncertain <rectangle> / <circle>.
+                    let point = child(position, "point")
+                        .or_else(|| {
+                            child(position, "rectangle")
+                                .or_else(|| child(position, "circle"))
+                                .and_then(|shape| child(shape, "center"))
+                        })
+                        .ok_or_else(|| {
+                            err(
+                                position,
+                                ErrorKind::Invalid(
+                                    "position is not a <point>, <rectangle> or <circle>".into(),
+                                ),
+                            )
+                        })?;
+                    // An <exact> value, or the midpoint of an interval.
+                    let exact = |field: &str| -> Result<f64> {
+                        let f = child(s, field)
+                            .ok_or_else(|| err(s, ErrorKind::MissingColumn(field.to_string())))?;
+                        if child(f, "exact").is_some() {
+                            number(f, "exact")
+                        } else {
+                            Ok(0.5 * (number(f, "intervalStart")? + number(f, "intervalEnd")?))
+                        }
+                    };
+                    let time = exact("time")?;
+                    if !(time >= 0.0 && time.fract() == 0.0) {
+                        return Err(err(
+                            s,
+                            ErrorKind::Invalid(format!("time {time} is not a step index")),
+                        ));
+                    }
+                    let heading = exact("orientation")?;
+                    let speed = exact("velocity")?;
+                    states.push((
+                        time as usize,
+                        TrackState {
+                            position: Point2::new(number(point, "x")?, number(point, "y")?),
+                            heading_rad: Some(heading),
+                            velocity_mps: Some((speed * heading.cos(), speed * heading.sin())),
+                        },
+                    ));
+                }
+                let last = states.iter().map(|s| s.0).max().unwrap_or(0);
+                max_step = max_step.max(last);
+                let mut by_step = vec![None; last + 1];
+                for (t, state) in states {
+                    by_step[t] = Some(state);
+                }
+                if !obstacle_ids.insert(id) {
+                    return Err(err(
+                        el,
+                        ErrorKind::DuplicateId {
+                            what: "obstacle",
+                            id: id.to_string(),
+                        },
+                    ));
+                }
+                tracks.push(Track {
+                    id: id.to_string(),
+                    object_type: object_type(kind),
+                    category: TrackCategory::Other,
+                    states: by_step,
+                });
+            }
+            _ => {}
+        }
+    }
+    let steps = if tracks.is_empty() { 0 } else { max_step + 1 };
+    for t in &mut tracks {
+        t.states.resize(steps, None);
+    }
+    let map = LaneMap::new(benchmark_id.clone(), lanes)
+        .map_err(|e| SceneError::in_file(path, ErrorKind::Invalid(e.to_string())))?;
+    Ok(Scene {
+        benchmark_id,
+        step_s,
+        map: Arc::new(map),
+        tracks,
+        steps,
+    })
+}
+
+fn object_type(kind: &str) -> ObjectType {
+    match kind {
+        "car" | "priorityVehicle" | "taxi" => ObjectType::Vehicle,
+        "truck" => ObjectType::Truck,
+        "bus" => ObjectType::Bus,
+        "motorcycle" => ObjectType::Motorcyclist,
+        "bicycle" => ObjectType::Cyclist,
+        "pedestrian" => ObjectType::Pedestrian,
+        "parkedVehicle" | "constructionZone" | "roadBoundary" | "building" | "pillar"
+        | "median_strip" => ObjectType::Static,
+        _ => ObjectType::Unknown,
+    }
+}
+
+/// Number of steps of a window part lasting `seconds` at `step_s`.
+fn steps_for(seconds: f64, step_s: f64) -> usize {
+    (seconds / step_s).round().max(1.0) as usize
+}
+
+/// Cuts a scene into scenarios (see the module docs).
+pub fn windows(scene: &Scene, path: &Path, options: &WindowOptions) -> Vec<Scenario> {
+    let obs = steps_for(options.obs_s, scene.step_s);
+    let pred = steps_for(options.pred_s, scene.step_s);
+    let stride = steps_for(options.stride_s, scene.step_s);
+    let len = obs + pred;
+    let mut out = Vec::new();
+    let mut start = 0;
+    while start + len <= scene.steps {
+        let range = start..start + len;
+        let present: Vec<&Track> = scene
+            .tracks
+            .iter()
+            .filter(|t| t.states[range.clone()].iter().any(Option::is_some))
+            .collect();
+        for (f, focal) in present.iter().enumerate() {
+            if !focal.object_type.is_vehicle()
+                || focal.states[range.clone()].iter().any(Option::is_none)
+            {
+                continue;
+            }
+            let tracks = present
+                .iter()
+                .enumerate()
+                .map(|(k, t)| Track {
+                    id: t.id.clone(),
+                    object_type: t.object_type,
+                    category: if k == f {
+                        TrackCategory::Focal
+                    } else {
+                        TrackCategory::Other
+                    },
+                    states: t.states[range.clone()].to_vec(),
+                })
+                .collect();
+            out.push(Scenario {
+                id: format!("{}_t{}_{}", scene.benchmark_id, start, focal.id),
+                dataset: DatasetKind::CommonRoad,
+                city: scene.benchmark_id.clone(),
+                source_file: path.to_path_buf(),
+                timestamps_s: range.clone().map(|k| k as f64 * scene.step_s).collect(),
+                step_hz: 1.0 / scene.step_s,
+                obs_steps: obs,
+                pred_steps: pred,
+                tracks,
+                focal: f,
+                map: Some(Arc::clone(&scene.map)),
+            });
+        }
+        start += stride;
+    }
+    out
+}

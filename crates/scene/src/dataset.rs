@@ -1,0 +1,195 @@
+//! A dataset is a folder: find its files, read them in parallel (rayon) with a
+//! progress bar, stream the scenarios to a callback, and collect every failure
+//! instead of stopping at the first.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+
+use crate::av1::MapSet;
+use crate::commonroad::WindowOptions;
+use crate::error::{ErrorKind, Result, SceneError};
+use crate::{DatasetKind, Scenario, av1, av2, commonroad};
+
+impl std::str::FromStr for DatasetKind {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "av1" => Ok(DatasetKind::Av1),
+            "av2" => Ok(DatasetKind::Av2),
+            "commonroad" => Ok(DatasetKind::CommonRoad),
+            _ => Err(format!("unknown format '{s}' (av1, av2, commonroad)")),
+        }
+    }
+}
+
+impl DatasetKind {
+    /// The format's name on the command line (`av1`, `av2`, `commonroad`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DatasetKind::Av1 => "av1",
+            DatasetKind::Av2 => "av2",
+            DatasetKind::CommonRoad => "commonroad",
+        }
+    }
+}
+
+fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>> {
+    let entries = std::fs::read_dir(dir).map_err(|e| SceneError::io(dir, &e))?;
+    let mut out: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    out.sort();
+    Ok(out)
+}
+
+fn has_ext(p: &Path, ext: &str) -> bool {
+    p.extension().is_some_and(|e| e.eq_ignore_ascii_case(ext))
+}
+
+/// The data files of a dataset folder, sorted:
+/// Argoverse 1: `DIR/*.csv` or `DIR/data/*.csv`; Argoverse 2: `DIR/*/scenario_*.parquet`
+/// (or `DIR/scenario_*.parquet`); CommonRoad: `DIR/*.xml`.
+///
+/// # Errors
+/// The folder cannot be listed.
+pub fn list_files(dir: &Path, kind: DatasetKind) -> Result<Vec<PathBuf>> {
+    let entries = sorted_entries(dir)?;
+    let is_scenario_parquet = |p: &Path| {
+        p.file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n.starts_with("scenario_") && n.ends_with(".parquet"))
+    };
+    Ok(match kind {
+        DatasetKind::Av1 => {
+            let data = dir.join("data");
+            let source = if data.is_dir() {
+                sorted_entries(&data)?
+            } else {
+                entries
+            };
+            source.into_iter().filter(|p| has_ext(p, "csv")).collect()
+        }
+        DatasetKind::Av2 => {
+            let mut files: Vec<PathBuf> = entries
+                .iter()
+                .filter(|p| is_scenario_parquet(p))
+                .cloned()
+                .collect();
+            for sub in entries.iter().filter(|p| p.is_dir()) {
+                files.extend(
+                    sorted_entries(sub)?
+                        .into_iter()
+                        .filter(|p| is_scenario_parquet(p)),
+                );
+            }
+            files
+        }
+        DatasetKind::CommonRoad => entries.into_iter().filter(|p| has_ext(p, "xml")).collect(),
+    })
+}
+
+/// Guesses a folder's format from the files in it.
+///
+/// # Errors
+/// The folder cannot be listed, or holds no recognisable data file.
+pub fn detect(dir: &Path) -> Result<DatasetKind> {
+    for kind in [DatasetKind::Av2, DatasetKind::Av1, DatasetKind::CommonRoad] {
+        if !list_files(dir, kind)?.is_empty() {
+            return Ok(kind);
+        }
+    }
+    Err(SceneError::in_file(
+        dir,
+        ErrorKind::Invalid(
+            "no Argoverse 1 CSV, Argoverse 2 parquet or CommonRoad XML files found".into(),
+        ),
+    ))
+}
+
+/// Where Argoverse 1 city maps usually are relative to a data folder:
+/// `DIR/map_files`, `DIR/../map_files`, `DIR/../../map_files`.
+pub fn find_map_dir(dir: &Path) -> Option<PathBuf> {
+    [
+        dir.join("map_files"),
+        dir.join("../map_files"),
+        dir.join("../../map_files"),
+    ]
+    .into_iter()
+    .find(|d| d.is_dir())
+}
+
+/// What the readers need besides the file.
+#[derive(Clone, Debug, Default)]
+pub struct ReadOptions {
+    /// Argoverse 1 city maps; when set, every scenario's city must be in it.
+    pub maps: Option<MapSet>,
+    /// How CommonRoad scenes are cut into scenarios.
+    pub windows: WindowOptions,
+}
+
+/// Reads one data file into its scenarios (one for Argoverse, zero or more for CommonRoad).
+///
+/// # Errors
+/// The reader's error for that file.
+pub fn read_file(path: &Path, kind: DatasetKind, options: &ReadOptions) -> Result<Vec<Scenario>> {
+    match kind {
+        DatasetKind::Av1 => Ok(vec![av1::read_scenario(path, options.maps.as_ref())?]),
+        DatasetKind::Av2 => Ok(vec![av2::read_scenario(path)?]),
+        DatasetKind::CommonRoad => commonroad::read_scenarios(path, &options.windows),
+    }
+}
+
+/// A file that failed to load, and why.
+#[derive(Clone, Debug)]
+pub struct FileFailure {
+    /// The file.
+    pub file: PathBuf,
+    /// The error.
+    pub error: SceneError,
+}
+
+/// Reads `files` in parallel, handing each file's scenarios to `visit` (from any
+/// thread, in no fixed order) and dropping them afterwards, so memory stays
+/// bounded. Returns the failures sorted by file; never stops early.
+pub fn for_each_file<F>(
+    files: &[PathBuf],
+    kind: DatasetKind,
+    options: &ReadOptions,
+    progress: bool,
+    visit: F,
+) -> Vec<FileFailure>
+where
+    F: Fn(&Path, Vec<Scenario>) + Sync,
+{
+    let bar = if progress {
+        ProgressBar::new(files.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    if let Ok(style) =
+        ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} files ({per_sec}, eta {eta})")
+    {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_prefix(format!("reading {}", kind.as_str()));
+    let failures = Mutex::new(Vec::new());
+    files.par_iter().for_each(|file| {
+        match read_file(file, kind, options) {
+            Ok(scenarios) => visit(file, scenarios),
+            Err(error) => {
+                if let Ok(mut f) = failures.lock() {
+                    f.push(FileFailure {
+                        file: file.clone(),
+                        error,
+                    });
+                }
+            }
+        }
+        bar.inc(1);
+    });
+    bar.finish_and_clear();
+    let mut failures = failures.into_inner().unwrap_or_default();
+    failures.sort_by(|a, b| a.file.cmp(&b.file));
+    failures
+}
