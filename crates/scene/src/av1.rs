@@ -360,7 +360,7 @@ pub fn city_of_map_file(path: &Path) -> Option<String> {
     let rest = name
         .strip_prefix("pruned_argoverse_")?
         .strip_suffix("_vector_map.xml")?;
-    let (city, id) = rest.split_once('_')?;
+    let (city, id) = rest.rsplit_once('_')?;
     (!city.is_empty() && !id.is_empty() && id.bytes().all(|b| b.is_ascii_digit()))
         .then(|| city.to_string())
 }
@@ -388,17 +388,8 @@ pub fn read_map(path: &Path) -> Result<LaneMap> {
 /// Malformed XML, an unknown element or tag key, a bad number, a dangling `nd ref`,
 /// a way with fewer than two nodes, or a duplicate node or lane id.
 pub fn parse_map(path: &Path, text: &str, city: &str) -> Result<LaneMap> {
-    if text.trim().is_empty() {
-        return Err(SceneError::in_file(path, ErrorKind::Empty));
-    }
-    let doc = roxmltree::Document::parse(text).map_err(|e| {
-        SceneError::at_line(
-            path,
-            e.pos().row as usize,
-            ErrorKind::Invalid(format!("malformed XML: {e}")),
-        )
-    })?;
-    let line_of = |n: roxmltree::Node| doc.text_pos_at(n.range().start).row as usize;
+    let doc = crate::xml::parse(path, text)?;
+    let line_of = |n: roxmltree::Node| crate::xml::line_of(&doc, n);
     let mut nodes: HashMap<i64, Point2> = HashMap::new();
     let mut lanes: Vec<RawLane> = Vec::new();
     let mut lane_lines: HashMap<i64, usize> = HashMap::new();

@@ -176,7 +176,7 @@ pub fn read_tracks(path: &Path) -> Result<Scenario> {
             }
         }
         for (column, value) in [("position_x", v.x), ("position_y", v.y)] {
-            if !(value.abs() <= frenet::MAX_ABS_COORD_M) {
+            if !value.is_finite() || value.abs() > frenet::MAX_ABS_COORD_M {
                 return Err(SceneError::at_record(
                     path,
                     record,

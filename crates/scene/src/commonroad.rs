@@ -71,10 +71,6 @@ pub fn read_scenarios(path: &Path, options: &WindowOptions) -> Result<Vec<Scenar
     Ok(windows(&read_scene(path)?, path, options))
 }
 
-fn line_of(doc: &roxmltree::Document, n: Node) -> usize {
-    doc.text_pos_at(n.range().start).row as usize
-}
-
 fn child<'a, 'i>(n: Node<'a, 'i>, name: &str) -> Option<Node<'a, 'i>> {
     n.children()
         .find(|c| c.is_element() && c.tag_name().name() == name)
@@ -92,28 +88,20 @@ fn children<'a, 'i>(n: Node<'a, 'i>, name: &'static str) -> impl Iterator<Item =
 /// duplicate id, or a state with an uncertain (non-point) position.
 pub fn read_scene(path: &Path) -> Result<Scene> {
     let text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, &e))?;
-    if text.trim().is_empty() {
-        return Err(SceneError::in_file(path, ErrorKind::Empty));
-    }
-    let doc = roxmltree::Document::parse(&text).map_err(|e| {
-        SceneError::at_line(
-            path,
-            e.pos().row as usize,
-            ErrorKind::Invalid(format!("malformed XML: {e}")),
-        )
-    })?;
+    let doc = crate::xml::parse(path, &text)?;
     let root = doc.root_element();
     if root.tag_name().name() != "commonRoad" {
         return Err(SceneError::at_line(
             path,
-            line_of(&doc, root),
+            crate::xml::line_of(&doc, root),
             ErrorKind::Unknown {
                 what: "root element",
                 name: root.tag_name().name().to_string(),
             },
         ));
     }
-    let err = |n: Node, kind: ErrorKind| SceneError::at_line(path, line_of(&doc, n), kind);
+    let err =
+        |n: Node, kind: ErrorKind| SceneError::at_line(path, crate::xml::line_of(&doc, n), kind);
     let number = |n: Node, field: &str| -> Result<f64> {
         let el =
             child(n, field).ok_or_else(|| err(n, ErrorKind::MissingColumn(field.to_string())))?;

@@ -30,6 +30,7 @@ pub mod dataset;
 mod error;
 mod geom;
 mod map;
+mod xml;
 
 use std::path::PathBuf;
 use std::sync::Arc;

@@ -294,7 +294,7 @@ impl LaneMap {
     /// Lanes whose centerline passes within `radius_m` of `p`, with that distance
     /// (metres), nearest first (ties by index).
     pub fn lanes_within(&self, p: Point2, radius_m: f64) -> Vec<(usize, f64)> {
-        if !(radius_m >= 0.0) || !p.is_finite() {
+        if radius_m.is_nan() || radius_m < 0.0 || !p.is_finite() {
             return Vec::new();
         }
         let envelope = AABB::from_corners(

@@ -1,0 +1,191 @@
+//! Bad Argoverse 2 and CommonRoad input: each gives a typed error naming the file.
+//! Built from the real sample files where they are present (skips otherwise).
+
+use std::path::PathBuf;
+
+use scene::commonroad::{self, WindowOptions};
+use scene::{ErrorKind, Location, av2};
+
+fn data_dir(sub: &str) -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(sub);
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        eprintln!("SKIP: {} not found", dir.display());
+        None
+    }
+}
+
+fn av2_sample() -> Option<(PathBuf, PathBuf)> {
+    let dir = data_dir("argoverse2")?.join("0a0a2bb7-c4f4-44cd-958a-9ee15cb34aca");
+    Some((
+        dir.join("scenario_0a0a2bb7-c4f4-44cd-958a-9ee15cb34aca.parquet"),
+        dir.join("log_map_archive_0a0a2bb7-c4f4-44cd-958a-9ee15cb34aca.json"),
+    ))
+}
+
+#[test]
+fn argoverse2_bad_files() {
+    let Some((parquet, map)) = av2_sample() else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let name = |n: &str| tmp.path().join(format!("scenario_{n}.parquet"));
+    let map_for = |n: &str| tmp.path().join(format!("log_map_archive_{n}.json"));
+    let bytes = std::fs::read(&parquet).expect("parquet");
+    let json = std::fs::read_to_string(&map).expect("json");
+
+    std::fs::write(name("empty"), b"").expect("write");
+    std::fs::write(map_for("empty"), &json).expect("write");
+    let e = av2::read_scenario(&name("empty")).expect_err("empty");
+    assert_eq!(e.kind, ErrorKind::Empty);
+    assert_eq!(e.file, name("empty"));
+
+    std::fs::write(name("cut"), &bytes[..bytes.len() / 2]).expect("write");
+    std::fs::write(map_for("cut"), &json).expect("write");
+    let e = av2::read_scenario(&name("cut")).expect_err("truncated");
+    assert!(
+        matches!(e.kind, ErrorKind::Invalid(ref m) if m.starts_with("parquet")),
+        "{e}"
+    );
+
+    std::fs::write(name("nomap"), &bytes).expect("write");
+    let e = av2::read_scenario(&name("nomap")).expect_err("no map");
+    assert!(matches!(e.kind, ErrorKind::Io(_)), "{e}");
+    assert_eq!(e.file, map_for("nomap"));
+
+    std::fs::write(name("badjson"), &bytes).expect("write");
+    let broken = json.replacen("\"successors\"", "\"successors\" 7", 1);
+    std::fs::write(map_for("badjson"), &broken).expect("write");
+    let e = av2::read_scenario(&name("badjson")).expect_err("bad json");
+    assert!(
+        matches!(e.kind, ErrorKind::Invalid(ref m) if m.starts_with("JSON")),
+        "{e}"
+    );
+    assert!(matches!(e.location, Location::Line(1)), "{e}");
+
+    std::fs::write(name("lanetype"), &bytes).expect("write");
+    std::fs::write(
+        map_for("lanetype"),
+        json.replacen("\"VEHICLE\"", "\"TRAM\"", 1),
+    )
+    .expect("write");
+    let e = av2::read_scenario(&name("lanetype")).expect_err("lane type");
+    assert!(
+        matches!(
+            e.kind,
+            ErrorKind::Unknown {
+                what: "lane_type",
+                ..
+            }
+        ),
+        "{e}"
+    );
+
+    // Without a centerline the reader computes it from the boundaries.
+    let mut value: serde_json::Value = serde_json::from_str(&json).expect("json");
+    for lane in value["lane_segments"]
+        .as_object_mut()
+        .expect("lanes")
+        .values_mut()
+    {
+        lane.as_object_mut().expect("lane").remove("centerline");
+    }
+    std::fs::write(name("nocl"), &bytes).expect("write");
+    std::fs::write(map_for("nocl"), value.to_string()).expect("write");
+    let s = av2::read_scenario(&name("nocl")).expect("computed centerlines");
+    let with = av2::read_scenario(&parquet).expect("original");
+    let (a, b) = (s.map.expect("map"), with.map.expect("map"));
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.lanes().iter().zip(b.lanes()) {
+        let (p, q) = (x.centerline[0], y.centerline[0]);
+        assert!(p.distance(q) < 0.5, "lane {}: {p:?} vs {q:?}", x.id);
+    }
+}
+
+#[test]
+fn commonroad_bad_files() {
+    let Some(dir) = data_dir("commonroad") else {
+        return;
+    };
+    let text = std::fs::read_to_string(dir.join("USA_US101-4_1_T-1.xml")).expect("xml");
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let write = |name: &str, body: &str| {
+        let p = tmp.path().join(name);
+        std::fs::write(&p, body).expect("write");
+        p
+    };
+    let p = write("empty.xml", "");
+    assert_eq!(
+        commonroad::read_scene(&p).expect_err("empty").kind,
+        ErrorKind::Empty
+    );
+
+    let p = write("cut.xml", &text[..text.len() / 3]);
+    let e = commonroad::read_scene(&p).expect_err("cut");
+    assert!(matches!(e.kind, ErrorKind::Truncated(_)), "{e}");
+    assert_eq!(
+        e.location,
+        Location::Line(text[..text.len() / 3].lines().count()),
+        "{e}"
+    );
+
+    let first_x = text.find("<x>").expect("x") + 3;
+    let bad = format!(
+        "{}12,5{}",
+        &text[..first_x],
+        &text[first_x + text[first_x..].find('<').expect("end")..]
+    );
+    let p = write("bad_number.xml", &bad);
+    let e = commonroad::read_scene(&p).expect_err("bad number");
+    assert_eq!(
+        e.kind,
+        ErrorKind::BadNumber {
+            column: "x".into(),
+            value: "12,5".into()
+        }
+    );
+    let expected_line = bad[..first_x].lines().count();
+    assert_eq!(e.location, Location::Line(expected_line), "{e}");
+
+    let first_y = text.find("<y>").expect("y") + 3;
+    let nan = format!(
+        "{}NaN{}",
+        &text[..first_y],
+        &text[first_y + text[first_y..].find('<').expect("end")..]
+    );
+    let p = write("nan.xml", &nan);
+    let e = commonroad::read_scene(&p).expect_err("nan");
+    assert!(
+        matches!(e.kind, ErrorKind::NonFinite { ref column, .. } if column == "y"),
+        "{e}"
+    );
+
+    let p = write("root.xml", "<scenario></scenario>");
+    assert!(matches!(
+        commonroad::read_scene(&p).expect_err("root").kind,
+        ErrorKind::Unknown {
+            what: "root element",
+            ..
+        }
+    ));
+    // A scene too short for a window gives no scenarios, not an error.
+    let short = dir.join("USA_Lanker-1_1_T-1.xml");
+    assert!(
+        commonroad::read_scenarios(&short, &WindowOptions::default())
+            .expect("short")
+            .is_empty()
+    );
+    let shorter = WindowOptions {
+        obs_s: 1.0,
+        pred_s: 2.0,
+        stride_s: 1.0,
+    };
+    assert!(
+        !commonroad::read_scenarios(&short, &shorter)
+            .expect("short windows")
+            .is_empty()
+    );
+}
