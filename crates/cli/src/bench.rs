@@ -14,6 +14,9 @@ use serde::Serialize;
 pub enum BenchCommand {
     /// The Cartesian ↔ Frenét transform on Argoverse-like centerlines (one thread).
     Frenet(FrenetBenchArgs),
+    /// Argoverse 1 CSV reading: generated ~90 KB scenario files, read from disk in
+    /// parallel, against plain file reading and single-thread parsing in the same run.
+    Av1(crate::bench_av1::Av1BenchArgs),
 }
 
 /// Arguments of `frenetshift bench frenet`.
@@ -83,11 +86,12 @@ pub fn run(what: BenchCommand) -> Result<()> {
             }
             Ok(())
         }
+        BenchCommand::Av1(args) => crate::bench_av1::run(&args),
     }
 }
 
 /// Runs `f` `repeats` times and returns the fastest wall time in seconds.
-fn fastest<F: FnMut()>(repeats: usize, mut f: F) -> f64 {
+pub(crate) fn fastest<F: FnMut()>(repeats: usize, mut f: F) -> f64 {
     (0..repeats.max(1))
         .map(|_| {
             let t = Instant::now();

@@ -2,8 +2,12 @@
 //! a library crate.
 
 mod bench;
+mod bench_av1;
 mod frenet_cmd;
 mod io;
+mod scan;
+
+use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -26,21 +30,25 @@ enum Command {
     },
     /// Transform points between city and Frenét coordinates along a reference path.
     Frenet(frenet_cmd::FrenetArgs),
+    /// Read every scenario of a dataset folder; report counts, failures and throughput.
+    /// Exit status 0 when all loaded, 1 when any file failed, 2 on a usage error.
+    Scan(scan::ScanArgs),
 }
 
-fn main() -> std::process::ExitCode {
+fn main() -> ExitCode {
     match run(Cli::parse()) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(err) => {
             eprintln!("error: {err:#}");
-            std::process::ExitCode::FAILURE
+            ExitCode::from(2)
         }
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
+fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Bench { what } => bench::run(what),
-        Command::Frenet(args) => frenet_cmd::run(&args),
+        Command::Bench { what } => bench::run(what).map(|()| ExitCode::SUCCESS),
+        Command::Frenet(args) => frenet_cmd::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Scan(args) => scan::run(&args),
     }
 }
