@@ -1,0 +1,176 @@
+//! The sample cache: one postcard file per scenario under a folder named by the
+//! normalizer config's hash, so a different config never reads a stale cache.
+//! Files are written atomically (temporary file, then rename); each finished input
+//! file leaves a marker, so an interrupted run resumes where it stopped.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use scene::DatasetKind;
+use scene::dataset::{self, FileFailure, ReadOptions};
+
+use crate::PrepError;
+use crate::normalize::{NormalizerConfig, Sample, normalize};
+
+/// FNV-1a, 64 bit: a stable hash (unlike `std`'s, it never changes between releases).
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3))
+}
+
+/// The cache key of a config: frame name and the hash of its canonical JSON.
+pub fn config_key(config: &NormalizerConfig) -> String {
+    let json = serde_json::to_string(config).unwrap_or_default();
+    format!("{}-{:016x}", config.frame.as_str(), fnv1a(json.as_bytes()))
+}
+
+/// A file-name-safe version of an id.
+fn safe(id: &str) -> String {
+    id.chars()
+        .map(|c| if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') { c } else { '_' })
+        .collect()
+}
+
+fn cache_err(path: &Path, message: impl Into<String>) -> PrepError {
+    PrepError::Cache {
+        message: message.into(),
+        path: path.to_path_buf(),
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder.
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PrepError> {
+    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(|e| cache_err(&tmp, format!("cannot write: {e}")))?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        cache_err(path, format!("cannot rename into place: {e}"))
+    })
+}
+
+/// One config's cache folder.
+#[derive(Clone, Debug)]
+pub struct Cache {
+    dir: PathBuf,
+}
+
+impl Cache {
+    /// Opens (creating) `root/<config key>/` and records the config there.
+    ///
+    /// # Errors
+    /// The folder cannot be created, or holds a different config (a hash collision).
+    pub fn open(root: &Path, config: &NormalizerConfig) -> Result<Self, PrepError> {
+        let dir = root.join(config_key(config));
+        std::fs::create_dir_all(dir.join("samples")).map_err(|e| cache_err(&dir, format!("cannot create: {e}")))?;
+        std::fs::create_dir_all(dir.join("done")).map_err(|e| cache_err(&dir, format!("cannot create: {e}")))?;
+        let config_path = dir.join("config.json");
+        let json = serde_json::to_string_pretty(config).map_err(|e| cache_err(&config_path, e.to_string()))?;
+        match std::fs::read_to_string(&config_path) {
+            Ok(existing) if existing == json => {}
+            Ok(_) => return Err(cache_err(&config_path, "holds a different config")),
+            Err(_) => write_atomic(&config_path, json.as_bytes())?,
+        }
+        Ok(Self { dir })
+    }
+
+    /// The cache folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Where the sample of scenario `id` is stored.
+    pub fn sample_path(&self, id: &str) -> PathBuf {
+        self.dir.join("samples").join(format!("{}.sample", safe(id)))
+    }
+
+    fn marker(&self, source: &Path) -> PathBuf {
+        let stem = source.file_stem().map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+        let hash = fnv1a(source.to_string_lossy().as_bytes());
+        self.dir.join("done").join(format!("{}-{hash:016x}", safe(&stem)))
+    }
+
+    /// Whether every sample of input file `source` is already stored.
+    pub fn is_done(&self, source: &Path) -> bool {
+        self.marker(source).exists()
+    }
+
+    /// Stores a sample atomically.
+    ///
+    /// # Errors
+    /// Encoding or writing fails.
+    pub fn write(&self, sample: &Sample) -> Result<(), PrepError> {
+        let path = self.sample_path(&sample.scenario_id);
+        let bytes = postcard::to_stdvec(sample).map_err(|e| cache_err(&path, format!("cannot encode: {e}")))?;
+        write_atomic(&path, &bytes)
+    }
+
+    /// Reads the sample of scenario `id`.
+    ///
+    /// # Errors
+    /// The file is missing or does not decode.
+    pub fn read(&self, id: &str) -> Result<Sample, PrepError> {
+        let path = self.sample_path(id);
+        let bytes = std::fs::read(&path).map_err(|e| cache_err(&path, format!("cannot read: {e}")))?;
+        postcard::from_bytes(&bytes).map_err(|e| cache_err(&path, format!("cannot decode: {e}")))
+    }
+
+    fn mark_done(&self, source: &Path, ids: &[String]) -> Result<(), PrepError> {
+        write_atomic(&self.marker(source), ids.join("\n").as_bytes())
+    }
+}
+
+/// What a preprocessing run did.
+#[derive(Debug, Default)]
+pub struct PreprocessReport {
+    /// Samples written in this run.
+    pub written: usize,
+    /// Input files skipped because an earlier run finished them.
+    pub files_skipped: usize,
+    /// Input files (or scenarios in them) that failed, with the reason.
+    pub failures: Vec<(PathBuf, String)>,
+}
+
+/// Normalizes every scenario of `files` into `cache`, in parallel, with a progress
+/// bar when `progress`; files finished by an earlier run are skipped.
+pub fn preprocess(
+    files: &[PathBuf],
+    kind: DatasetKind,
+    read: &ReadOptions,
+    config: &NormalizerConfig,
+    cache: &Cache,
+    progress: bool,
+) -> PreprocessReport {
+    let todo: Vec<PathBuf> = files.iter().filter(|f| !cache.is_done(f)).cloned().collect();
+    let written = AtomicUsize::new(0);
+    let failures = Mutex::new(Vec::new());
+    let fail = |file: &Path, message: String| {
+        if let Ok(mut f) = failures.lock() {
+            f.push((file.to_path_buf(), message));
+        }
+    };
+    let read_failures = dataset::for_each_file(&todo, kind, read, progress, |file, scenarios| {
+        let mut ids = Vec::with_capacity(scenarios.len());
+        for s in &scenarios {
+            match normalize(s, config).and_then(|sample| cache.write(&sample)) {
+                Ok(()) => {
+                    written.fetch_add(1, Ordering::Relaxed);
+                    ids.push(s.id.clone());
+                }
+                Err(e) => fail(file, format!("scenario {}: {e}", s.id)),
+            }
+        }
+        if ids.len() == scenarios.len()
+            && let Err(e) = cache.mark_done(file, &ids)
+        {
+            fail(file, e.to_string());
+        }
+    });
+    let mut failures = failures.into_inner().unwrap_or_default();
+    failures.extend(read_failures.into_iter().map(|FileFailure { file, error }| (file, error.to_string())));
+    failures.sort();
+    PreprocessReport {
+        written: written.into_inner(),
+        files_skipped: files.len() - todo.len(),
+        failures,
+    }
+}

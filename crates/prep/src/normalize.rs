@@ -1,0 +1,490 @@
+//! Normalizers: a scenario in, a tensor-ready [`Sample`] out, and the way back.
+//!
+//! * [`Frame::Cartesian`]: agent-centric, origin at the focal agent's last observed
+//!   position, x axis along its heading (HiVT, LaneGCN).
+//! * [`Frame::Frenet`] (Frenét+): every position (focal, neighbours, lane points)
+//!   as `(s − s_1, d)` along the selected reference path, `s_1` being the arc
+//!   length of the first observed position; headings relative to the path tangent.
+//!   Only observed steps choose the path.
+//!
+//! Coordinates are f64 until the sample is written; the sample holds f32 in its own
+//! frame (small numbers) and the f64 metadata needed to go back.
+
+use frenet::{Point2, ReferencePath};
+use scene::{Scenario, Track};
+use serde::{Deserialize, Serialize};
+
+use crate::PrepError;
+use crate::candidates::{CandidateConfig, candidate_paths, motion_heading};
+use crate::select::rank;
+
+/// Which frame samples are expressed in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Frame {
+    /// Agent-centric Cartesian.
+    Cartesian,
+    /// Frenét+ along the selected reference path.
+    Frenet,
+}
+
+impl Frame {
+    /// Its name in configs and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Frame::Cartesian => "cartesian",
+            Frame::Frenet => "frenet",
+        }
+    }
+}
+
+/// Everything that determines a sample (and so the cache key).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NormalizerConfig {
+    /// The frame.
+    pub frame: Frame,
+    /// Candidate search (Frenet frame).
+    pub candidates: CandidateConfig,
+    /// Reference paths kept in the sample, best first (the single-trajectory
+    /// baselines use one mode per path).
+    pub top_k: usize,
+    /// Neighbours come within this distance of the focal agent at some observed step, metres.
+    pub neighbour_radius_m: f64,
+    /// Most neighbours kept (nearest at the last observed step first).
+    pub max_neighbours: usize,
+    /// Lanes whose centerline passes within this of the last observed position, metres.
+    pub lane_radius_m: f64,
+    /// Most lanes kept (nearest first).
+    pub max_lanes: usize,
+}
+
+impl Default for NormalizerConfig {
+    fn default() -> Self {
+        Self {
+            frame: Frame::Frenet,
+            candidates: CandidateConfig::default(),
+            top_k: 6,
+            neighbour_radius_m: 50.0,
+            max_neighbours: 64,
+            lane_radius_m: 50.0,
+            max_lanes: 128,
+        }
+    }
+}
+
+/// Attributes of one lane in a sample.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LaneAttributes {
+    /// Dataset lane id.
+    pub lane_id: i64,
+    /// Inside an intersection.
+    pub is_intersection: bool,
+    /// −1 left, 0 none, 1 right.
+    pub turn: i8,
+    /// Governed by a traffic control.
+    pub has_traffic_control: bool,
+}
+
+/// How to go from sample coordinates back to the city frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum SampleTransform {
+    /// `city = origin + R(heading) · sample`.
+    Cartesian {
+        /// The focal agent's last observed position, city frame.
+        origin: [f64; 2],
+        /// The frame's x axis, radians in the city frame.
+        heading_rad: f64,
+    },
+    /// `city = path.to_cartesian(s + s_offset, d)` along `paths[0]`.
+    Frenet {
+        /// Reference polylines (city frame), best first; the sample is along `paths[0]`.
+        paths: Vec<Vec<[f64; 2]>>,
+        /// Lane ids of each path.
+        path_lanes: Vec<Vec<i64>>,
+        /// S1 + S2 score of each path.
+        scores: Vec<f64>,
+        /// `s_1`, per path: arc length of the first observed position on it, metres.
+        s_offsets: Vec<f64>,
+        /// True when no lane was usable and the path is a straight line along the
+        /// agent's heading (then the sample equals a rotated Cartesian one).
+        fallback: bool,
+    },
+}
+
+/// One scenario, normalized: f32 arrays in the sample frame, ready for tensors.
+///
+/// Shapes: `focal_history` [obs]; `focal_future` [pred]; `neighbour_history`
+/// [N][obs] with `neighbour_history_mask` [N][obs] (masked entries are 0);
+/// `neighbour_future` [N][pred] with its mask; `lane_vectors` [V] as
+/// `(x0, y0, x1, y1)` with `lane_of_vector` [V] indexing `lane_attributes` [L].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// Scenario id.
+    pub scenario_id: String,
+    /// City or map name.
+    pub city: String,
+    /// Frame of every coordinate below.
+    pub frame: Frame,
+    /// Observed steps.
+    pub obs_steps: usize,
+    /// Steps to predict.
+    pub pred_steps: usize,
+    /// Focal positions at the observed steps, metres.
+    pub focal_history: Vec<[f32; 2]>,
+    /// Focal heading at the observed steps relative to the frame, radians, where known.
+    pub focal_heading: Option<Vec<f32>>,
+    /// Focal ground-truth future, when the scenario has one.
+    pub focal_future: Option<Vec<[f32; 2]>>,
+    /// Neighbour track ids.
+    pub neighbour_ids: Vec<String>,
+    /// Neighbour positions at the observed steps.
+    pub neighbour_history: Vec<Vec<[f32; 2]>>,
+    /// Which neighbour history entries are observed.
+    pub neighbour_history_mask: Vec<Vec<bool>>,
+    /// Neighbour future positions (empty vectors when the scenario has no future).
+    pub neighbour_future: Vec<Vec<[f32; 2]>>,
+    /// Which neighbour future entries are observed.
+    pub neighbour_future_mask: Vec<Vec<bool>>,
+    /// Lane centerline segments `(x0, y0, x1, y1)`.
+    pub lane_vectors: Vec<[f32; 4]>,
+    /// Lane (index into `lane_attributes`) of each vector.
+    pub lane_of_vector: Vec<u32>,
+    /// One entry per lane.
+    pub lane_attributes: Vec<LaneAttributes>,
+    /// The way back to the city frame.
+    pub transform: SampleTransform,
+}
+
+/// A ready transform between the city frame and one sample frame.
+#[derive(Clone, Debug)]
+pub enum FrameMap {
+    /// Agent-centric.
+    Cartesian {
+        /// Origin, city frame.
+        origin: Point2,
+        /// cos and sin of the heading.
+        cos_sin: (f64, f64),
+    },
+    /// Along a reference path, `s` measured from `s_offset`.
+    Frenet {
+        /// The path.
+        path: ReferencePath,
+        /// Arc length subtracted from `s`.
+        s_offset: f64,
+    },
+}
+
+impl FrameMap {
+    /// City → sample frame.
+    pub fn to_sample(&self, p: Point2) -> [f64; 2] {
+        match self {
+            FrameMap::Cartesian { origin, cos_sin: (c, s) } => {
+                let (dx, dy) = (p.x - origin.x, p.y - origin.y);
+                [c * dx + s * dy, -s * dx + c * dy]
+            }
+            FrameMap::Frenet { path, s_offset } => match path.to_frenet(p) {
+                Ok(f) => [f.s - s_offset, f.d],
+                Err(_) => [0.0, 0.0],
+            },
+        }
+    }
+
+    /// Transforms a run of consecutive points (uses the sweep in the Frenet frame).
+    pub fn to_sample_many(&self, points: &[Point2]) -> Vec<[f64; 2]> {
+        match self {
+            FrameMap::Cartesian { .. } => points.iter().map(|&p| self.to_sample(p)).collect(),
+            FrameMap::Frenet { path, s_offset } => {
+                let mut sweep = path.sweep();
+                points
+                    .iter()
+                    .map(|&p| sweep.to_frenet(p).map_or([0.0, 0.0], |f| [f.s - s_offset, f.d]))
+                    .collect()
+            }
+        }
+    }
+
+    /// Sample frame → city.
+    pub fn to_city(&self, q: [f64; 2]) -> Point2 {
+        match self {
+            FrameMap::Cartesian { origin, cos_sin: (c, s) } => {
+                Point2::new(origin.x + c * q[0] - s * q[1], origin.y + s * q[0] + c * q[1])
+            }
+            FrameMap::Frenet { path, s_offset } => path.to_cartesian(q[0] + s_offset, q[1]).unwrap_or(Point2::new(0.0, 0.0)),
+        }
+    }
+
+    /// A city-frame heading relative to the frame at sample position `q`.
+    pub fn heading_to_sample(&self, q: [f64; 2], heading_rad: f64) -> f64 {
+        match self {
+            FrameMap::Cartesian { cos_sin: (c, s), .. } => wrap(heading_rad - s.atan2(*c)),
+            FrameMap::Frenet { path, s_offset } => path.heading_to_frenet(q[0] + s_offset, heading_rad),
+        }
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    a.sin().atan2(a.cos())
+}
+
+fn to_f32(q: [f64; 2]) -> [f32; 2] {
+    [q[0] as f32, q[1] as f32]
+}
+
+impl SampleTransform {
+    /// The frame map of reference path `k` (0: the sample's own frame).
+    ///
+    /// # Errors
+    /// `k` out of range, or a stored path that no longer builds.
+    pub fn frame_map(&self, k: usize) -> Result<FrameMap, PrepError> {
+        match self {
+            SampleTransform::Cartesian { origin, heading_rad } => Ok(FrameMap::Cartesian {
+                origin: Point2::new(origin[0], origin[1]),
+                cos_sin: (heading_rad.cos(), heading_rad.sin()),
+            }),
+            SampleTransform::Frenet { paths, s_offsets, .. } => {
+                let line = paths.get(k).ok_or(PrepError::NoSuchPath {
+                    index: k,
+                    count: paths.len(),
+                })?;
+                let pts: Vec<Point2> = line.iter().map(|p| Point2::new(p[0], p[1])).collect();
+                Ok(FrameMap::Frenet {
+                    path: ReferencePath::new(&pts)?,
+                    s_offset: s_offsets[k],
+                })
+            }
+        }
+    }
+}
+
+impl Sample {
+    /// Predictions in the sample frame (one trajectory per mode) → city frame.
+    ///
+    /// # Errors
+    /// As [`SampleTransform::frame_map`].
+    pub fn denormalize(&self, modes: &[Vec<[f32; 2]>]) -> Result<Vec<Vec<Point2>>, PrepError> {
+        let map = self.transform.frame_map(0)?;
+        Ok(modes
+            .iter()
+            .map(|m| m.iter().map(|q| map.to_city([f64::from(q[0]), f64::from(q[1])])).collect())
+            .collect())
+    }
+}
+
+/// Focal heading at the last observed step: from the motion, else the dataset's
+/// heading, else 0.
+fn focal_heading(track: &Track, obs: usize, observed: &[Point2]) -> f64 {
+    motion_heading(observed, 0.5)
+        .or_else(|| track.states.get(obs - 1).copied().flatten().and_then(|s| s.heading_rad))
+        .unwrap_or(0.0)
+}
+
+/// Normalizes a scenario. The reference path (Frenet frame) is chosen from the
+/// observed steps only.
+///
+/// # Errors
+/// The focal track is missing an observed position, or a path cannot be built.
+pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sample, PrepError> {
+    let obs = scenario.obs_steps;
+    let focal = scenario.focal_track();
+    let observed: Vec<Point2> = (0..obs)
+        .map(|t| focal.position(t))
+        .collect::<Option<_>>()
+        .ok_or_else(|| PrepError::FocalIncomplete(scenario.id.clone()))?;
+    let last = observed[obs - 1];
+    let heading = focal_heading(focal, obs, &observed);
+
+    let (map, transform) = match config.frame {
+        Frame::Cartesian => (
+            FrameMap::Cartesian {
+                origin: last,
+                cos_sin: (heading.cos(), heading.sin()),
+            },
+            SampleTransform::Cartesian {
+                origin: [last.x, last.y],
+                heading_rad: heading,
+            },
+        ),
+        Frame::Frenet => frenet_frame(scenario, &observed, heading, config)?,
+    };
+
+    let history = map.to_sample_many(&observed);
+    let focal_heading = if focal.states[..obs].iter().all(|s| s.is_some_and(|s| s.heading_rad.is_some())) {
+        Some(
+            (0..obs)
+                .map(|t| {
+                    let h = focal.states[t].and_then(|s| s.heading_rad).unwrap_or(0.0);
+                    map.heading_to_sample(history[t], h) as f32
+                })
+                .collect(),
+        )
+    } else {
+        None
+    };
+    let steps = scenario.steps();
+    let future = if scenario.has_future() {
+        let pts: Option<Vec<Point2>> = (obs..obs + scenario.pred_steps).map(|t| focal.position(t)).collect();
+        pts.map(|p| map.to_sample_many(&p).into_iter().map(to_f32).collect())
+    } else {
+        None
+    };
+
+    // Neighbours: nearest to the focal agent at some observed step.
+    let mut neighbours: Vec<(f64, f64, usize)> = scenario
+        .tracks
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| i != scenario.focal)
+        .filter_map(|(i, t)| {
+            let closest = (0..obs)
+                .filter_map(|k| Some(t.position(k)?.distance(observed[k])))
+                .fold(f64::INFINITY, f64::min);
+            let at_last = t.position(obs - 1).map_or(f64::INFINITY, |p| p.distance(last));
+            (closest <= config.neighbour_radius_m).then_some((at_last, closest, i))
+        })
+        .collect();
+    neighbours.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
+    neighbours.truncate(config.max_neighbours);
+    let track_part = |t: &Track, range: std::ops::Range<usize>| -> (Vec<[f32; 2]>, Vec<bool>) {
+        let mask: Vec<bool> = range.clone().map(|k| t.position(k).is_some()).collect();
+        let pts: Vec<Point2> = range.clone().filter_map(|k| t.position(k)).collect();
+        let mut mapped = map.to_sample_many(&pts).into_iter();
+        let values = mask
+            .iter()
+            .map(|&m| if m { mapped.next().map_or([0.0, 0.0], to_f32) } else { [0.0, 0.0] })
+            .collect();
+        (values, mask)
+    };
+    let mut sample_neighbours = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for &(_, _, i) in &neighbours {
+        let t = &scenario.tracks[i];
+        let (h, hm) = track_part(t, 0..obs);
+        let (f, fm) = if steps > obs {
+            track_part(t, obs..steps.min(obs + scenario.pred_steps))
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        sample_neighbours.0.push(t.id.clone());
+        sample_neighbours.1.push(h);
+        sample_neighbours.2.push(hm);
+        sample_neighbours.3.push(f);
+        sample_neighbours.4.push(fm);
+    }
+
+    // Lanes near the agent, as centerline vectors.
+    let (mut lane_vectors, mut lane_of_vector, mut lane_attributes) = (Vec::new(), Vec::new(), Vec::new());
+    if let Some(lane_map) = &scenario.map {
+        let mut near = lane_map.lanes_within(last, config.lane_radius_m);
+        near.truncate(config.max_lanes);
+        for (li, &(lane_index, _)) in near.iter().enumerate() {
+            let lane = lane_map.lane(lane_index);
+            let pts = map.to_sample_many(&lane.centerline);
+            for w in pts.windows(2) {
+                lane_vectors.push([w[0][0] as f32, w[0][1] as f32, w[1][0] as f32, w[1][1] as f32]);
+                lane_of_vector.push(li as u32);
+            }
+            lane_attributes.push(LaneAttributes {
+                lane_id: lane.id,
+                is_intersection: lane.is_intersection,
+                turn: match lane.turn_direction {
+                    scene::TurnDirection::Left => -1,
+                    scene::TurnDirection::None => 0,
+                    scene::TurnDirection::Right => 1,
+                },
+                has_traffic_control: lane.has_traffic_control,
+            });
+        }
+    }
+
+    Ok(Sample {
+        scenario_id: scenario.id.clone(),
+        city: scenario.city.clone(),
+        frame: config.frame,
+        obs_steps: obs,
+        pred_steps: scenario.pred_steps,
+        focal_history: history.into_iter().map(to_f32).collect(),
+        focal_heading,
+        focal_future: future,
+        neighbour_ids: sample_neighbours.0,
+        neighbour_history: sample_neighbours.1,
+        neighbour_history_mask: sample_neighbours.2,
+        neighbour_future: sample_neighbours.3,
+        neighbour_future_mask: sample_neighbours.4,
+        lane_vectors,
+        lane_of_vector,
+        lane_attributes,
+        transform,
+    })
+}
+
+/// Half-length of the straight fallback path, metres.
+const FALLBACK_HALF_LENGTH_M: f64 = 300.0;
+
+/// Chooses the reference path(s) from the observed positions and builds the frame.
+fn frenet_frame(
+    scenario: &Scenario,
+    observed: &[Point2],
+    heading: f64,
+    config: &NormalizerConfig,
+) -> Result<(FrameMap, SampleTransform), PrepError> {
+    let step_s = if scenario.step_hz > 0.0 { 1.0 / scenario.step_hz } else { 0.1 };
+    let horizon_s = scenario.pred_steps as f64 * step_s;
+    let candidates = scenario
+        .map
+        .as_ref()
+        .map(|m| candidate_paths(m, observed, step_s, horizon_s, &config.candidates))
+        .unwrap_or_default();
+    let ranked = rank(&candidates.paths, observed);
+    let first = observed[0];
+    let mut paths = Vec::new();
+    let mut path_lanes = Vec::new();
+    let mut scores = Vec::new();
+    let mut s_offsets = Vec::new();
+    let mut chosen: Option<ReferencePath> = None;
+    for r in ranked.iter().take(config.top_k.max(1)) {
+        let c = &candidates.paths[r.index];
+        let s1 = c.path.to_frenet(first)?.s;
+        paths.push(c.path.vertices().iter().map(|p| [p.x, p.y]).collect());
+        path_lanes.push(
+            c.lanes
+                .iter()
+                .map(|&i| scenario.map.as_ref().map_or(0, |m| m.lane(i).id))
+                .collect(),
+        );
+        scores.push(r.score);
+        s_offsets.push(s1);
+        if chosen.is_none() {
+            chosen = Some(c.path.clone());
+        }
+    }
+    let fallback = chosen.is_none();
+    let path = match chosen {
+        Some(p) => p,
+        None => {
+            let last = observed[observed.len() - 1];
+            let (c, s) = (heading.cos(), heading.sin());
+            let h = FALLBACK_HALF_LENGTH_M;
+            let line = [
+                Point2::new(last.x - h * c, last.y - h * s),
+                Point2::new(last.x + h * c, last.y + h * s),
+            ];
+            let p = ReferencePath::new(&line)?;
+            paths.push(line.iter().map(|q| [q.x, q.y]).collect());
+            path_lanes.push(Vec::new());
+            scores.push(0.0);
+            s_offsets.push(p.to_frenet(first)?.s);
+            p
+        }
+    };
+    let s_offset = s_offsets[0];
+    Ok((
+        FrameMap::Frenet { path, s_offset },
+        SampleTransform::Frenet {
+            paths,
+            path_lanes,
+            scores,
+            s_offsets,
+            fallback,
+        },
+    ))
+}

@@ -1,0 +1,96 @@
+//! Reference-path selection (paper, Section V-A): score every candidate by
+//! S1 + S2 on the **observed** positions and rank them.
+//!
+//! For candidate `j` and observed points `x_1..x_T` with projections `p_j(x_t)`
+//! (the foot of the Frenét normal, `to_cartesian(s, 0)`):
+//!
+//! * `S1 = 1 / (mean_t |x_t − p_j(x_t)| + ε)`: closeness;
+//! * translate the candidate by `x_T − p_j(x_T)` so that it passes through the
+//!   last observed point; `S2 = 1 / (mean_t dist(x_t, translated path) + ε)`:
+//!   shape similarity;
+//! * score `S1 + S2`; rank by score, ties by candidate order (deterministic).
+//!
+//! `ε` ([`SCORE_EPS_M`]) keeps the scores finite when a trajectory lies exactly on
+//! a path. [`rank_oracle`] scores on a whole track, future included: for analysis
+//! only, never for evaluation.
+
+use frenet::{Point2, ReferencePath};
+
+use crate::candidates::CandidatePath;
+
+/// Added to each mean distance before inverting it, metres: caps a score term at 100.
+pub const SCORE_EPS_M: f64 = 0.01;
+
+/// One candidate's scores.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ranked {
+    /// Index into the candidate list.
+    pub index: usize,
+    /// Closeness term S1, 1/m.
+    pub s1: f64,
+    /// Shape-similarity term S2, 1/m.
+    pub s2: f64,
+    /// S1 + S2.
+    pub score: f64,
+}
+
+/// Mean distance from `points` to their projections on `path`, each point first
+/// moved by `-shift`.
+fn mean_projection_distance(path: &ReferencePath, points: &[Point2], shift: (f64, f64)) -> f64 {
+    let mut sweep = path.sweep();
+    let mut sum = 0.0;
+    for &x in points {
+        let y = Point2::new(x.x - shift.0, x.y - shift.1);
+        // Points are finite (readers validate them); a failure counts as far away.
+        let d = sweep
+            .to_frenet(y)
+            .and_then(|f| path.to_cartesian(f.s, 0.0))
+            .map_or(f64::MAX / 4.0, |foot| foot.distance(y));
+        sum += d;
+    }
+    sum / points.len().max(1) as f64
+}
+
+/// Scores one candidate on `points` (oldest first).
+pub fn score(path: &ReferencePath, points: &[Point2]) -> (f64, f64) {
+    let Some(&last) = points.last() else {
+        return (0.0, 0.0);
+    };
+    let s1 = 1.0 / (mean_projection_distance(path, points, (0.0, 0.0)) + SCORE_EPS_M);
+    let foot = path
+        .to_frenet(last)
+        .and_then(|f| path.to_cartesian(f.s, 0.0))
+        .unwrap_or(last);
+    let shift = (last.x - foot.x, last.y - foot.y);
+    let s2 = 1.0 / (mean_projection_distance(path, points, shift) + SCORE_EPS_M);
+    (s1, s2)
+}
+
+fn rank_on(candidates: &[CandidatePath], points: &[Point2]) -> Vec<Ranked> {
+    let mut ranked: Vec<Ranked> = candidates
+        .iter()
+        .enumerate()
+        .map(|(index, c)| {
+            let (s1, s2) = score(&c.path, points);
+            Ranked {
+                index,
+                s1,
+                s2,
+                score: s1 + s2,
+            }
+        })
+        .collect();
+    ranked.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.index.cmp(&b.index)));
+    ranked
+}
+
+/// Ranks candidates by S1 + S2 on the observed positions, best first.
+pub fn rank(candidates: &[CandidatePath], observed: &[Point2]) -> Vec<Ranked> {
+    rank_on(candidates, observed)
+}
+
+/// **Oracle, for analysis only**: ranks on the whole track, ground-truth future
+/// included. Never use it to build samples that are evaluated.
+pub fn rank_oracle(candidates: &[CandidatePath], full_track: &[Point2]) -> Vec<Ranked> {
+    rank_on(candidates, full_track)
+}

@@ -1,0 +1,271 @@
+//! Candidate paths and S1 + S2 selection in hand-made scenes, no future leakage,
+//! and the normalizers' geometry.
+
+use std::sync::Arc;
+
+use frenet::Point2;
+use prep::{Frame, NormalizerConfig, SampleTransform, normalize};
+use scene::{DatasetKind, LaneMap, ObjectType, RawLane, Scenario, Track, TrackCategory, TrackState};
+
+fn line(from: (f64, f64), to: (f64, f64), n: usize) -> Vec<Point2> {
+    (0..n)
+        .map(|k| {
+            let t = k as f64 / (n - 1) as f64;
+            Point2::new(from.0 + t * (to.0 - from.0), from.1 + t * (to.1 - from.1))
+        })
+        .collect()
+}
+
+/// Arc around `centre` of radius `r` from angle `a0` to `a1` (degrees).
+fn arc(centre: (f64, f64), r: f64, a0: f64, a1: f64, n: usize) -> Vec<Point2> {
+    (0..n)
+        .map(|k| {
+            let a = (a0 + (a1 - a0) * k as f64 / (n - 1) as f64).to_radians();
+            Point2::new(centre.0 + r * a.cos(), centre.1 + r * a.sin())
+        })
+        .collect()
+}
+
+fn lane(id: i64, centerline: Vec<Point2>, successors: &[i64], predecessors: &[i64]) -> RawLane {
+    RawLane {
+        successors: successors.to_vec(),
+        predecessors: predecessors.to_vec(),
+        ..RawLane::new(id, centerline)
+    }
+}
+
+/// A scenario with one focal track of 50 positions at 10 Hz (20 observed).
+fn scenario(map: LaneMap, positions: Vec<Point2>) -> Scenario {
+    let states = positions
+        .into_iter()
+        .map(|p| {
+            Some(TrackState {
+                position: p,
+                heading_rad: None,
+                velocity_mps: None,
+            })
+        })
+        .collect();
+    Scenario {
+        id: "hand-made".into(),
+        dataset: DatasetKind::Av1,
+        city: "TEST".into(),
+        source_file: "hand-made.csv".into(),
+        timestamps_s: (0..50).map(|k| k as f64 * 0.1).collect(),
+        step_hz: 10.0,
+        obs_steps: 20,
+        pred_steps: 30,
+        tracks: vec![Track {
+            id: "agent".into(),
+            object_type: ObjectType::Vehicle,
+            category: TrackCategory::Focal,
+            states,
+        }],
+        focal: 0,
+        map: Some(Arc::new(map)),
+    }
+}
+
+fn selected_lanes(s: &Scenario) -> Vec<i64> {
+    let sample = normalize(s, &NormalizerConfig::default()).expect("normalize");
+    match sample.transform {
+        SampleTransform::Frenet { path_lanes, fallback, .. } => {
+            assert!(!fallback);
+            path_lanes[0].clone()
+        }
+        SampleTransform::Cartesian { .. } => panic!("frenet expected"),
+    }
+}
+
+/// Two eastbound lanes 3.5 m apart, each three 60 m lanes long.
+fn parallel_lanes() -> LaneMap {
+    let mut lanes = Vec::new();
+    for (base, y) in [(10, 0.0), (20, 3.5)] {
+        for k in 0..3 {
+            let x0 = -60.0 + 60.0 * k as f64;
+            let succ: Vec<i64> = if k < 2 { vec![base + k + 1] } else { vec![] };
+            let pred: Vec<i64> = if k > 0 { vec![base + k - 1] } else { vec![] };
+            lanes.push(lane(base + k, line((x0, y), (x0 + 60.0, y), 31), &succ, &pred));
+        }
+    }
+    LaneMap::new("TEST", lanes).expect("map")
+}
+
+fn drive(y: f64, x0: f64, speed: f64) -> Vec<Point2> {
+    (0..50).map(|k| Point2::new(x0 + speed * 0.1 * k as f64, y)).collect()
+}
+
+#[test]
+fn parallel_lanes_pick_the_lane_the_agent_is_on() {
+    assert_eq!(selected_lanes(&scenario(parallel_lanes(), drive(3.3, -10.0, 10.0))), vec![20, 21, 22]);
+    assert_eq!(selected_lanes(&scenario(parallel_lanes(), drive(0.4, -10.0, 10.0))), vec![10, 11, 12]);
+    // Halfway between, leaning right: still deterministic, the nearer lane.
+    assert_eq!(selected_lanes(&scenario(parallel_lanes(), drive(1.6, -10.0, 10.0))), vec![10, 11, 12]);
+}
+
+/// A fork: approach lane 1 (x from -60 to 0), then 2 straight east, or 3 bending
+/// left (radius 40 m) to the north-east.
+fn fork() -> LaneMap {
+    LaneMap::new(
+        "TEST",
+        vec![
+            lane(1, line((-60.0, 0.0), (0.0, 0.0), 31), &[2, 3], &[]),
+            lane(2, line((0.0, 0.0), (80.0, 0.0), 41), &[], &[1]),
+            lane(3, arc((0.0, 40.0), 40.0, -90.0, -30.0, 31), &[], &[1]),
+        ],
+    )
+    .expect("map")
+}
+
+#[test]
+fn fork_picks_the_branch_the_agent_took() {
+    // The agent follows the left branch: its observed points bend away.
+    let branch: Vec<Point2> = (0..50)
+        .map(|k| {
+            let a = (-90.0 + 1.2 * k as f64).to_radians();
+            Point2::new(40.0 * a.cos(), 40.0 + 40.0 * a.sin())
+        })
+        .collect();
+    assert_eq!(selected_lanes(&scenario(fork(), branch)), vec![1, 3]);
+    // The agent continues straight past the fork.
+    assert_eq!(selected_lanes(&scenario(fork(), drive(0.1, 5.0, 8.0))), vec![1, 2]);
+}
+
+/// An intersection: approach 1 from the west ending at (0, 0); connectors 2 (left,
+/// to the north), 3 (straight), 4 (right, to the south); exits 5, 6, 7.
+fn intersection() -> LaneMap {
+    let turn = |id, succ, is_left: bool| {
+        let (centre, a0, a1) = if is_left {
+            ((0.0, 12.0), -90.0, 0.0)
+        } else {
+            ((0.0, -12.0), 90.0, 0.0)
+        };
+        RawLane {
+            is_intersection: true,
+            turn_direction: if is_left {
+                scene::TurnDirection::Left
+            } else {
+                scene::TurnDirection::Right
+            },
+            ..lane(id, arc(centre, 12.0, a0, a1, 16), &[succ], &[1])
+        }
+    };
+    LaneMap::new(
+        "TEST",
+        vec![
+            lane(1, line((-80.0, 0.0), (0.0, 0.0), 41), &[2, 3, 4], &[]),
+            turn(2, 5, true),
+            RawLane {
+                is_intersection: true,
+                ..lane(3, line((0.0, 0.0), (24.0, 0.0), 13), &[6], &[1])
+            },
+            turn(4, 7, false),
+            lane(5, line((12.0, 12.0), (12.0, 112.0), 51), &[], &[2]),
+            lane(6, line((24.0, 0.0), (124.0, 0.0), 51), &[], &[3]),
+            lane(7, line((12.0, -12.0), (12.0, -112.0), 51), &[], &[4]),
+        ],
+    )
+    .expect("map")
+}
+
+#[test]
+fn intersection_with_three_connectors() {
+    let map = intersection();
+    // Approaching at 8 m/s, observed up to 2 m before the stop line: three candidates,
+    // one per connector, in lane order.
+    let approach = drive(0.0, -17.2, 8.0);
+    let s = scenario(intersection(), approach.clone());
+    let observed: Vec<Point2> = approach[..20].to_vec();
+    let c = prep::candidate_paths(s.map.as_ref().expect("map"), &observed, 0.1, 3.0, &Default::default());
+    let ids: Vec<Vec<i64>> = c
+        .paths
+        .iter()
+        .map(|p| p.lanes.iter().map(|&i| map.lane(i).id).collect())
+        .collect();
+    assert_eq!(ids, vec![vec![1, 2, 5], vec![1, 3, 6], vec![1, 4, 7]]);
+    // Already 40° into the right turn (observed along the arc from 90° to 50°):
+    // the right connector wins.
+    let turning: Vec<Point2> = (0..50)
+        .map(|k| {
+            let a = (90.0 - 40.0 * (k as f64 / 19.0)).to_radians();
+            Point2::new(12.0 * a.cos(), -12.0 + 12.0 * a.sin())
+        })
+        .collect();
+    assert_eq!(selected_lanes(&scenario(intersection(), turning)), vec![1, 4, 7]);
+}
+
+#[test]
+fn no_future_data_reaches_the_selector() {
+    // Straight past the fork in the observed part; the future veers onto the branch.
+    let mut track = drive(0.0, -30.0, 8.0);
+    let honest = normalize(&scenario(fork(), track.clone()), &NormalizerConfig::default()).expect("normalize");
+    for (k, p) in track.iter_mut().enumerate().skip(20) {
+        *p = Point2::new(p.x + 3.0 * k as f64, p.y + 5.0 * (k - 19) as f64);
+    }
+    let perturbed = normalize(&scenario(fork(), track), &NormalizerConfig::default()).expect("normalize");
+    assert_eq!(honest.transform, perturbed.transform, "the reference paths and scores must not change");
+    assert_eq!(honest.focal_history, perturbed.focal_history);
+    assert_ne!(honest.focal_future, perturbed.focal_future);
+}
+
+#[test]
+fn frenet_on_a_straight_path_is_a_rigid_transform_of_cartesian() {
+    let s = scenario(parallel_lanes(), drive(0.7, -20.0, 9.0));
+    let cart = normalize(
+        &s,
+        &NormalizerConfig {
+            frame: Frame::Cartesian,
+            ..Default::default()
+        },
+    )
+    .expect("cartesian");
+    let fren = normalize(&s, &NormalizerConfig::default()).expect("frenet");
+    // Cartesian: origin at the last observed point, x along the heading (east).
+    // Frenet: s from the first observed point's projection, d to the left (north).
+    // So frenet = cartesian + (observed length, 0.7 − lane y) with no rotation.
+    let offset = [9.0 * 0.1 * 19.0, 0.7];
+    let pairs = cart
+        .focal_history
+        .iter()
+        .chain(cart.focal_future.as_ref().expect("future"))
+        .zip(fren.focal_history.iter().chain(fren.focal_future.as_ref().expect("future")));
+    for (c, f) in pairs {
+        assert!((c[0] + offset[0] - f[0]).abs() < 1e-4, "{c:?} vs {f:?}");
+        assert!((c[1] + offset[1] - f[1]).abs() < 1e-4, "{c:?} vs {f:?}");
+    }
+    assert_eq!(cart.lane_vectors.len(), fren.lane_vectors.len());
+    for (c, f) in cart.lane_vectors.iter().zip(&fren.lane_vectors) {
+        for k in 0..4 {
+            assert!((c[k] + offset[k % 2] - f[k]).abs() < 1e-4, "{c:?} vs {f:?}");
+        }
+    }
+}
+
+#[test]
+fn denormalize_inverts_normalize_in_both_frames() {
+    let curve: Vec<Point2> = (0..50)
+        .map(|k| {
+            let a = (-90.0 + 1.0 * k as f64).to_radians();
+            Point2::new(40.0 * a.cos() + 0.3, 40.0 + 40.0 * a.sin())
+        })
+        .collect();
+    for frame in [Frame::Cartesian, Frame::Frenet] {
+        let s = scenario(fork(), curve.clone());
+        let sample = normalize(&s, &NormalizerConfig { frame, ..Default::default() }).expect("normalize");
+        let back = sample.denormalize(&[sample.focal_future.clone().expect("future")]).expect("back");
+        for (p, q) in back[0].iter().zip(&curve[20..]) {
+            assert!(p.distance(*q) < 1e-4, "{frame:?}: {p:?} vs {q:?}");
+        }
+    }
+}
+
+#[test]
+fn no_map_falls_back_to_a_straight_path_along_the_heading() {
+    let mut s = scenario(parallel_lanes(), drive(0.5, 0.0, 10.0));
+    s.map = None;
+    let sample = normalize(&s, &NormalizerConfig::default()).expect("normalize");
+    assert!(matches!(sample.transform, SampleTransform::Frenet { fallback: true, .. }));
+    let f = sample.focal_future.expect("future");
+    assert!(f.iter().all(|p| p[1].abs() < 1e-4), "d = 0 along the heading");
+    assert!((f[29][0] - 10.0 * 0.1 * 49.0).abs() < 1e-3, "{:?}", f[29]);
+}
