@@ -17,6 +17,8 @@ pub enum BenchCommand {
     /// Argoverse 1 CSV reading: generated ~90 KB scenario files, read from disk in
     /// parallel, against plain file reading and single-thread parsing in the same run.
     Av1(crate::bench_av1::Av1BenchArgs),
+    /// Frenét+ preprocessing (candidates + selection + normalization) on scenes with maps.
+    Prep(crate::prep_cmd::PrepBenchArgs),
 }
 
 /// Arguments of `frenetshift bench frenet`.
@@ -87,6 +89,7 @@ pub fn run(what: BenchCommand) -> Result<()> {
             Ok(())
         }
         BenchCommand::Av1(args) => crate::bench_av1::run(&args),
+        BenchCommand::Prep(args) => crate::prep_cmd::run_bench(&args),
     }
 }
 

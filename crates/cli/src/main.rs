@@ -5,6 +5,7 @@ mod bench;
 mod bench_av1;
 mod frenet_cmd;
 mod io;
+mod prep_cmd;
 mod scan;
 
 use std::process::ExitCode;
@@ -33,6 +34,12 @@ enum Command {
     /// Read every scenario of a dataset folder; report counts, failures and throughput.
     /// Exit status 0 when all loaded, 1 when any file failed, 2 on a usage error.
     Scan(scan::ScanArgs),
+    /// Normalize every scenario of a dataset into a sample cache (resumable).
+    /// Exit status 0 when every scenario was stored, 1 when any failed.
+    Preprocess(prep_cmd::PreprocessArgs),
+    /// Draw the candidate reference paths, the selected one and the projections of
+    /// the observed trajectory (the paper's Fig. 3) into a PNG.
+    PlotSelection(prep_cmd::PlotSelectionArgs),
 }
 
 fn main() -> ExitCode {
@@ -50,5 +57,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Bench { what } => bench::run(what).map(|()| ExitCode::SUCCESS),
         Command::Frenet(args) => frenet_cmd::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Scan(args) => scan::run(&args),
+        Command::Preprocess(args) => prep_cmd::run_preprocess(&args),
+        Command::PlotSelection(args) => {
+            prep_cmd::run_plot_selection(&args).map(|()| ExitCode::SUCCESS)
+        }
     }
 }

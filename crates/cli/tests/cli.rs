@@ -288,3 +288,78 @@ fn scan_reads_the_real_sample_folders() {
         assert_eq!(v["scenarios_ok"], scenarios, "{sub}");
     }
 }
+
+#[test]
+fn preprocess_resumes_and_plot_selection_writes_a_png() {
+    let av2 = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/argoverse2");
+    if !av2.is_dir() {
+        eprintln!("SKIP: {} not found", av2.display());
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let data = av2.to_str().expect("utf8");
+    let o = frenetshift(&["preprocess", "--data", data, "--out", "cache"], d);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        out.contains("3 samples written, 0 files already done, 0 failures"),
+        "{out}"
+    );
+    let o = frenetshift(&["preprocess", "--data", data, "--out", "cache"], d);
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        out.contains("0 samples written, 3 files already done"),
+        "{out}"
+    );
+    let frenet_dirs: Vec<_> = std::fs::read_dir(d.join("cache")).expect("cache").collect();
+    assert_eq!(frenet_dirs.len(), 1);
+    let o = frenetshift(
+        &[
+            "preprocess",
+            "--data",
+            data,
+            "--out",
+            "cache",
+            "--frame",
+            "cartesian",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(0));
+    assert_eq!(
+        std::fs::read_dir(d.join("cache")).expect("cache").count(),
+        2,
+        "one folder per config"
+    );
+
+    let scenario = av2
+        .join("0a0a2bb7-c4f4-44cd-958a-9ee15cb34aca")
+        .join("scenario_0a0a2bb7-c4f4-44cd-958a-9ee15cb34aca.parquet");
+    let o = frenetshift(
+        &[
+            "plot-selection",
+            scenario.to_str().expect("utf8"),
+            "--out",
+            "fig.png",
+            "--size",
+            "400x300",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let png = std::fs::read(d.join("fig.png")).expect("png");
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    // Width and height from the IHDR chunk.
+    assert_eq!(
+        u32::from_be_bytes([png[16], png[17], png[18], png[19]]),
+        400
+    );
+    assert_eq!(
+        u32::from_be_bytes([png[20], png[21], png[22], png[23]]),
+        300
+    );
+    let o = frenetshift(&["plot-selection", "nothing.txt", "--out", "x.png"], d);
+    assert!(!o.status.success());
+}

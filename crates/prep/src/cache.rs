@@ -15,7 +15,9 @@ use crate::normalize::{NormalizerConfig, Sample, normalize};
 
 /// FNV-1a, 64 bit: a stable hash (unlike `std`'s, it never changes between releases).
 fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3))
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
+    })
 }
 
 /// The cache key of a config: frame name and the hash of its canonical JSON.
@@ -27,7 +29,13 @@ pub fn config_key(config: &NormalizerConfig) -> String {
 /// A file-name-safe version of an id.
 fn safe(id: &str) -> String {
     id.chars()
-        .map(|c| if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect()
 }
 
@@ -61,10 +69,13 @@ impl Cache {
     /// The folder cannot be created, or holds a different config (a hash collision).
     pub fn open(root: &Path, config: &NormalizerConfig) -> Result<Self, PrepError> {
         let dir = root.join(config_key(config));
-        std::fs::create_dir_all(dir.join("samples")).map_err(|e| cache_err(&dir, format!("cannot create: {e}")))?;
-        std::fs::create_dir_all(dir.join("done")).map_err(|e| cache_err(&dir, format!("cannot create: {e}")))?;
+        std::fs::create_dir_all(dir.join("samples"))
+            .map_err(|e| cache_err(&dir, format!("cannot create: {e}")))?;
+        std::fs::create_dir_all(dir.join("done"))
+            .map_err(|e| cache_err(&dir, format!("cannot create: {e}")))?;
         let config_path = dir.join("config.json");
-        let json = serde_json::to_string_pretty(config).map_err(|e| cache_err(&config_path, e.to_string()))?;
+        let json = serde_json::to_string_pretty(config)
+            .map_err(|e| cache_err(&config_path, e.to_string()))?;
         match std::fs::read_to_string(&config_path) {
             Ok(existing) if existing == json => {}
             Ok(_) => return Err(cache_err(&config_path, "holds a different config")),
@@ -80,13 +91,19 @@ impl Cache {
 
     /// Where the sample of scenario `id` is stored.
     pub fn sample_path(&self, id: &str) -> PathBuf {
-        self.dir.join("samples").join(format!("{}.sample", safe(id)))
+        self.dir
+            .join("samples")
+            .join(format!("{}.sample", safe(id)))
     }
 
     fn marker(&self, source: &Path) -> PathBuf {
-        let stem = source.file_stem().map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+        let stem = source
+            .file_stem()
+            .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
         let hash = fnv1a(source.to_string_lossy().as_bytes());
-        self.dir.join("done").join(format!("{}-{hash:016x}", safe(&stem)))
+        self.dir
+            .join("done")
+            .join(format!("{}-{hash:016x}", safe(&stem)))
     }
 
     /// Whether every sample of input file `source` is already stored.
@@ -100,7 +117,8 @@ impl Cache {
     /// Encoding or writing fails.
     pub fn write(&self, sample: &Sample) -> Result<(), PrepError> {
         let path = self.sample_path(&sample.scenario_id);
-        let bytes = postcard::to_stdvec(sample).map_err(|e| cache_err(&path, format!("cannot encode: {e}")))?;
+        let bytes = postcard::to_stdvec(sample)
+            .map_err(|e| cache_err(&path, format!("cannot encode: {e}")))?;
         write_atomic(&path, &bytes)
     }
 
@@ -110,7 +128,8 @@ impl Cache {
     /// The file is missing or does not decode.
     pub fn read(&self, id: &str) -> Result<Sample, PrepError> {
         let path = self.sample_path(id);
-        let bytes = std::fs::read(&path).map_err(|e| cache_err(&path, format!("cannot read: {e}")))?;
+        let bytes =
+            std::fs::read(&path).map_err(|e| cache_err(&path, format!("cannot read: {e}")))?;
         postcard::from_bytes(&bytes).map_err(|e| cache_err(&path, format!("cannot decode: {e}")))
     }
 
@@ -140,7 +159,11 @@ pub fn preprocess(
     cache: &Cache,
     progress: bool,
 ) -> PreprocessReport {
-    let todo: Vec<PathBuf> = files.iter().filter(|f| !cache.is_done(f)).cloned().collect();
+    let todo: Vec<PathBuf> = files
+        .iter()
+        .filter(|f| !cache.is_done(f))
+        .cloned()
+        .collect();
     let written = AtomicUsize::new(0);
     let failures = Mutex::new(Vec::new());
     let fail = |file: &Path, message: String| {
@@ -166,7 +189,11 @@ pub fn preprocess(
         }
     });
     let mut failures = failures.into_inner().unwrap_or_default();
-    failures.extend(read_failures.into_iter().map(|FileFailure { file, error }| (file, error.to_string())));
+    failures.extend(
+        read_failures
+            .into_iter()
+            .map(|FileFailure { file, error }| (file, error.to_string())),
+    );
     failures.sort();
     PreprocessReport {
         written: written.into_inner(),

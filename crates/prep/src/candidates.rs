@@ -129,7 +129,9 @@ pub fn candidate_paths(
     } else {
         0.0
     };
-    let forward_m = config.min_forward_m.max(speed_mps * horizon_s * config.horizon_factor);
+    let forward_m = config
+        .min_forward_m
+        .max(speed_mps * horizon_s * config.horizon_factor);
     let backward_m = observed_length(observed) + 10.0;
 
     // Seeds: nearest lanes first, widening the radius until something is found.
@@ -192,10 +194,9 @@ pub fn candidate_paths(
     sequences.dedup();
     let keep: Vec<bool> = (0..sequences.len())
         .map(|i| {
-            !sequences
-                .iter()
-                .enumerate()
-                .any(|(j, other)| j != i && other.len() > sequences[i].len() && contains_run(other, &sequences[i]))
+            !sequences.iter().enumerate().any(|(j, other)| {
+                j != i && other.len() > sequences[i].len() && contains_run(other, &sequences[i])
+            })
         })
         .collect();
     let mut out = Candidates::default();
@@ -211,7 +212,13 @@ pub fn candidate_paths(
     out
 }
 
-fn extend_forward(map: &LaneMap, seq: &mut Vec<usize>, remaining: f64, config: &CandidateConfig, out: &mut Vec<Vec<usize>>) {
+fn extend_forward(
+    map: &LaneMap,
+    seq: &mut Vec<usize>,
+    remaining: f64,
+    config: &CandidateConfig,
+    out: &mut Vec<Vec<usize>>,
+) {
     if out.len() >= config.max_per_seed {
         return;
     }
@@ -250,7 +257,9 @@ pub fn polyline(map: &LaneMap, lanes: &[usize]) -> Vec<Point2> {
     let mut out: Vec<Point2> = Vec::new();
     for &i in lanes {
         let line = &map.lane(i).centerline;
-        let joint = out.last().is_some_and(|q| line.first().is_some_and(|p| q.distance(*p) < JOINT_MERGE_M));
+        let joint = out
+            .last()
+            .is_some_and(|q| line.first().is_some_and(|p| q.distance(*p) < JOINT_MERGE_M));
         out.extend_from_slice(&line[usize::from(joint)..]);
     }
     out

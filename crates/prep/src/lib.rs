@@ -20,7 +20,9 @@ pub mod normalize;
 pub mod select;
 
 pub use candidates::{CandidateConfig, CandidatePath, Candidates, candidate_paths};
-pub use normalize::{Frame, FrameMap, LaneAttributes, NormalizerConfig, Sample, SampleTransform, normalize};
+pub use normalize::{
+    Frame, FrameMap, LaneAttributes, NormalizerConfig, Sample, SampleTransform, normalize,
+};
 pub use select::{Ranked, rank, rank_oracle};
 
 use std::path::PathBuf;

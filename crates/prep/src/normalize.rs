@@ -179,7 +179,10 @@ impl FrameMap {
     /// City → sample frame.
     pub fn to_sample(&self, p: Point2) -> [f64; 2] {
         match self {
-            FrameMap::Cartesian { origin, cos_sin: (c, s) } => {
+            FrameMap::Cartesian {
+                origin,
+                cos_sin: (c, s),
+            } => {
                 let (dx, dy) = (p.x - origin.x, p.y - origin.y);
                 [c * dx + s * dy, -s * dx + c * dy]
             }
@@ -198,7 +201,11 @@ impl FrameMap {
                 let mut sweep = path.sweep();
                 points
                     .iter()
-                    .map(|&p| sweep.to_frenet(p).map_or([0.0, 0.0], |f| [f.s - s_offset, f.d]))
+                    .map(|&p| {
+                        sweep
+                            .to_frenet(p)
+                            .map_or([0.0, 0.0], |f| [f.s - s_offset, f.d])
+                    })
                     .collect()
             }
         }
@@ -207,18 +214,28 @@ impl FrameMap {
     /// Sample frame → city.
     pub fn to_city(&self, q: [f64; 2]) -> Point2 {
         match self {
-            FrameMap::Cartesian { origin, cos_sin: (c, s) } => {
-                Point2::new(origin.x + c * q[0] - s * q[1], origin.y + s * q[0] + c * q[1])
-            }
-            FrameMap::Frenet { path, s_offset } => path.to_cartesian(q[0] + s_offset, q[1]).unwrap_or(Point2::new(0.0, 0.0)),
+            FrameMap::Cartesian {
+                origin,
+                cos_sin: (c, s),
+            } => Point2::new(
+                origin.x + c * q[0] - s * q[1],
+                origin.y + s * q[0] + c * q[1],
+            ),
+            FrameMap::Frenet { path, s_offset } => path
+                .to_cartesian(q[0] + s_offset, q[1])
+                .unwrap_or(Point2::new(0.0, 0.0)),
         }
     }
 
     /// A city-frame heading relative to the frame at sample position `q`.
     pub fn heading_to_sample(&self, q: [f64; 2], heading_rad: f64) -> f64 {
         match self {
-            FrameMap::Cartesian { cos_sin: (c, s), .. } => wrap(heading_rad - s.atan2(*c)),
-            FrameMap::Frenet { path, s_offset } => path.heading_to_frenet(q[0] + s_offset, heading_rad),
+            FrameMap::Cartesian {
+                cos_sin: (c, s), ..
+            } => wrap(heading_rad - s.atan2(*c)),
+            FrameMap::Frenet { path, s_offset } => {
+                path.heading_to_frenet(q[0] + s_offset, heading_rad)
+            }
         }
     }
 }
@@ -238,11 +255,16 @@ impl SampleTransform {
     /// `k` out of range, or a stored path that no longer builds.
     pub fn frame_map(&self, k: usize) -> Result<FrameMap, PrepError> {
         match self {
-            SampleTransform::Cartesian { origin, heading_rad } => Ok(FrameMap::Cartesian {
+            SampleTransform::Cartesian {
+                origin,
+                heading_rad,
+            } => Ok(FrameMap::Cartesian {
                 origin: Point2::new(origin[0], origin[1]),
                 cos_sin: (heading_rad.cos(), heading_rad.sin()),
             }),
-            SampleTransform::Frenet { paths, s_offsets, .. } => {
+            SampleTransform::Frenet {
+                paths, s_offsets, ..
+            } => {
                 let line = paths.get(k).ok_or(PrepError::NoSuchPath {
                     index: k,
                     count: paths.len(),
@@ -266,7 +288,11 @@ impl Sample {
         let map = self.transform.frame_map(0)?;
         Ok(modes
             .iter()
-            .map(|m| m.iter().map(|q| map.to_city([f64::from(q[0]), f64::from(q[1])])).collect())
+            .map(|m| {
+                m.iter()
+                    .map(|q| map.to_city([f64::from(q[0]), f64::from(q[1])]))
+                    .collect()
+            })
             .collect())
     }
 }
@@ -275,7 +301,14 @@ impl Sample {
 /// heading, else 0.
 fn focal_heading(track: &Track, obs: usize, observed: &[Point2]) -> f64 {
     motion_heading(observed, 0.5)
-        .or_else(|| track.states.get(obs - 1).copied().flatten().and_then(|s| s.heading_rad))
+        .or_else(|| {
+            track
+                .states
+                .get(obs - 1)
+                .copied()
+                .flatten()
+                .and_then(|s| s.heading_rad)
+        })
         .unwrap_or(0.0)
 }
 
@@ -309,7 +342,10 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
     };
 
     let history = map.to_sample_many(&observed);
-    let focal_heading = if focal.states[..obs].iter().all(|s| s.is_some_and(|s| s.heading_rad.is_some())) {
+    let focal_heading = if focal.states[..obs]
+        .iter()
+        .all(|s| s.is_some_and(|s| s.heading_rad.is_some()))
+    {
         Some(
             (0..obs)
                 .map(|t| {
@@ -323,7 +359,9 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
     };
     let steps = scenario.steps();
     let future = if scenario.has_future() {
-        let pts: Option<Vec<Point2>> = (obs..obs + scenario.pred_steps).map(|t| focal.position(t)).collect();
+        let pts: Option<Vec<Point2>> = (obs..obs + scenario.pred_steps)
+            .map(|t| focal.position(t))
+            .collect();
         pts.map(|p| map.to_sample_many(&p).into_iter().map(to_f32).collect())
     } else {
         None
@@ -339,11 +377,17 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
             let closest = (0..obs)
                 .filter_map(|k| Some(t.position(k)?.distance(observed[k])))
                 .fold(f64::INFINITY, f64::min);
-            let at_last = t.position(obs - 1).map_or(f64::INFINITY, |p| p.distance(last));
+            let at_last = t
+                .position(obs - 1)
+                .map_or(f64::INFINITY, |p| p.distance(last));
             (closest <= config.neighbour_radius_m).then_some((at_last, closest, i))
         })
         .collect();
-    neighbours.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
+    neighbours.sort_by(|a, b| {
+        a.0.total_cmp(&b.0)
+            .then(a.1.total_cmp(&b.1))
+            .then(a.2.cmp(&b.2))
+    });
     neighbours.truncate(config.max_neighbours);
     let track_part = |t: &Track, range: std::ops::Range<usize>| -> (Vec<[f32; 2]>, Vec<bool>) {
         let mask: Vec<bool> = range.clone().map(|k| t.position(k).is_some()).collect();
@@ -351,7 +395,13 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
         let mut mapped = map.to_sample_many(&pts).into_iter();
         let values = mask
             .iter()
-            .map(|&m| if m { mapped.next().map_or([0.0, 0.0], to_f32) } else { [0.0, 0.0] })
+            .map(|&m| {
+                if m {
+                    mapped.next().map_or([0.0, 0.0], to_f32)
+                } else {
+                    [0.0, 0.0]
+                }
+            })
             .collect();
         (values, mask)
     };
@@ -372,7 +422,8 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
     }
 
     // Lanes near the agent, as centerline vectors.
-    let (mut lane_vectors, mut lane_of_vector, mut lane_attributes) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut lane_vectors, mut lane_of_vector, mut lane_attributes) =
+        (Vec::new(), Vec::new(), Vec::new());
     if let Some(lane_map) = &scenario.map {
         let mut near = lane_map.lanes_within(last, config.lane_radius_m);
         near.truncate(config.max_lanes);
@@ -380,7 +431,12 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
             let lane = lane_map.lane(lane_index);
             let pts = map.to_sample_many(&lane.centerline);
             for w in pts.windows(2) {
-                lane_vectors.push([w[0][0] as f32, w[0][1] as f32, w[1][0] as f32, w[1][1] as f32]);
+                lane_vectors.push([
+                    w[0][0] as f32,
+                    w[0][1] as f32,
+                    w[1][0] as f32,
+                    w[1][1] as f32,
+                ]);
                 lane_of_vector.push(li as u32);
             }
             lane_attributes.push(LaneAttributes {
@@ -427,7 +483,11 @@ fn frenet_frame(
     heading: f64,
     config: &NormalizerConfig,
 ) -> Result<(FrameMap, SampleTransform), PrepError> {
-    let step_s = if scenario.step_hz > 0.0 { 1.0 / scenario.step_hz } else { 0.1 };
+    let step_s = if scenario.step_hz > 0.0 {
+        1.0 / scenario.step_hz
+    } else {
+        0.1
+    };
     let horizon_s = scenario.pred_steps as f64 * step_s;
     let candidates = scenario
         .map

@@ -5,7 +5,9 @@ use std::sync::Arc;
 
 use frenet::Point2;
 use prep::{Frame, NormalizerConfig, SampleTransform, normalize};
-use scene::{DatasetKind, LaneMap, ObjectType, RawLane, Scenario, Track, TrackCategory, TrackState};
+use scene::{
+    DatasetKind, LaneMap, ObjectType, RawLane, Scenario, Track, TrackCategory, TrackState,
+};
 
 fn line(from: (f64, f64), to: (f64, f64), n: usize) -> Vec<Point2> {
     (0..n)
@@ -69,7 +71,11 @@ fn scenario(map: LaneMap, positions: Vec<Point2>) -> Scenario {
 fn selected_lanes(s: &Scenario) -> Vec<i64> {
     let sample = normalize(s, &NormalizerConfig::default()).expect("normalize");
     match sample.transform {
-        SampleTransform::Frenet { path_lanes, fallback, .. } => {
+        SampleTransform::Frenet {
+            path_lanes,
+            fallback,
+            ..
+        } => {
             assert!(!fallback);
             path_lanes[0].clone()
         }
@@ -85,22 +91,38 @@ fn parallel_lanes() -> LaneMap {
             let x0 = -60.0 + 60.0 * k as f64;
             let succ: Vec<i64> = if k < 2 { vec![base + k + 1] } else { vec![] };
             let pred: Vec<i64> = if k > 0 { vec![base + k - 1] } else { vec![] };
-            lanes.push(lane(base + k, line((x0, y), (x0 + 60.0, y), 31), &succ, &pred));
+            lanes.push(lane(
+                base + k,
+                line((x0, y), (x0 + 60.0, y), 31),
+                &succ,
+                &pred,
+            ));
         }
     }
     LaneMap::new("TEST", lanes).expect("map")
 }
 
 fn drive(y: f64, x0: f64, speed: f64) -> Vec<Point2> {
-    (0..50).map(|k| Point2::new(x0 + speed * 0.1 * k as f64, y)).collect()
+    (0..50)
+        .map(|k| Point2::new(x0 + speed * 0.1 * k as f64, y))
+        .collect()
 }
 
 #[test]
 fn parallel_lanes_pick_the_lane_the_agent_is_on() {
-    assert_eq!(selected_lanes(&scenario(parallel_lanes(), drive(3.3, -10.0, 10.0))), vec![20, 21, 22]);
-    assert_eq!(selected_lanes(&scenario(parallel_lanes(), drive(0.4, -10.0, 10.0))), vec![10, 11, 12]);
+    assert_eq!(
+        selected_lanes(&scenario(parallel_lanes(), drive(3.3, -10.0, 10.0))),
+        vec![20, 21, 22]
+    );
+    assert_eq!(
+        selected_lanes(&scenario(parallel_lanes(), drive(0.4, -10.0, 10.0))),
+        vec![10, 11, 12]
+    );
     // Halfway between, leaning right: still deterministic, the nearer lane.
-    assert_eq!(selected_lanes(&scenario(parallel_lanes(), drive(1.6, -10.0, 10.0))), vec![10, 11, 12]);
+    assert_eq!(
+        selected_lanes(&scenario(parallel_lanes(), drive(1.6, -10.0, 10.0))),
+        vec![10, 11, 12]
+    );
 }
 
 /// A fork: approach lane 1 (x from -60 to 0), then 2 straight east, or 3 bending
@@ -128,7 +150,10 @@ fn fork_picks_the_branch_the_agent_took() {
         .collect();
     assert_eq!(selected_lanes(&scenario(fork(), branch)), vec![1, 3]);
     // The agent continues straight past the fork.
-    assert_eq!(selected_lanes(&scenario(fork(), drive(0.1, 5.0, 8.0))), vec![1, 2]);
+    assert_eq!(
+        selected_lanes(&scenario(fork(), drive(0.1, 5.0, 8.0))),
+        vec![1, 2]
+    );
 }
 
 /// An intersection: approach 1 from the west ending at (0, 0); connectors 2 (left,
@@ -176,7 +201,13 @@ fn intersection_with_three_connectors() {
     let approach = drive(0.0, -17.2, 8.0);
     let s = scenario(intersection(), approach.clone());
     let observed: Vec<Point2> = approach[..20].to_vec();
-    let c = prep::candidate_paths(s.map.as_ref().expect("map"), &observed, 0.1, 3.0, &Default::default());
+    let c = prep::candidate_paths(
+        s.map.as_ref().expect("map"),
+        &observed,
+        0.1,
+        3.0,
+        &Default::default(),
+    );
     let ids: Vec<Vec<i64>> = c
         .paths
         .iter()
@@ -191,19 +222,30 @@ fn intersection_with_three_connectors() {
             Point2::new(12.0 * a.cos(), -12.0 + 12.0 * a.sin())
         })
         .collect();
-    assert_eq!(selected_lanes(&scenario(intersection(), turning)), vec![1, 4, 7]);
+    assert_eq!(
+        selected_lanes(&scenario(intersection(), turning)),
+        vec![1, 4, 7]
+    );
 }
 
 #[test]
 fn no_future_data_reaches_the_selector() {
     // Straight past the fork in the observed part; the future veers onto the branch.
     let mut track = drive(0.0, -30.0, 8.0);
-    let honest = normalize(&scenario(fork(), track.clone()), &NormalizerConfig::default()).expect("normalize");
+    let honest = normalize(
+        &scenario(fork(), track.clone()),
+        &NormalizerConfig::default(),
+    )
+    .expect("normalize");
     for (k, p) in track.iter_mut().enumerate().skip(20) {
         *p = Point2::new(p.x + 3.0 * k as f64, p.y + 5.0 * (k - 19) as f64);
     }
-    let perturbed = normalize(&scenario(fork(), track), &NormalizerConfig::default()).expect("normalize");
-    assert_eq!(honest.transform, perturbed.transform, "the reference paths and scores must not change");
+    let perturbed =
+        normalize(&scenario(fork(), track), &NormalizerConfig::default()).expect("normalize");
+    assert_eq!(
+        honest.transform, perturbed.transform,
+        "the reference paths and scores must not change"
+    );
     assert_eq!(honest.focal_history, perturbed.focal_history);
     assert_ne!(honest.focal_future, perturbed.focal_future);
 }
@@ -228,7 +270,11 @@ fn frenet_on_a_straight_path_is_a_rigid_transform_of_cartesian() {
         .focal_history
         .iter()
         .chain(cart.focal_future.as_ref().expect("future"))
-        .zip(fren.focal_history.iter().chain(fren.focal_future.as_ref().expect("future")));
+        .zip(
+            fren.focal_history
+                .iter()
+                .chain(fren.focal_future.as_ref().expect("future")),
+        );
     for (c, f) in pairs {
         assert!((c[0] + offset[0] - f[0]).abs() < 1e-4, "{c:?} vs {f:?}");
         assert!((c[1] + offset[1] - f[1]).abs() < 1e-4, "{c:?} vs {f:?}");
@@ -251,8 +297,17 @@ fn denormalize_inverts_normalize_in_both_frames() {
         .collect();
     for frame in [Frame::Cartesian, Frame::Frenet] {
         let s = scenario(fork(), curve.clone());
-        let sample = normalize(&s, &NormalizerConfig { frame, ..Default::default() }).expect("normalize");
-        let back = sample.denormalize(&[sample.focal_future.clone().expect("future")]).expect("back");
+        let sample = normalize(
+            &s,
+            &NormalizerConfig {
+                frame,
+                ..Default::default()
+            },
+        )
+        .expect("normalize");
+        let back = sample
+            .denormalize(&[sample.focal_future.clone().expect("future")])
+            .expect("back");
         for (p, q) in back[0].iter().zip(&curve[20..]) {
             assert!(p.distance(*q) < 1e-4, "{frame:?}: {p:?} vs {q:?}");
         }
@@ -264,8 +319,14 @@ fn no_map_falls_back_to_a_straight_path_along_the_heading() {
     let mut s = scenario(parallel_lanes(), drive(0.5, 0.0, 10.0));
     s.map = None;
     let sample = normalize(&s, &NormalizerConfig::default()).expect("normalize");
-    assert!(matches!(sample.transform, SampleTransform::Frenet { fallback: true, .. }));
+    assert!(matches!(
+        sample.transform,
+        SampleTransform::Frenet { fallback: true, .. }
+    ));
     let f = sample.focal_future.expect("future");
-    assert!(f.iter().all(|p| p[1].abs() < 1e-4), "d = 0 along the heading");
+    assert!(
+        f.iter().all(|p| p[1].abs() < 1e-4),
+        "d = 0 along the heading"
+    );
     assert!((f[29][0] - 10.0 * 0.1 * 49.0).abs() < 1e-3, "{:?}", f[29]);
 }

@@ -1,0 +1,135 @@
+//! Normalize → denormalize on the real Argoverse 2 and CommonRoad samples: the
+//! ground-truth future comes back within 1e-4 m on average (the paper's claim);
+//! and the cache writes, reads back and resumes.
+
+use std::path::PathBuf;
+
+use prep::cache::{Cache, config_key, preprocess};
+use prep::{Frame, NormalizerConfig, SampleTransform, normalize};
+use scene::DatasetKind;
+use scene::dataset::{self, ReadOptions};
+
+fn data_dir(sub: &str) -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(sub);
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        eprintln!("SKIP: {} not found", dir.display());
+        None
+    }
+}
+
+fn scenarios(sub: &str, kind: DatasetKind) -> Vec<scene::Scenario> {
+    let Some(dir) = data_dir(sub) else {
+        return Vec::new();
+    };
+    let files = dataset::list_files(&dir, kind).expect("list");
+    files
+        .iter()
+        .flat_map(|f| dataset::read_file(f, kind, &ReadOptions::default()).expect("read"))
+        .collect()
+}
+
+#[test]
+fn round_trip_of_the_future_on_real_scenes() {
+    for (sub, kind) in [
+        ("argoverse2", DatasetKind::Av2),
+        ("commonroad", DatasetKind::CommonRoad),
+    ] {
+        let all = scenarios(sub, kind);
+        for frame in [Frame::Frenet, Frame::Cartesian] {
+            let config = NormalizerConfig {
+                frame,
+                ..Default::default()
+            };
+            let (mut sum, mut max, mut n, mut fallbacks) = (0.0, 0.0_f64, 0usize, 0usize);
+            for s in all.iter().filter(|s| s.has_future()) {
+                let sample = normalize(s, &config).expect("normalize");
+                if matches!(
+                    sample.transform,
+                    SampleTransform::Frenet { fallback: true, .. }
+                ) {
+                    fallbacks += 1;
+                }
+                let future = sample.focal_future.clone().expect("future");
+                let back = sample.denormalize(&[future]).expect("denormalize");
+                for (k, p) in back[0].iter().enumerate() {
+                    let truth = s
+                        .focal_track()
+                        .position(s.obs_steps + k)
+                        .expect("future position");
+                    let e = p.distance(truth);
+                    sum += e;
+                    max = max.max(e);
+                    n += 1;
+                }
+            }
+            if n == 0 {
+                continue;
+            }
+            let mean = sum / n as f64;
+            eprintln!(
+                "{sub} {frame:?}: {n} future points, round trip mean {mean:.3e} m, max {max:.3e} m, {fallbacks} fallbacks"
+            );
+            assert!(mean < 1e-4, "{sub} {frame:?}: mean {mean}");
+            assert!(max < 1e-3, "{sub} {frame:?}: max {max}");
+            if frame == Frame::Frenet {
+                assert_eq!(
+                    fallbacks, 0,
+                    "{sub}: every real scene has lanes near the agent"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn cache_writes_reads_and_resumes() {
+    let Some(dir) = data_dir("argoverse2") else {
+        return;
+    };
+    let files = dataset::list_files(&dir, DatasetKind::Av2).expect("list");
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let config = NormalizerConfig::default();
+    let cache = Cache::open(tmp.path(), &config).expect("open");
+    assert!(cache.dir().ends_with(config_key(&config)));
+    let first = preprocess(
+        &files,
+        DatasetKind::Av2,
+        &ReadOptions::default(),
+        &config,
+        &cache,
+        false,
+    );
+    assert_eq!((first.written, first.files_skipped), (3, 0));
+    assert!(first.failures.is_empty(), "{:?}", first.failures);
+    let again = preprocess(
+        &files,
+        DatasetKind::Av2,
+        &ReadOptions::default(),
+        &config,
+        &cache,
+        false,
+    );
+    assert_eq!(
+        (again.written, again.files_skipped),
+        (0, 3),
+        "finished files are skipped"
+    );
+    let s = dataset::read_file(&files[0], DatasetKind::Av2, &ReadOptions::default()).expect("read");
+    let stored = cache.read(&s[0].id).expect("read back");
+    assert_eq!(stored, normalize(&s[0], &config).expect("normalize"));
+    // A different config gets its own folder.
+    let other = NormalizerConfig {
+        frame: Frame::Cartesian,
+        ..Default::default()
+    };
+    assert_ne!(config_key(&other), config_key(&config));
+    let other_cache = Cache::open(tmp.path(), &other).expect("open");
+    assert!(
+        other_cache.read(&s[0].id).is_err(),
+        "no stale sample from another config"
+    );
+}
