@@ -7,6 +7,7 @@ mod frenet_cmd;
 mod io;
 mod prep_cmd;
 mod scan;
+mod synth_cmd;
 
 use std::process::ExitCode;
 
@@ -40,6 +41,10 @@ enum Command {
     /// Draw the candidate reference paths, the selected one and the projections of
     /// the observed trajectory (the paper's Fig. 3) into a PNG.
     PlotSelection(prep_cmd::PlotSelectionArgs),
+    /// Generate the built-in synthetic benchmark in the Argoverse 1 format.
+    Synth(synth_cmd::SynthArgs),
+    /// Motion statistics (speed, acceleration, heading rate) of focal tracks, per folder.
+    MotionStats(synth_cmd::MotionStatsArgs),
 }
 
 fn main() -> ExitCode {
@@ -58,6 +63,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Frenet(args) => frenet_cmd::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Scan(args) => scan::run(&args),
         Command::Preprocess(args) => prep_cmd::run_preprocess(&args),
+        Command::Synth(args) => synth_cmd::run_synth(&args).map(|()| ExitCode::SUCCESS),
+        Command::MotionStats(args) => synth_cmd::run_motion_stats(&args).map(|()| ExitCode::SUCCESS),
         Command::PlotSelection(args) => {
             prep_cmd::run_plot_selection(&args).map(|()| ExitCode::SUCCESS)
         }

@@ -1,0 +1,105 @@
+//! `frenetshift synth` and `frenetshift motion-stats`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use scene::dataset::{self, ReadOptions};
+use synth::{Family, SynthConfig};
+
+use crate::scan::FormatArg;
+
+/// Arguments of `frenetshift synth`.
+#[derive(Debug, Args)]
+pub struct SynthArgs {
+    /// Output folder: `data/*.csv`, `map_files/*.xml`, `synth.json`.
+    #[arg(long)]
+    out: PathBuf,
+    /// Number of scenarios.
+    #[arg(long, default_value_t = 1000)]
+    scenarios: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Comma-separated families (default: all): straight, gentle-curve, sharp-curve,
+    /// s-bend, roundabout, four-way, t-junction, on-ramp, hairpin.
+    #[arg(long, value_delimiter = ',')]
+    families: Option<Vec<String>>,
+}
+
+/// Runs `synth`.
+pub fn run_synth(args: &SynthArgs) -> Result<()> {
+    let families = match &args.families {
+        None => Family::ALL.to_vec(),
+        Some(list) => list
+            .iter()
+            .map(|f| f.trim().parse::<Family>().map_err(anyhow::Error::msg))
+            .collect::<Result<_>>()?,
+    };
+    anyhow::ensure!(args.scenarios > 0, "--scenarios must be at least 1");
+    let config = SynthConfig {
+        scenarios: args.scenarios,
+        seed: args.seed,
+        families,
+        ..SynthConfig::default()
+    };
+    let start = Instant::now();
+    let report = synth::write_dataset(&args.out, &config, true).with_context(|| format!("writing {}", args.out.display()))?;
+    let secs = start.elapsed().as_secs_f64();
+    println!(
+        "{}: {} scenarios from {} networks in {:.2} s ({:.0} scenarios/s)",
+        args.out.display(),
+        report.scenarios,
+        report.networks,
+        secs,
+        report.scenarios as f64 / secs
+    );
+    for (name, c) in &report.families {
+        println!("  {name:<13} {:>4} networks {:>6} scenarios", c.networks, c.scenarios);
+    }
+    Ok(())
+}
+
+/// Arguments of `frenetshift motion-stats`.
+#[derive(Debug, Args)]
+pub struct MotionStatsArgs {
+    /// Dataset folders to compare, side by side.
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// Dataset format.
+    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
+    format: FormatArg,
+}
+
+/// Runs `motion-stats`: medians and 95th percentiles of the focal tracks' motion.
+pub fn run_motion_stats(args: &MotionStatsArgs) -> Result<()> {
+    println!("| data | scenarios | speed m/s median | p95 | accel m/s² median | p95 | heading rate °/s median | p95 |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for dir in &args.dirs {
+        let kind = match args.format {
+            FormatArg::Av1 => scene::DatasetKind::Av1,
+            FormatArg::Av2 => scene::DatasetKind::Av2,
+            FormatArg::Commonroad => scene::DatasetKind::CommonRoad,
+            FormatArg::Auto => dataset::detect(dir)?,
+        };
+        let files = dataset::list_files(dir, kind)?;
+        let mut scenarios = Vec::new();
+        for f in &files {
+            scenarios.extend(dataset::read_file(f, kind, &ReadOptions::default())?);
+        }
+        let m = synth::stats::motion_stats(&scenarios);
+        println!(
+            "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} |",
+            dir.display(),
+            scenarios.len(),
+            m.speed_mps.median,
+            m.speed_mps.p95,
+            m.accel_mps2.median,
+            m.accel_mps2.p95,
+            m.heading_rate_dps.median,
+            m.heading_rate_dps.p95
+        );
+    }
+    Ok(())
+}
