@@ -64,7 +64,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Scan(args) => scan::run(&args),
         Command::Preprocess(args) => prep_cmd::run_preprocess(&args),
         Command::Synth(args) => synth_cmd::run_synth(&args).map(|()| ExitCode::SUCCESS),
-        Command::MotionStats(args) => synth_cmd::run_motion_stats(&args).map(|()| ExitCode::SUCCESS),
+        Command::MotionStats(args) => {
+            synth_cmd::run_motion_stats(&args).map(|()| ExitCode::SUCCESS)
+        }
         Command::PlotSelection(args) => {
             prep_cmd::run_plot_selection(&args).map(|()| ExitCode::SUCCESS)
         }

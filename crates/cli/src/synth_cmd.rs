@@ -45,7 +45,8 @@ pub fn run_synth(args: &SynthArgs) -> Result<()> {
         ..SynthConfig::default()
     };
     let start = Instant::now();
-    let report = synth::write_dataset(&args.out, &config, true).with_context(|| format!("writing {}", args.out.display()))?;
+    let report = synth::write_dataset(&args.out, &config, true)
+        .with_context(|| format!("writing {}", args.out.display()))?;
     let secs = start.elapsed().as_secs_f64();
     println!(
         "{}: {} scenarios from {} networks in {:.2} s ({:.0} scenarios/s)",
@@ -56,7 +57,10 @@ pub fn run_synth(args: &SynthArgs) -> Result<()> {
         report.scenarios as f64 / secs
     );
     for (name, c) in &report.families {
-        println!("  {name:<13} {:>4} networks {:>6} scenarios", c.networks, c.scenarios);
+        println!(
+            "  {name:<13} {:>4} networks {:>6} scenarios",
+            c.networks, c.scenarios
+        );
     }
     Ok(())
 }
@@ -74,7 +78,9 @@ pub struct MotionStatsArgs {
 
 /// Runs `motion-stats`: medians and 95th percentiles of the focal tracks' motion.
 pub fn run_motion_stats(args: &MotionStatsArgs) -> Result<()> {
-    println!("| data | scenarios | speed m/s median | p95 | accel m/s² median | p95 | heading rate °/s median | p95 |");
+    println!(
+        "| data | scenarios | speed m/s median | p95 | accel m/s² median | p95 | heading rate °/s median | p95 |"
+    );
     println!("|---|---|---|---|---|---|---|---|");
     for dir in &args.dirs {
         let kind = match args.format {

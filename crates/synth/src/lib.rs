@@ -115,7 +115,12 @@ impl std::str::FromStr for Family {
         Family::ALL
             .into_iter()
             .find(|f| f.name() == s)
-            .ok_or_else(|| format!("unknown family '{s}' (one of: {})", Family::ALL.map(Family::name).join(", ")))
+            .ok_or_else(|| {
+                format!(
+                    "unknown family '{s}' (one of: {})",
+                    Family::ALL.map(Family::name).join(", ")
+                )
+            })
     }
 }
 
@@ -233,18 +238,38 @@ pub fn map_xml(net: &Network) -> String {
     let tf = |b: bool| if b { "True" } else { "False" };
     for (i, lane) in net.lanes.iter().enumerate() {
         let _ = writeln!(ways, "<way lane_id=\"{}\">", id(i));
-        let _ = writeln!(ways, "    <tag k=\"has_traffic_control\" v=\"{}\" />", tf(lane.traffic_control));
+        let _ = writeln!(
+            ways,
+            "    <tag k=\"has_traffic_control\" v=\"{}\" />",
+            tf(lane.traffic_control)
+        );
         let turn = match lane.turn {
             TurnDirection::None => "NONE",
             TurnDirection::Left => "LEFT",
             TurnDirection::Right => "RIGHT",
         };
         let _ = writeln!(ways, "    <tag k=\"turn_direction\" v=\"{turn}\" />");
-        let _ = writeln!(ways, "    <tag k=\"is_intersection\" v=\"{}\" />", tf(lane.is_intersection));
-        let _ = writeln!(ways, "    <tag k=\"l_neighbor_id\" v=\"{}\" />", opt(lane.left));
-        let _ = writeln!(ways, "    <tag k=\"r_neighbor_id\" v=\"{}\" />", opt(lane.right));
+        let _ = writeln!(
+            ways,
+            "    <tag k=\"is_intersection\" v=\"{}\" />",
+            tf(lane.is_intersection)
+        );
+        let _ = writeln!(
+            ways,
+            "    <tag k=\"l_neighbor_id\" v=\"{}\" />",
+            opt(lane.left)
+        );
+        let _ = writeln!(
+            ways,
+            "    <tag k=\"r_neighbor_id\" v=\"{}\" />",
+            opt(lane.right)
+        );
         for p in &lane.points {
-            let _ = writeln!(s, "<node id=\"{node}\" x=\"{:.4}\" y=\"{:.4}\" />", p.x, p.y);
+            let _ = writeln!(
+                s,
+                "<node id=\"{node}\" x=\"{:.4}\" y=\"{:.4}\" />",
+                p.x, p.y
+            );
             let _ = writeln!(ways, "    <nd ref=\"{node}\" />");
             node += 1;
         }
@@ -309,7 +334,11 @@ pub fn network(index: usize, config: &SynthConfig) -> NetworkOutput {
         let mut order = vec![(av, "AV"), (agent, "AGENT")];
         order.extend(
             (0..rec.tracks.len())
-                .filter(|&v| v != av && v != agent && rec.tracks[v][range.clone()].iter().any(Option::is_some))
+                .filter(|&v| {
+                    v != av
+                        && v != agent
+                        && rec.tracks[v][range.clone()].iter().any(Option::is_some)
+                })
                 .map(|v| (v, "OTHERS")),
         );
         let mut csv = String::with_capacity(60_000);
@@ -354,9 +383,15 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
 ///
 /// # Errors
 /// A file cannot be written, or the configuration yields no scenarios.
-pub fn write_dataset(out: &Path, config: &SynthConfig, progress: bool) -> Result<SynthReport, SynthError> {
+pub fn write_dataset(
+    out: &Path,
+    config: &SynthConfig,
+    progress: bool,
+) -> Result<SynthReport, SynthError> {
     if config.families.is_empty() || config.scenarios_per_network == 0 {
-        return Err(SynthError::Config("need at least one family and one scenario per network".into()));
+        return Err(SynthError::Config(
+            "need at least one family and one scenario per network".into(),
+        ));
     }
     let (data, maps) = (out.join("data"), out.join("map_files"));
     for d in [&data, &maps] {
@@ -370,7 +405,9 @@ pub fn write_dataset(out: &Path, config: &SynthConfig, progress: bool) -> Result
     } else {
         ProgressBar::hidden()
     };
-    if let Ok(style) = ProgressStyle::with_template("synth [{bar:40}] {pos}/{len} scenarios ({per_sec}, eta {eta})") {
+    if let Ok(style) = ProgressStyle::with_template(
+        "synth [{bar:40}] {pos}/{len} scenarios ({per_sec}, eta {eta})",
+    ) {
         bar.set_style(style.progress_chars("=> "));
     }
     let mut report = SynthReport {
@@ -379,7 +416,11 @@ pub fn write_dataset(out: &Path, config: &SynthConfig, progress: bool) -> Result
         seed: config.seed,
         scenarios: 0,
         networks: 0,
-        families: config.families.iter().map(|f| (f.name(), FamilyCount::default())).collect(),
+        families: config
+            .families
+            .iter()
+            .map(|f| (f.name(), FamilyCount::default()))
+            .collect(),
         steps: SCENARIO_STEPS,
         obs_steps: scene::av1::OBS_STEPS,
         step_s: STEP_S,
@@ -394,7 +435,10 @@ pub fn write_dataset(out: &Path, config: &SynthConfig, progress: bool) -> Result
                 report.scenarios
             )));
         }
-        let batch: Vec<NetworkOutput> = (next..next + BATCH).into_par_iter().map(|k| network(k, config)).collect();
+        let batch: Vec<NetworkOutput> = (next..next + BATCH)
+            .into_par_iter()
+            .map(|k| network(k, config))
+            .collect();
         next += BATCH;
         for net in batch {
             if report.scenarios >= config.scenarios || net.scenarios.is_empty() {
@@ -408,7 +452,10 @@ pub fn write_dataset(out: &Path, config: &SynthConfig, progress: bool) -> Result
                 if report.scenarios >= config.scenarios {
                     break;
                 }
-                write_atomic(&data.join(format!("{}.csv", report.scenarios)), csv.as_bytes())?;
+                write_atomic(
+                    &data.join(format!("{}.csv", report.scenarios)),
+                    csv.as_bytes(),
+                )?;
                 report.scenarios += 1;
                 count.scenarios += 1;
                 bar.inc(1);

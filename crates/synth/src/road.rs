@@ -77,7 +77,11 @@ pub(crate) fn trace(start: Point2, heading: f64, pieces: &[Piece]) -> Vec<Point2
             let dh = curvature * ds;
             let mid = h + dh / 2.0;
             // Exact chord of a circular (or straight) step.
-            let chord = if dh.abs() > 1e-12 { 2.0 * (dh / 2.0).sin() / curvature } else { ds };
+            let chord = if dh.abs() > 1e-12 {
+                2.0 * (dh / 2.0).sin() / curvature
+            } else {
+                ds
+            };
             p = Point2::new(p.x + chord * mid.cos(), p.y + chord * mid.sin());
             h += dh;
             pts.push(p);
@@ -109,8 +113,20 @@ pub(crate) fn offset(points: &[Point2], d: f64) -> Vec<Point2> {
 /// A cubic Bézier from `p0` leaving along `h0` to `p3` arriving along `h3` (radians).
 pub(crate) fn bezier(p0: Point2, h0: f64, p3: Point2, h3: f64) -> Vec<Point2> {
     let l = p0.distance(p3) / 3.0;
-    let p1 = Point2::new(p0.x + l * h0.cos(), p0.y + l * h0.sin());
-    let p2 = Point2::new(p3.x - l * h3.cos(), p3.y - l * h3.sin());
+    bezier_with(p0, h0, l, p3, h3, l)
+}
+
+/// A cubic Bézier with explicit control-arm lengths at the start (`l0`) and end (`l3`).
+pub(crate) fn bezier_with(
+    p0: Point2,
+    h0: f64,
+    l0: f64,
+    p3: Point2,
+    h3: f64,
+    l3: f64,
+) -> Vec<Point2> {
+    let p1 = Point2::new(p0.x + l0 * h0.cos(), p0.y + l0 * h0.sin());
+    let p2 = Point2::new(p3.x - l3 * h3.cos(), p3.y - l3 * h3.sin());
     let dense: Vec<Point2> = (0..=200)
         .map(|k| {
             let t = k as f64 / 200.0;
@@ -189,7 +205,15 @@ struct Road {
 /// Adds a two-way road along `axis` (dense points): `n_fwd` lanes driving along it
 /// on its right, `n_bwd` against it on its left. Segments of parallel lanes share
 /// their cut points, so neighbours line up.
-fn road(b: &mut Builder, axis: &[Point2], n_fwd: usize, n_bwd: usize, width: f64, rng: &mut SplitMix64, feature_curvature: f64) -> Road {
+fn road(
+    b: &mut Builder,
+    axis: &[Point2],
+    n_fwd: usize,
+    n_bwd: usize,
+    width: f64,
+    rng: &mut SplitMix64,
+    feature_curvature: f64,
+) -> Road {
     let axis = resample(axis, 0.5);
     // Cut points along the axis (indices into the dense axis).
     let mut cuts = vec![0usize];
@@ -209,7 +233,10 @@ fn road(b: &mut Builder, axis: &[Point2], n_fwd: usize, n_bwd: usize, width: f64
             .map(|k| {
                 let d = sign * (k as f64 + 0.5) * width;
                 let line = offset(&axis, d);
-                let mut pieces: Vec<Vec<Point2>> = cuts.windows(2).map(|c| line[c[0]..=c[1]].to_vec()).collect();
+                let mut pieces: Vec<Vec<Point2>> = cuts
+                    .windows(2)
+                    .map(|c| line[c[0]..=c[1]].to_vec())
+                    .collect();
                 if reverse {
                     pieces.reverse();
                     for p in &mut pieces {
@@ -250,7 +277,27 @@ fn rotate(p: Point2, c: (f64, f64)) -> Point2 {
 /// Adds a connector from the end of lane `from` to the start of lane `to`.
 fn connect(b: &mut Builder, from: usize, to: usize, turn: TurnDirection) -> usize {
     let (a, c) = (&b.lanes[from].points, &b.lanes[to].points);
-    let line = bezier(a[a.len() - 1], heading_at_end(a), c[0], heading_at_start(c));
+    let l = a[a.len() - 1].distance(c[0]) / 3.0;
+    connect_with(b, from, to, turn, (l, l))
+}
+
+/// Like [`connect`], with explicit Bézier control-arm lengths (start, end), metres.
+fn connect_with(
+    b: &mut Builder,
+    from: usize,
+    to: usize,
+    turn: TurnDirection,
+    arms: (f64, f64),
+) -> usize {
+    let (a, c) = (&b.lanes[from].points, &b.lanes[to].points);
+    let line = bezier_with(
+        a[a.len() - 1],
+        heading_at_end(a),
+        arms.0,
+        c[0],
+        heading_at_start(c),
+        arms.1,
+    );
     let id = b.add(line, true);
     b.lanes[id].is_intersection = true;
     b.lanes[id].turn = turn;
@@ -273,12 +320,28 @@ fn classify(h_in: f64, h_out: f64) -> TurnDirection {
 
 /// Arms of a junction at `angles` (radians), starting `r0` from the centre: each a
 /// two-way road leaving the centre (forward = outgoing).
-fn arms(b: &mut Builder, angles: &[f64], r0: f64, len: f64, lanes: usize, width: f64, rng: &mut SplitMix64) -> Vec<Road> {
+fn arms(
+    b: &mut Builder,
+    angles: &[f64],
+    r0: f64,
+    len: f64,
+    lanes: usize,
+    width: f64,
+    rng: &mut SplitMix64,
+) -> Vec<Road> {
     angles
         .iter()
         .map(|&a| {
             let start = Point2::new(r0 * a.cos(), r0 * a.sin());
-            road(b, &trace(start, a, &[Piece::Straight(len)]), lanes, lanes, width, rng, f64::INFINITY)
+            road(
+                b,
+                &trace(start, a, &[Piece::Straight(len)]),
+                lanes,
+                lanes,
+                width,
+                rng,
+                f64::INFINITY,
+            )
         })
         .collect()
 }
@@ -290,7 +353,10 @@ fn mark_conflicts(b: &mut Builder, connectors: &[usize]) {
         for &c in &connectors[i + 1..] {
             let (la, lc) = (&b.lanes[a], &b.lanes[c]);
             let shared = la.successors.iter().any(|s| lc.successors.contains(s));
-            let near = la.points.iter().any(|p| lc.points.iter().any(|q| p.distance(*q) < 4.0));
+            let near = la
+                .points
+                .iter()
+                .any(|p| lc.points.iter().any(|q| p.distance(*q) < 4.0));
             if shared || near {
                 b.lanes[a].conflicts.push(c);
                 b.lanes[c].conflicts.push(a);
@@ -310,7 +376,15 @@ pub fn generate(family: Family, rng: &mut SplitMix64) -> Network {
     match family {
         Family::Straight => {
             let n = rng.range(1, 4);
-            road(&mut b, &trace(o, 0.0, &[Piece::Straight(rng.uniform(180.0, 260.0))]), n, n, width, rng, f64::INFINITY);
+            road(
+                &mut b,
+                &trace(o, 0.0, &[Piece::Straight(rng.uniform(180.0, 260.0))]),
+                n,
+                n,
+                width,
+                rng,
+                f64::INFINITY,
+            );
             // A straight road is its own feature: any lane will do.
             for lane in &mut b.lanes {
                 lane.feature = true;
@@ -320,13 +394,29 @@ pub fn generate(family: Family, rng: &mut SplitMix64) -> Network {
             let r = rng.uniform(150.0, 600.0);
             let arc = rng.uniform(120.0, 220.0);
             let n = rng.range(1, 3);
-            let axis = trace(o, 0.0, &[Piece::Straight(50.0), Piece::Arc(r, sign * arc / r), Piece::Straight(50.0)]);
+            let axis = trace(
+                o,
+                0.0,
+                &[
+                    Piece::Straight(50.0),
+                    Piece::Arc(r, sign * arc / r),
+                    Piece::Straight(50.0),
+                ],
+            );
             road(&mut b, &axis, n, n, width, rng, 1.0 / 1000.0);
         }
         Family::SharpCurve => {
             let r = rng.uniform(20.0, 80.0);
             let n = rng.range(1, 2);
-            let axis = trace(o, 0.0, &[Piece::Straight(70.0), Piece::Arc(r, sign * deg(rng.uniform(60.0, 120.0))), Piece::Straight(70.0)]);
+            let axis = trace(
+                o,
+                0.0,
+                &[
+                    Piece::Straight(70.0),
+                    Piece::Arc(r, sign * deg(rng.uniform(60.0, 120.0))),
+                    Piece::Straight(70.0),
+                ],
+            );
             road(&mut b, &axis, n, n, width, rng, 1.0 / 200.0);
         }
         Family::SBend => {
@@ -336,13 +426,27 @@ pub fn generate(family: Family, rng: &mut SplitMix64) -> Network {
             let axis = trace(
                 o,
                 0.0,
-                &[Piece::Straight(50.0), Piece::Arc(r, sign * t), Piece::Straight(rng.uniform(0.0, 20.0)), Piece::Arc(r, -sign * t), Piece::Straight(50.0)],
+                &[
+                    Piece::Straight(50.0),
+                    Piece::Arc(r, sign * t),
+                    Piece::Straight(rng.uniform(0.0, 20.0)),
+                    Piece::Arc(r, -sign * t),
+                    Piece::Straight(50.0),
+                ],
             );
             road(&mut b, &axis, n, n, width, rng, 1.0 / 300.0);
         }
         Family::Hairpin => {
             let r = rng.uniform(8.0, 15.0);
-            let axis = trace(o, 0.0, &[Piece::Straight(80.0), Piece::Arc(r, sign * std::f64::consts::PI), Piece::Straight(80.0)]);
+            let axis = trace(
+                o,
+                0.0,
+                &[
+                    Piece::Straight(80.0),
+                    Piece::Arc(r, sign * std::f64::consts::PI),
+                    Piece::Straight(80.0),
+                ],
+            );
             road(&mut b, &axis, 1, 1, width.min(0.45 * r), rng, 1.0 / 50.0);
         }
         Family::FourWay | Family::TJunction => {
@@ -354,7 +458,15 @@ pub fn generate(family: Family, rng: &mut SplitMix64) -> Network {
                 .collect();
             let lanes = rng.range(1, 2);
             let r0 = 8.0 + lanes as f64 * width;
-            let roads = arms(&mut b, &angles, r0, rng.uniform(70.0, 110.0), lanes, width, rng);
+            let roads = arms(
+                &mut b,
+                &angles,
+                r0,
+                rng.uniform(70.0, 110.0),
+                lanes,
+                width,
+                rng,
+            );
             let mut connectors = Vec::new();
             for (ia, a) in roads.iter().enumerate() {
                 for (ib, c) in roads.iter().enumerate() {
@@ -386,6 +498,10 @@ pub fn generate(family: Family, rng: &mut SplitMix64) -> Network {
             let r0 = r + 12.0;
             let roads = arms(&mut b, &angles, r0, rng.uniform(70.0, 100.0), 1, width, rng);
             let beta = (10.0 / r).min(0.35 * std::f64::consts::TAU / k as f64 / 2.0);
+            // Ring-side control arm short enough that an arm's entry and exit
+            // connectors stay on their own side of the arm axis.
+            let ring_arm = 0.45 * r * beta.sin();
+            let arm_len = 0.4 * (r0 - r);
             // Ring split angles: exit at φ − β, entry at φ + β; circulation counter-clockwise.
             let mut splits: Vec<(f64, usize, bool)> = Vec::new();
             for (i, &a) in angles.iter().enumerate() {
@@ -401,7 +517,14 @@ pub fn generate(family: Family, rng: &mut SplitMix64) -> Network {
                         a1 += std::f64::consts::TAU;
                     }
                     let start = Point2::new(r * a0.cos(), r * a0.sin());
-                    let line = resample(&trace(start, a0 + std::f64::consts::FRAC_PI_2, &[Piece::Arc(r, a1 - a0)]), POINT_SPACING_M);
+                    let line = resample(
+                        &trace(
+                            start,
+                            a0 + std::f64::consts::FRAC_PI_2,
+                            &[Piece::Arc(r, a1 - a0)],
+                        ),
+                        POINT_SPACING_M,
+                    );
                     let id = b.add(line, true);
                     b.lanes[id].is_intersection = true;
                     id
@@ -414,13 +537,25 @@ pub fn generate(family: Family, rng: &mut SplitMix64) -> Network {
                 if entry {
                     // Entry connector into the ring segment that starts here.
                     let from = *roads[arm].backward[0].last().unwrap_or(&0);
-                    let c = connect(&mut b, from, ring[j], TurnDirection::None);
+                    let c = connect_with(
+                        &mut b,
+                        from,
+                        ring[j],
+                        TurnDirection::None,
+                        (arm_len, ring_arm),
+                    );
                     b.lanes[c].minor = true;
                     b.lanes[c].traffic_control = false;
                 } else {
                     // Exit connector from the ring segment that ends here.
                     let before = ring[(j + ring.len() - 1) % ring.len()];
-                    let c = connect(&mut b, before, roads[arm].forward[0][0], TurnDirection::Right);
+                    let c = connect_with(
+                        &mut b,
+                        before,
+                        roads[arm].forward[0][0],
+                        TurnDirection::Right,
+                        (ring_arm, arm_len),
+                    );
                     b.lanes[c].traffic_control = false;
                 }
             }
@@ -428,16 +563,34 @@ pub fn generate(family: Family, rng: &mut SplitMix64) -> Network {
         Family::OnRamp => {
             let n = 2;
             let len = rng.uniform(220.0, 280.0);
-            let main = road(&mut b, &trace(o, 0.0, &[Piece::Straight(len)]), n, n, width, rng, f64::INFINITY);
+            let main = road(
+                &mut b,
+                &trace(o, 0.0, &[Piece::Straight(len)]),
+                n,
+                n,
+                width,
+                rng,
+                f64::INFINITY,
+            );
             // Join the rightmost forward lane at the start of a segment near the middle.
             let right = &main.forward[n - 1];
             let join = right[right.len() / 2];
             let target = b.lanes[join].points[0];
-            let start = Point2::new(target.x - rng.uniform(70.0, 100.0), target.y - rng.uniform(20.0, 35.0));
+            let start = Point2::new(
+                target.x - rng.uniform(70.0, 100.0),
+                target.y - rng.uniform(20.0, 35.0),
+            );
             let approach_len = 50.0;
             let h = deg(rng.uniform(12.0, 25.0));
             let approach = resample(
-                &trace(Point2::new(start.x - approach_len * h.cos(), start.y - approach_len * h.sin()), h, &[Piece::Straight(approach_len)]),
+                &trace(
+                    Point2::new(
+                        start.x - approach_len * h.cos(),
+                        start.y - approach_len * h.sin(),
+                    ),
+                    h,
+                    &[Piece::Straight(approach_len)],
+                ),
                 POINT_SPACING_M,
             );
             let a = b.add(approach, false);

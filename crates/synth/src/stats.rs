@@ -35,7 +35,13 @@ pub struct MotionStats {
 fn summary(mut v: Vec<f64>) -> Summary {
     v.retain(|x| x.is_finite());
     v.sort_by(f64::total_cmp);
-    let q = |p: f64| if v.is_empty() { 0.0 } else { v[((v.len() - 1) as f64 * p).round() as usize] };
+    let q = |p: f64| {
+        if v.is_empty() {
+            0.0
+        } else {
+            v[((v.len() - 1) as f64 * p).round() as usize]
+        }
+    };
     Summary {
         median: q(0.5),
         p95: q(0.95),
@@ -75,7 +81,11 @@ pub fn motion_stats<'a>(scenarios: impl IntoIterator<Item = &'a Scenario>) -> Mo
                 if dt > 0.0 {
                     accels.push(((v2 - v) / dt).abs());
                     if let (Some(h), Some(h2)) = (h, h2) {
-                        rates.push(((h2 - h).sin().atan2((h2 - h).cos()) / dt).abs().to_degrees());
+                        rates.push(
+                            ((h2 - h).sin().atan2((h2 - h).cos()) / dt)
+                                .abs()
+                                .to_degrees(),
+                        );
                     }
                 }
             }

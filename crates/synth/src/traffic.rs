@@ -24,6 +24,8 @@ const IDM_HEADWAY_S: f64 = 1.2;
 const MAX_BRAKE_MPS2: f64 = 7.0;
 const LOOKAHEAD_M: f64 = 120.0;
 const LANE_CHANGE_S: f64 = 4.0;
+/// Rate at which a vehicle considers a lane change, per second.
+const LANE_CHANGE_RATE_PER_S: f64 = 0.2;
 
 /// Lane geometry precomputed for the simulation.
 struct LaneGeom {
@@ -44,7 +46,8 @@ fn geom(points: &[Point2]) -> LaneGeom {
         .map(|w| {
             let h1 = (w[1].y - w[0].y).atan2(w[1].x - w[0].x);
             let h2 = (w[2].y - w[1].y).atan2(w[2].x - w[1].x);
-            (h2 - h1).sin().atan2((h2 - h1).cos()).abs() / (0.5 * (w[0].distance(w[1]) + w[1].distance(w[2]))).max(1e-9)
+            (h2 - h1).sin().atan2((h2 - h1).cos()).abs()
+                / (0.5 * (w[0].distance(w[1]) + w[1].distance(w[2]))).max(1e-9)
         })
         .fold(0.0, f64::max);
     LaneGeom {
@@ -61,7 +64,10 @@ fn at(points: &[Point2], g: &LaneGeom, s: f64) -> (Point2, f64) {
     let (a, b) = (points[i - 1], points[i]);
     let seg = (g.s[i] - g.s[i - 1]).max(1e-12);
     let t = ((s - g.s[i - 1]) / seg).clamp(0.0, 1.0);
-    (Point2::new(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y)), (b.y - a.y).atan2(b.x - a.x))
+    (
+        Point2::new(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y)),
+        (b.y - a.y).atan2(b.x - a.x),
+    )
 }
 
 /// One simulated vehicle's recorded pose at a step.
@@ -109,21 +115,61 @@ fn random_route(net: &Network, start: usize, rng: &mut SplitMix64) -> Vec<usize>
     let mut cur = start;
     while route.len() < 80 {
         // Never revisit a lane: a roundabout is left within one revolution.
-        let options: Vec<usize> = net.lanes[cur].successors.iter().copied().filter(|s| !route.contains(s)).collect();
+        let options: Vec<usize> = net.lanes[cur]
+            .successors
+            .iter()
+            .copied()
+            .filter(|s| !route.contains(s))
+            .collect();
         if options.is_empty() {
             break;
         }
         cur = options[rng.range(0, options.len() - 1)];
         route.push(cur);
     }
+    // A route ends where the road ends: if the walk stopped elsewhere (every
+    // successor already visited), continue along the shortest path to a sink.
+    if !net.lanes[cur].successors.is_empty() {
+        route.extend(path_to_sink(net, cur));
+    }
     route
+}
+
+/// Shortest lane path (excluding `from`) from `from` to a lane without successors.
+fn path_to_sink(net: &Network, from: usize) -> Vec<usize> {
+    let n = net.lanes.len();
+    let mut parent = vec![usize::MAX; n];
+    let mut queue = std::collections::VecDeque::from([from]);
+    parent[from] = from;
+    while let Some(l) = queue.pop_front() {
+        if net.lanes[l].successors.is_empty() {
+            let mut path = vec![l];
+            let mut cur = l;
+            while parent[cur] != from {
+                cur = parent[cur];
+                path.push(cur);
+            }
+            path.reverse();
+            return path;
+        }
+        for &s in &net.lanes[l].successors {
+            if parent[s] == usize::MAX {
+                parent[s] = l;
+                queue.push_back(s);
+            }
+        }
+    }
+    Vec::new()
 }
 
 /// Simulates `steps` steps of traffic on `net`.
 pub fn simulate(net: &Network, steps: usize, rng: &mut SplitMix64) -> Recording {
     let lanes = &net.lanes;
     let g: Vec<LaneGeom> = lanes.iter().map(|l| geom(&l.points)).collect();
-    let sources: Vec<usize> = (0..lanes.len()).filter(|&i| lanes[i].predecessors.is_empty()).collect();
+    let zones = merge_zones(net, &g);
+    let sources: Vec<usize> = (0..lanes.len())
+        .filter(|&i| lanes[i].predecessors.is_empty())
+        .collect();
     let rates: Vec<f64> = sources.iter().map(|_| rng.uniform(0.08, 0.3)).collect();
     let desired = match net.family {
         crate::Family::Straight | crate::Family::GentleCurve | crate::Family::OnRamp => (8.0, 21.0),
@@ -139,7 +185,12 @@ pub fn simulate(net: &Network, steps: usize, rng: &mut SplitMix64) -> Recording 
     for step in 0..steps {
         // Spawning at source lanes.
         for (k, &src) in sources.iter().enumerate() {
-            let free = occupancy[src].iter().all(|&(s, _)| s > 18.0);
+            // 25 m clear ahead, on the source lane and the lanes right after it.
+            let free = occupancy[src].iter().all(|&(s, _)| s > 25.0)
+                && lanes[src]
+                    .successors
+                    .iter()
+                    .all(|&n| occupancy[n].iter().all(|&(s, _)| g[src].length + s > 25.0));
             if free && rng.unit() < rates[k] * STEP_S {
                 let v0 = rng.uniform(desired.0, desired.1);
                 vehicles.push(Vehicle {
@@ -184,14 +235,37 @@ pub fn simulate(net: &Network, steps: usize, rng: &mut SplitMix64) -> Recording 
                 if dist < 40.0 {
                     curvature = curvature.max(g[l].curvature);
                 }
-                // Entering lane `l` (not the current one) may need permission.
-                if k > 0 && !may_enter(net, &vehicles, &occupancy, &reserved_by, &g, i, veh.route[veh.at + k - 1], l) {
-                    let d = dist - 1.0;
+                // Entering lane `l` (not the current one) may need permission: wait
+                // with the front bumper 1 m before the yield line.
+                let prev = if k > 0 {
+                    Some(veh.route[veh.at + k - 1])
+                } else {
+                    None
+                };
+                if let Some(prev) = prev
+                    && guarded(lanes, prev, l)
+                    && veh.reserved != Some(l)
+                {
+                    let d = dist - zones.stop_back[prev] - VEHICLE_LENGTH_M / 2.0 - 1.0;
                     if d < gap {
                         gap = d;
                         leader_v = 0.0;
                     }
                     break;
+                }
+                // Vehicles that just took another branch at a diverge are still here.
+                if let Some(prev) = prev {
+                    for &other in lanes[prev].successors.iter().filter(|&&o| o != l) {
+                        for &(s, j) in &occupancy[other] {
+                            if j != i && s < VEHICLE_LENGTH_M + 4.0 {
+                                let d = dist + s - VEHICLE_LENGTH_M;
+                                if d < gap {
+                                    gap = d;
+                                    leader_v = vehicles[j].v;
+                                }
+                            }
+                        }
+                    }
                 }
                 for &(s, j) in &occupancy[l] {
                     if j != i && (k > 0 || s > veh.s) {
@@ -202,14 +276,33 @@ pub fn simulate(net: &Network, steps: usize, rng: &mut SplitMix64) -> Recording 
                         }
                     }
                 }
-                // A vehicle holding a reservation to merge into `l` is an obstacle at its start.
+                // While changing lanes, also follow vehicles ahead on the lanes it comes from.
+                if let Some(old) = veh
+                    .change
+                    .and_then(|(d0, start)| old_side(&lanes[l], change_offset(d0, start, step)))
+                {
+                    let scale = g[old].length / g[l].length.max(1e-9);
+                    for &(s, j) in &occupancy[old] {
+                        if j != i && (k > 0 || s > veh.s * scale) {
+                            let d = dist + s / scale - VEHICLE_LENGTH_M;
+                            if d < gap {
+                                gap = d;
+                                leader_v = vehicles[j].v;
+                            }
+                        }
+                    }
+                }
+                // A vehicle holding a reservation to merge into `l`: stop before the merge zone.
                 if k > 0
                     && let Some(j) = reserved_by[l]
                     && j != i
-                    && dist - VEHICLE_LENGTH_M < gap
+                    && !lanes[veh.route[veh.at + k - 1]].minor
                 {
-                    gap = dist - VEHICLE_LENGTH_M;
-                    leader_v = 0.0;
+                    let d = dist - zones.merge_zone[l] - VEHICLE_LENGTH_M / 2.0 - 1.0;
+                    if d < gap {
+                        gap = d;
+                        leader_v = 0.0;
+                    }
                 }
                 dist += g[l].length;
             }
@@ -221,7 +314,9 @@ pub fn simulate(net: &Network, steps: usize, rng: &mut SplitMix64) -> Recording 
             let v0 = veh.v0.min(v_curve).max(1.0);
             let free = 1.0 - (veh.v / v0).powi(4);
             let interaction = if gap.is_finite() {
-                let s_star = IDM_GAP_M + veh.v * IDM_HEADWAY_S + veh.v * (veh.v - leader_v) / (2.0 * (veh.a_max * veh.b_comf).sqrt());
+                let s_star = IDM_GAP_M
+                    + veh.v * IDM_HEADWAY_S
+                    + veh.v * (veh.v - leader_v) / (2.0 * (veh.a_max * veh.b_comf).sqrt());
                 (s_star.max(0.0) / gap.max(0.1)).powi(2)
             } else {
                 0.0
@@ -260,13 +355,17 @@ pub fn simulate(net: &Network, steps: usize, rng: &mut SplitMix64) -> Recording 
             }
         }
         // Lane changes (rare, on straight multi-lane segments with room).
-        for i in 0..vehicles.len() {
-            if !vehicles[i].alive || vehicles[i].change.is_some() || rng.unit() > 0.02 * STEP_S * 10.0 {
+        for (i, veh) in vehicles.iter_mut().enumerate() {
+            if !veh.alive || veh.change.is_some() || rng.unit() > LANE_CHANGE_RATE_PER_S * STEP_S {
                 continue;
             }
-            let lane = vehicles[i].route[vehicles[i].at];
+            let lane = veh.route[veh.at];
             let l = &lanes[lane];
-            if l.is_intersection || g[lane].length - vehicles[i].s < 15.0 || g[lane].curvature > 1.0 / 150.0 {
+            if l.is_intersection
+                || g[lane].length - veh.s < 15.0
+                || g[lane].curvature > 1.0 / 150.0
+                || near_merge(lanes, lane)
+            {
                 continue;
             }
             let options: Vec<(usize, f64)> = [(l.left, 1.0), (l.right, -1.0)]
@@ -277,15 +376,28 @@ pub fn simulate(net: &Network, steps: usize, rng: &mut SplitMix64) -> Recording 
                 continue;
             }
             let (target, side) = options[rng.range(0, options.len() - 1)];
-            let frac = vehicles[i].s / g[lane].length;
+            if near_merge(lanes, target) || reserved_by[target].is_some() {
+                continue;
+            }
+            let frac = veh.s / g[lane].length;
             let s_new = frac * g[target].length;
-            let clear = occupancy[target].iter().all(|&(s, _)| (s - s_new).abs() > 14.0)
-                && lanes[target].successors.iter().all(|&n| occupancy[n].iter().all(|&(s, _)| s + g[target].length - s_new > 14.0));
+            let clear = occupancy[target]
+                .iter()
+                .all(|&(s, _)| (s - s_new).abs() > 16.0)
+                && lanes[target].successors.iter().all(|&n| {
+                    occupancy[n]
+                        .iter()
+                        .all(|&(s, _)| s + g[target].length - s_new > 16.0)
+                })
+                && lanes[target].predecessors.iter().all(|&p| {
+                    occupancy[p]
+                        .iter()
+                        .all(|&(s, _)| g[p].length - s + s_new > 20.0)
+                });
             if !clear {
                 continue;
             }
             let route = random_route(net, target, rng);
-            let veh = &mut vehicles[i];
             // The vehicle starts on the old lane's side of the new lane.
             veh.change = Some((-side * net.lane_width_m, step));
             veh.route = route;
@@ -305,10 +417,8 @@ pub fn simulate(net: &Network, steps: usize, rng: &mut SplitMix64) -> Recording 
             let (p, h) = at(&lanes[lane].points, &g[lane], veh.s);
             let mut offset = 0.0;
             if let Some((d0, start)) = veh.change {
-                let t = ((step - start) as f64 * STEP_S / LANE_CHANGE_S).min(1.0);
-                let smooth = t * t * (3.0 - 2.0 * t);
-                offset = d0 * (1.0 - smooth);
-                if t >= 1.0 {
+                offset = change_offset(d0, start, step);
+                if offset == 0.0 {
                     veh.change = None;
                 }
             }
@@ -320,6 +430,10 @@ pub fn simulate(net: &Network, steps: usize, rng: &mut SplitMix64) -> Recording 
                 offset_m: offset,
             });
             occupancy[lane].push((veh.s, i));
+            // While changing lanes the vehicle still occupies the lane it comes from.
+            if let Some(old) = old_side(&lanes[lane], offset) {
+                occupancy[old].push((veh.s * g[old].length / g[lane].length.max(1e-9), i));
+            }
         }
         // Reservations for the next entries (in vehicle order: deterministic).
         for i in 0..vehicles.len() {
@@ -329,10 +443,19 @@ pub fn simulate(net: &Network, steps: usize, rng: &mut SplitMix64) -> Recording 
             }
             let lane = veh.route[veh.at];
             let next = veh.route[veh.at + 1];
-            let guarded = lanes[next].is_intersection && !lanes[next].conflicts.is_empty() || lanes[lane].minor;
-            if guarded
-                && g[lane].length - veh.s < 25.0
-                && may_enter(net, &vehicles, &occupancy, &reserved_by, &g, i, lane, next)
+            if guarded(lanes, lane, next)
+                && g[lane].length - veh.s < 25.0 + zones.stop_back[lane]
+                && may_enter(
+                    net,
+                    &vehicles,
+                    &occupancy,
+                    &reserved_by,
+                    &g,
+                    &zones,
+                    i,
+                    lane,
+                    next,
+                )
             {
                 reserved_by[next] = Some(i);
                 vehicles[i].reserved = Some(next);
@@ -340,6 +463,113 @@ pub fn simulate(net: &Network, steps: usize, rng: &mut SplitMix64) -> Recording 
         }
     }
     Recording { tracks, steps }
+}
+
+/// Whether moving from `from` into `to` needs a reservation: entering an
+/// intersection connector that has conflicts, or merging from a minor lane.
+fn guarded(lanes: &[crate::road::SynLane], from: usize, to: usize) -> bool {
+    lanes[to].is_intersection && !lanes[to].conflicts.is_empty() || lanes[from].minor
+}
+
+/// Whether a lane is at or shortly before a merge (a lane with several predecessors
+/// within four lanes downstream) or just after one: no lane changes there.
+fn near_merge(lanes: &[crate::road::SynLane], lane: usize) -> bool {
+    let merges = |l: usize| lanes[l].predecessors.len() > 1;
+    if lanes[lane].predecessors.iter().any(|&p| merges(p)) {
+        return true;
+    }
+    let mut frontier = vec![lane];
+    for _ in 0..5 {
+        if frontier.iter().any(|&l| merges(l)) {
+            return true;
+        }
+        frontier = frontier
+            .iter()
+            .flat_map(|&l| lanes[l].successors.iter().copied())
+            .collect();
+    }
+    false
+}
+
+/// Where merging traffic must wait.
+struct MergeZones {
+    /// Per minor lane: distance from its end back to its yield line, where it is
+    /// still [`MERGE_CLEARANCE_M`] from the major lanes it merges with, metres.
+    stop_back: Vec<f64>,
+    /// Per merge target: the longest `stop_back` of its minor predecessors, metres.
+    merge_zone: Vec<f64>,
+}
+
+/// Clearance between a waiting vehicle's lane and the major lane, metres.
+const MERGE_CLEARANCE_M: f64 = 3.5;
+
+fn merge_zones(net: &Network, g: &[LaneGeom]) -> MergeZones {
+    let lanes = &net.lanes;
+    let mut stop_back = vec![0.0_f64; lanes.len()];
+    let mut merge_zone = vec![0.0_f64; lanes.len()];
+    for (m, lane) in lanes.iter().enumerate().filter(|(_, l)| l.minor) {
+        for &target in &lane.successors {
+            // Major lanes: the target's other predecessors and their upstream lanes
+            // within 80 m (a shallow ramp runs beside several of them).
+            let mut majors: Vec<usize> = Vec::new();
+            let mut frontier: Vec<(usize, f64)> = lanes[target]
+                .predecessors
+                .iter()
+                .filter(|&&p| p != m)
+                .map(|&p| (p, 0.0))
+                .collect();
+            while let Some((l, upstream)) = frontier.pop() {
+                if majors.contains(&l) || lanes[l].minor {
+                    continue;
+                }
+                majors.push(l);
+                let reach = upstream + g[l].length;
+                if reach < 80.0 {
+                    frontier.extend(lanes[l].predecessors.iter().map(|&q| (q, reach)));
+                }
+            }
+            let far = |p: &Point2| {
+                majors.iter().all(|&q| {
+                    lanes[q].points.windows(2).all(|w| {
+                        let (ex, ey) = (w[1].x - w[0].x, w[1].y - w[0].y);
+                        let t = (((p.x - w[0].x) * ex + (p.y - w[0].y) * ey)
+                            / (ex * ex + ey * ey).max(1e-12))
+                        .clamp(0.0, 1.0);
+                        p.distance(Point2::new(w[0].x + t * ex, w[0].y + t * ey))
+                            >= MERGE_CLEARANCE_M
+                    })
+                })
+            };
+            let k = (0..lane.points.len())
+                .rev()
+                .find(|&k| far(&lane.points[k]))
+                .unwrap_or(0);
+            let back = g[m].length - g[m].s[k];
+            stop_back[m] = stop_back[m].max(back);
+            merge_zone[target] = merge_zone[target].max(back);
+        }
+    }
+    MergeZones {
+        stop_back,
+        merge_zone,
+    }
+}
+
+/// Lateral offset (metres) at `step` of a lane change that started at `start` with offset `d0`.
+fn change_offset(d0: f64, start: usize, step: usize) -> f64 {
+    let t = ((step.saturating_sub(start)) as f64 * STEP_S / LANE_CHANGE_S).min(1.0);
+    d0 * (1.0 - t * t * (3.0 - 2.0 * t))
+}
+
+/// The lane a vehicle with lateral `offset` on `lane` is coming from, if it is changing lanes.
+fn old_side(lane: &crate::road::SynLane, offset: f64) -> Option<usize> {
+    if offset > 0.0 {
+        lane.left
+    } else if offset < 0.0 {
+        lane.right
+    } else {
+        None
+    }
 }
 
 /// Whether vehicle `i`, on lane `from`, may enter lane `to` now.
@@ -350,6 +580,7 @@ fn may_enter(
     occupancy: &[Vec<(f64, usize)>],
     reserved_by: &[Option<usize>],
     g: &[LaneGeom],
+    zones: &MergeZones,
     i: usize,
     from: usize,
     to: usize,
@@ -361,14 +592,20 @@ fn may_enter(
         return false;
     }
     let lanes = &net.lanes;
-    let occupied = |l: usize| occupancy[l].iter().any(|&(_, j)| j != i) || reserved_by[l].is_some_and(|j| j != i);
+    let occupied = |l: usize| {
+        occupancy[l].iter().any(|&(_, j)| j != i) || reserved_by[l].is_some_and(|j| j != i)
+    };
     // Intersection connectors: exclusive with their conflicts.
     if lanes[to].is_intersection && !lanes[to].conflicts.is_empty() {
         return !occupied(to) && lanes[to].conflicts.iter().all(|&c| !occupied(c));
     }
     // Merge from a minor lane: gap acceptance against the major predecessors.
     if lanes[from].minor {
-        if occupancy[to].iter().any(|&(s, j)| j != i && s < VEHICLE_LENGTH_M + 6.0) {
+        let merge_zone = zones.merge_zone[to];
+        if occupancy[to]
+            .iter()
+            .any(|&(s, j)| j != i && s < VEHICLE_LENGTH_M + 6.0)
+        {
             return false;
         }
         for &p in lanes[to].predecessors.iter().filter(|&&p| p != from) {
@@ -377,13 +614,19 @@ fn may_enter(
             while let Some((l, extra)) = frontier.pop() {
                 for &(s, j) in &occupancy[l] {
                     let to_merge = g[l].length - s + extra;
-                    if j != i && to_merge < 8.0 + vehicles[j].v * 3.5 {
+                    if j != i && to_merge < merge_zone + 8.0 + vehicles[j].v * 3.5 {
                         return false;
                     }
                 }
                 let reach = g[l].length + extra;
                 if reach < 80.0 {
-                    frontier.extend(lanes[l].predecessors.iter().filter(|&&q| !lanes[q].minor).map(|&q| (q, reach)));
+                    frontier.extend(
+                        lanes[l]
+                            .predecessors
+                            .iter()
+                            .filter(|&&q| !lanes[q].minor)
+                            .map(|&q| (q, reach)),
+                    );
                 }
             }
         }
