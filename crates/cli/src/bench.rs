@@ -19,6 +19,8 @@ pub enum BenchCommand {
     Av1(crate::bench_av1::Av1BenchArgs),
     /// Frenét+ preprocessing (candidates + selection + normalization) on scenes with maps.
     Prep(crate::prep_cmd::PrepBenchArgs),
+    /// Features + PCA + K-Means of the shift split on many scenarios in memory.
+    Split(crate::split_cmd::SplitBenchArgs),
 }
 
 /// Arguments of `frenetshift bench frenet`.
@@ -90,6 +92,7 @@ pub fn run(what: BenchCommand) -> Result<()> {
         }
         BenchCommand::Av1(args) => crate::bench_av1::run(&args),
         BenchCommand::Prep(args) => crate::prep_cmd::run_bench(&args),
+        BenchCommand::Split(args) => crate::split_cmd::run_bench(&args),
     }
 }
 

@@ -7,6 +7,7 @@ mod frenet_cmd;
 mod io;
 mod prep_cmd;
 mod scan;
+mod split_cmd;
 mod synth_cmd;
 
 use std::process::ExitCode;
@@ -41,6 +42,9 @@ enum Command {
     /// Draw the candidate reference paths, the selected one and the projections of
     /// the observed trajectory (the paper's Fig. 3) into a PNG.
     PlotSelection(prep_cmd::PlotSelectionArgs),
+    /// Build the shift benchmark: 21 road features → PCA(2) → K-Means domains →
+    /// train/val (seen) and test (unseen) manifests, Table I and figures.
+    Split(split_cmd::SplitArgs),
     /// Generate the built-in synthetic benchmark in the Argoverse 1 format.
     Synth(synth_cmd::SynthArgs),
     /// Motion statistics (speed, acceleration, heading rate) of focal tracks, per folder.
@@ -63,6 +67,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Frenet(args) => frenet_cmd::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Scan(args) => scan::run(&args),
         Command::Preprocess(args) => prep_cmd::run_preprocess(&args),
+        Command::Split(args) => split_cmd::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Synth(args) => synth_cmd::run_synth(&args).map(|()| ExitCode::SUCCESS),
         Command::MotionStats(args) => {
             synth_cmd::run_motion_stats(&args).map(|()| ExitCode::SUCCESS)

@@ -184,3 +184,156 @@ pub fn plot_selection(
         score: best.score,
     })
 }
+
+/// Ten distinct colours for domains 0–9 (cycled beyond).
+pub const DOMAIN_COLOURS: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+fn colour(d: usize) -> RGBColor {
+    DOMAIN_COLOURS[d % DOMAIN_COLOURS.len()]
+}
+
+fn bounds(points: &[([f64; 2], usize)]) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for (p, _) in points {
+        lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+        hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+    }
+    if lo[0] > hi[0] {
+        return (-1.0..1.0, -1.0..1.0);
+    }
+    let pad = |a: f64, b: f64| ((b - a) * 0.05).max(1e-6);
+    (
+        (lo[0] - pad(lo[0], hi[0]))..(hi[0] + pad(lo[0], hi[0])),
+        (lo[1] - pad(lo[1], hi[1]))..(hi[1] + pad(lo[1], hi[1])),
+    )
+}
+
+fn draw_png(
+    out: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String>,
+) -> Result<(), ReportError> {
+    let stem = out
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let tmp = out.with_file_name(format!(".{stem}.tmp{}.png", std::process::id()));
+    let err = |message: String| ReportError::Draw {
+        path: out.display().to_string(),
+        message,
+    };
+    {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+        draw(&root).map_err(err)?;
+        root.present().map_err(|e| err(e.to_string()))?;
+    }
+    std::fs::rename(&tmp, out).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        err(e.to_string())
+    })
+}
+
+/// The 2-D PCA scatter coloured by domain ([`DOMAIN_COLOURS`]), with the domain
+/// centres as black circles. At most `max_points` points are drawn (every n-th).
+///
+/// # Errors
+/// The file cannot be written.
+pub fn plot_domains(
+    points: &[([f64; 2], usize)],
+    centers: &[[f64; 2]],
+    out: &Path,
+    max_points: usize,
+) -> Result<(), ReportError> {
+    let step = points.len().div_ceil(max_points.max(1)).max(1);
+    let shown: Vec<([f64; 2], usize)> = points.iter().step_by(step).copied().collect();
+    let (xr, yr) = bounds(&shown);
+    draw_png(out, (1000, 1000), |root| {
+        let mut chart = ChartBuilder::on(root)
+            .margin(10)
+            .build_cartesian_2d(xr, yr)
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(
+                shown
+                    .iter()
+                    .map(|(p, d)| Circle::new((p[0], p[1]), 2, colour(*d).filled())),
+            )
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(
+                centers
+                    .iter()
+                    .map(|c| Circle::new((c[0], c[1]), 7, BLACK.stroke_width(3))),
+            )
+            .map_err(|e| e.to_string())?;
+        Ok(())
+    })
+}
+
+/// The paper's Fig. 2: a `k × k` grid of PCA scatters; panel (row `a`, column
+/// `b`) overlays domain `a` (its colour) and domain `b` (its colour), the diagonal
+/// shows one domain. All panels share the axes.
+///
+/// # Errors
+/// The file cannot be written.
+pub fn plot_overlap(
+    points: &[([f64; 2], usize)],
+    k: usize,
+    out: &Path,
+    max_points_per_domain: usize,
+) -> Result<(), ReportError> {
+    let (xr, yr) = bounds(points);
+    let mut by_domain: Vec<Vec<[f64; 2]>> = vec![Vec::new(); k];
+    for (p, d) in points {
+        if *d < k {
+            by_domain[*d].push(*p);
+        }
+    }
+    for v in &mut by_domain {
+        let step = v.len().div_ceil(max_points_per_domain.max(1)).max(1);
+        *v = v.iter().step_by(step).copied().collect();
+    }
+    draw_png(out, (1500, 1500), |root| {
+        let panels = root.split_evenly((k, k));
+        for (idx, panel) in panels.iter().enumerate() {
+            let (a, b) = (idx / k, idx % k);
+            let mut chart = ChartBuilder::on(panel)
+                .margin(3)
+                .build_cartesian_2d(xr.clone(), yr.clone())
+                .map_err(|e| e.to_string())?;
+            panel
+                .draw(&Rectangle::new(
+                    [
+                        (0, 0),
+                        (
+                            panel.dim_in_pixel().0 as i32 - 1,
+                            panel.dim_in_pixel().1 as i32 - 1,
+                        ),
+                    ],
+                    RGBColor(200, 200, 200).stroke_width(1),
+                ))
+                .map_err(|e| e.to_string())?;
+            for &d in if a == b { vec![a] } else { vec![b, a] }.iter() {
+                chart
+                    .draw_series(
+                        by_domain[d]
+                            .iter()
+                            .map(|p| Circle::new((p[0], p[1]), 1, colour(d).filled())),
+                    )
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        Ok(())
+    })
+}

@@ -1,0 +1,294 @@
+//! `frenetshift split` (build or apply the domain split) and `frenetshift bench split`.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use rayon::prelude::*;
+use scene::DatasetKind;
+use scene::dataset::{self, ReadOptions};
+use shift::{FEATURES, Manifest, Record, SplitConfig};
+
+use crate::io::write_atomic;
+use crate::scan::FormatArg;
+
+/// Arguments of `frenetshift split`.
+#[derive(Debug, Args)]
+pub struct SplitArgs {
+    /// Dataset folder.
+    #[arg(long)]
+    data: PathBuf,
+    /// Dataset format.
+    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
+    format: FormatArg,
+    /// Argoverse 1 map folder (default: `map_files` beside or above DIR).
+    #[arg(long)]
+    maps: Option<PathBuf>,
+    /// Output folder (`manifest.json`, `table1.md`, `table1.csv`, `domains.png`,
+    /// `overlap.png`, `city_mix.csv`); with `--assign`, `assigned.json`.
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed of K-Means and of the train/val shuffle.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Number of domains.
+    #[arg(long, default_value_t = 10)]
+    domains: usize,
+    /// Unseen (test) domains, comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "7,8,9")]
+    unseen: Vec<usize>,
+    /// K-Means restarts.
+    #[arg(long, default_value_t = 10)]
+    restarts: usize,
+    /// Assign the dataset's scenarios to the domains of an existing manifest instead.
+    #[arg(long)]
+    assign: Option<PathBuf>,
+}
+
+fn kind_of(dir: &Path, format: FormatArg) -> Result<DatasetKind> {
+    Ok(match format {
+        FormatArg::Av1 => DatasetKind::Av1,
+        FormatArg::Av2 => DatasetKind::Av2,
+        FormatArg::Commonroad => DatasetKind::CommonRoad,
+        FormatArg::Auto => dataset::detect(dir)?,
+    })
+}
+
+/// Reads a dataset and computes every scenario's features, in parallel; returns
+/// the records and the failures (file, reason).
+fn collect(
+    dir: &Path,
+    format: FormatArg,
+    maps: Option<&PathBuf>,
+) -> Result<(Vec<Record>, Vec<(String, String)>)> {
+    let kind = kind_of(dir, format)?;
+    let mut read = ReadOptions::default();
+    if kind == DatasetKind::Av1
+        && let Some(m) = maps.cloned().or_else(|| dataset::find_map_dir(dir))
+    {
+        read.maps = Some(
+            scene::av1::MapSet::load_dir(&m)
+                .with_context(|| format!("loading maps from {}", m.display()))?,
+        );
+    }
+    let files = dataset::list_files(dir, kind)?;
+    let records = Mutex::new(Vec::new());
+    let failures = dataset::for_each_file(&files, kind, &read, true, |file, scenarios| {
+        let mut out: Vec<Record> = scenarios
+            .iter()
+            .map(|s| Record {
+                id: s.id.clone(),
+                file: file.display().to_string(),
+                city: s.city.clone(),
+                features: shift::features(s),
+            })
+            .collect();
+        if let Ok(mut r) = records.lock() {
+            r.append(&mut out);
+        }
+    });
+    let failures = failures
+        .into_iter()
+        .map(|f| (f.file.display().to_string(), f.error.to_string()))
+        .collect();
+    Ok((records.into_inner().unwrap_or_default(), failures))
+}
+
+/// Runs `split`. Exit status 0; failed files are reported and left out.
+pub fn run(args: &SplitArgs) -> Result<()> {
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let start = Instant::now();
+    let (records, failures) = collect(&args.data, args.format, args.maps.as_ref())?;
+    let read_s = start.elapsed().as_secs_f64();
+    if !failures.is_empty() {
+        eprintln!(
+            "{} file(s) failed to load and are left out:",
+            failures.len()
+        );
+        for (f, e) in &failures {
+            eprintln!("  {f}: {e}");
+        }
+    }
+    if let Some(manifest_path) = &args.assign {
+        let text = std::fs::read_to_string(manifest_path)
+            .with_context(|| format!("reading {}", manifest_path.display()))?;
+        let manifest: Manifest = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a manifest", manifest_path.display()))?;
+        let mut assigned: Vec<serde_json::Value> = records
+            .iter()
+            .map(|r| {
+                let (domain, pc) = manifest.assign(&r.features);
+                serde_json::json!({"id": r.id, "file": r.file, "domain": domain, "seen": !manifest.config.unseen.contains(&domain), "pc": pc})
+            })
+            .collect();
+        assigned.sort_by(|a, b| a["id"].as_str().cmp(&b["id"].as_str()));
+        let out = args.out.join("assigned.json");
+        write_atomic(&out, serde_json::to_string_pretty(&serde_json::json!({"manifest": manifest_path.display().to_string(), "scenarios": assigned}))?.as_bytes())?;
+        println!(
+            "{} scenarios assigned to the domains of {} -> {}",
+            records.len(),
+            manifest_path.display(),
+            out.display()
+        );
+        return Ok(());
+    }
+    let config = SplitConfig {
+        seed: args.seed,
+        domains: args.domains,
+        unseen: args.unseen.clone(),
+        restarts: args.restarts,
+        ..SplitConfig::default()
+    };
+    let fit_start = Instant::now();
+    let n = records.len();
+    let manifest = Manifest::build(records, &config)?;
+    let fit_s = fit_start.elapsed().as_secs_f64();
+    write_atomic(
+        &args.out.join("manifest.json"),
+        serde_json::to_string_pretty(&manifest)?.as_bytes(),
+    )?;
+    let table = manifest.table1_markdown();
+    write_atomic(&args.out.join("table1.md"), table.as_bytes())?;
+    write_atomic(
+        &args.out.join("table1.csv"),
+        manifest.table1_csv().as_bytes(),
+    )?;
+    let mut mix = String::from("domain,city_prefix,scenarios\n");
+    for ((d, prefix), count) in manifest.city_mix(3) {
+        mix += &format!("{d},{prefix},{count}\n");
+    }
+    write_atomic(&args.out.join("city_mix.csv"), mix.as_bytes())?;
+    let points: Vec<([f64; 2], usize)> = manifest
+        .scenarios
+        .iter()
+        .map(|e| (e.pc, e.domain))
+        .collect();
+    report::plot_domains(
+        &points,
+        &manifest.centers,
+        &args.out.join("domains.png"),
+        50_000,
+    )?;
+    report::plot_overlap(
+        &points,
+        manifest.centers.len(),
+        &args.out.join("overlap.png"),
+        3_000,
+    )?;
+    println!(
+        "{n} scenarios from {} -> {} ({:.2} s reading + {} features, {:.2} s standardize + PCA + K-Means)",
+        args.data.display(),
+        args.out.display(),
+        read_s,
+        FEATURES.len(),
+        fit_s
+    );
+    println!(
+        "PCA explained variance: {:.1}% + {:.1}%; silhouette {:.3}",
+        100.0 * manifest.pca.explained_ratio.first().copied().unwrap_or(0.0),
+        100.0 * manifest.pca.explained_ratio.get(1).copied().unwrap_or(0.0),
+        manifest.silhouette
+    );
+    print!("{table}");
+    Ok(())
+}
+
+/// Arguments of `frenetshift bench split`.
+#[derive(Debug, Args)]
+pub struct SplitBenchArgs {
+    /// Scenarios to split (distinct synthetic scenes, cycled).
+    #[arg(long, default_value_t = 245_000)]
+    scenarios: usize,
+    /// Distinct synthetic scenarios generated in memory.
+    #[arg(long, default_value_t = 3000)]
+    distinct: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `bench split`: features + standardize + PCA + K-Means on `--scenarios`
+/// scenarios held in memory.
+pub fn run_bench(args: &SplitBenchArgs) -> Result<()> {
+    let config = synth::SynthConfig {
+        seed: args.seed,
+        ..synth::SynthConfig::default()
+    };
+    // Distinct scenes in memory, read back through the Argoverse 1 parsers.
+    let mut scenarios = Vec::new();
+    let mut k = 0;
+    while scenarios.len() < args.distinct.max(1) {
+        let batch: Vec<synth::NetworkOutput> = (k..k + 16)
+            .into_par_iter()
+            .map(|i| synth::network(i, &config))
+            .collect();
+        k += 16;
+        for net in batch {
+            let path = PathBuf::from(&net.map_file);
+            let map = std::sync::Arc::new(scene::av1::parse_map(&path, &net.map_xml, &net.city)?);
+            for (j, csv) in net.scenarios.iter().enumerate() {
+                let mut s = scene::av1::parse_scenario(
+                    Path::new(&format!("{}_{j}.csv", net.city)),
+                    csv.as_bytes(),
+                    None,
+                )?;
+                s.map = Some(map.clone());
+                scenarios.push(s);
+            }
+        }
+    }
+    scenarios.truncate(args.distinct.max(1));
+    let n = args.scenarios.max(10);
+    let t0 = Instant::now();
+    let records: Vec<Record> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let s = &scenarios[i % scenarios.len()];
+            Record {
+                id: format!("{i:07}"),
+                file: String::new(),
+                city: s.city.clone(),
+                features: shift::features(s),
+            }
+        })
+        .collect();
+    let features_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let manifest = Manifest::build(records, &SplitConfig::default())?;
+    let fit_s = t1.elapsed().as_secs_f64();
+    let report = serde_json::json!({
+        "scenarios": n,
+        "distinct_scenarios": scenarios.len(),
+        "threads": rayon::current_num_threads(),
+        "features_s": features_s,
+        "pca_kmeans_s": fit_s,
+        "total_s": features_s + fit_s,
+        "features_per_s": n as f64 / features_s,
+        "silhouette": manifest.silhouette,
+    });
+    if args.json {
+        println!("{report}");
+    } else {
+        println!(
+            "shift split on {n} scenarios ({} distinct synthetic scenes, cycled), {} threads",
+            scenarios.len(),
+            rayon::current_num_threads()
+        );
+        println!(
+            "  21 features              {features_s:>7.2} s ({:.0} scenarios/s)",
+            n as f64 / features_s
+        );
+        println!("  standardize + PCA + K-Means (k = 10, 10 restarts) {fit_s:>7.2} s");
+        println!(
+            "  total                    {:>7.2} s   target < 30 s",
+            features_s + fit_s
+        );
+    }
+    Ok(())
+}

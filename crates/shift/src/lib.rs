@@ -1,0 +1,389 @@
+//! The shift benchmark (paper, Section III), on any dataset: 21 road-geometry
+//! features per scenario ([`features`]) → standardize → PCA to 2 components
+//! ([`pca`]) → K-Means with k-means++ and restarts ([`kmeans`]) → domains ordered
+//! by their centre along the first principal component (ties: second) and
+//! numbered 0..k−1; by default domains 0–6 are **seen** and split train:val = 8:2
+//! per domain (seeded), domains 7–9 are **unseen** (the test set).
+
+pub mod features;
+pub mod kmeans;
+pub mod pca;
+
+use std::collections::BTreeMap;
+
+use frenet::workload::SplitMix64;
+use serde::{Deserialize, Serialize};
+
+pub use features::{FEATURE_COUNT, FEATURES, FeatureDef, features, road_features};
+
+/// How domains are built and split.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SplitConfig {
+    /// Seed of K-Means and of the train/val shuffle.
+    pub seed: u64,
+    /// Number of domains (K-Means clusters).
+    pub domains: usize,
+    /// Domains held out as unseen (test).
+    pub unseen: Vec<usize>,
+    /// Share of each seen domain that goes to train (the rest is val).
+    pub train_share: f64,
+    /// K-Means restarts.
+    pub restarts: usize,
+}
+
+impl Default for SplitConfig {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            domains: 10,
+            unseen: vec![7, 8, 9],
+            train_share: 0.8,
+            restarts: 10,
+        }
+    }
+}
+
+/// Which subset a scenario belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Subset {
+    /// Seen domains, training.
+    Train,
+    /// Seen domains, validation.
+    Val,
+    /// Unseen domains.
+    Test,
+}
+
+impl Subset {
+    /// Lowercase name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Subset::Train => "train",
+            Subset::Val => "val",
+            Subset::Test => "test",
+        }
+    }
+}
+
+/// One scenario's features, as collected from a dataset.
+#[derive(Clone, Debug)]
+pub struct Record {
+    /// Scenario id.
+    pub id: String,
+    /// The file it came from.
+    pub file: String,
+    /// City or map name.
+    pub city: String,
+    /// Its 21 features.
+    pub features: [f64; FEATURE_COUNT],
+}
+
+/// One manifest entry.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Entry {
+    /// Scenario id.
+    pub id: String,
+    /// File.
+    pub file: String,
+    /// City or map name.
+    pub city: String,
+    /// Domain 0..k−1.
+    pub domain: usize,
+    /// Subset.
+    pub split: Subset,
+    /// Position in the PCA plane.
+    pub pc: [f64; 2],
+}
+
+/// Everything needed to reproduce the split and assign new scenarios to domains.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// Tool name and version.
+    pub tool: String,
+    /// The config used.
+    pub config: SplitConfig,
+    /// Feature definitions, in vector order.
+    pub feature_names: Vec<String>,
+    /// Feature units.
+    pub feature_units: Vec<String>,
+    /// Feature formulas.
+    pub feature_definitions: Vec<String>,
+    /// Standardization.
+    pub standardizer: pca::Standardizer,
+    /// PCA (2 components).
+    pub pca: pca::Pca,
+    /// Domain centres in the PCA plane, in domain order.
+    pub centers: Vec<[f64; 2]>,
+    /// K-Means inertia of the kept restart.
+    pub inertia: f64,
+    /// How domains are numbered.
+    pub domain_order: String,
+    /// Mean silhouette score (sample of at most 4,000 scenarios).
+    pub silhouette: f64,
+    /// `near_boundary[a][b]`: share of domain `a`'s scenarios whose distance to
+    /// centre `b` is within 10% of the distance to their own centre.
+    pub near_boundary: Vec<Vec<f64>>,
+    /// Every scenario, sorted by id.
+    pub scenarios: Vec<Entry>,
+}
+
+/// Why a split could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum SplitError {
+    /// Not enough scenarios for the number of domains.
+    #[error("{got} scenarios cannot form {domains} domains")]
+    TooFew {
+        /// Scenarios given.
+        got: usize,
+        /// Domains asked for.
+        domains: usize,
+    },
+    /// An unseen domain id is out of range.
+    #[error("unseen domain {0} is not below the number of domains")]
+    BadUnseen(usize),
+}
+
+impl Manifest {
+    /// Builds the split from feature records (any order; the result depends only
+    /// on the set of records and the config).
+    ///
+    /// # Errors
+    /// Fewer scenarios than domains, or an unseen domain out of range.
+    pub fn build(mut records: Vec<Record>, config: &SplitConfig) -> Result<Self, SplitError> {
+        if records.len() < config.domains.max(1) {
+            return Err(SplitError::TooFew {
+                got: records.len(),
+                domains: config.domains,
+            });
+        }
+        if let Some(&u) = config.unseen.iter().find(|&&u| u >= config.domains) {
+            return Err(SplitError::BadUnseen(u));
+        }
+        records.sort_by(|a, b| a.id.cmp(&b.id).then(a.file.cmp(&b.file)));
+        let raw: Vec<Vec<f64>> = records.iter().map(|r| r.features.to_vec()).collect();
+        let standardizer = pca::Standardizer::fit(&raw);
+        let z: Vec<Vec<f64>> = raw.iter().map(|r| standardizer.apply(r)).collect();
+        let pca = pca::Pca::fit(&z, 2);
+        let plane: Vec<Vec<f64>> = z.iter().map(|r| pca.project(r)).collect();
+        let km = kmeans::fit(&plane, config.domains, config.restarts, config.seed);
+        // Domain order: centre along PC1, then PC2.
+        let mut order: Vec<usize> = (0..km.centers.len()).collect();
+        order.sort_by(|&a, &b| {
+            km.centers[a][0]
+                .total_cmp(&km.centers[b][0])
+                .then(km.centers[a][1].total_cmp(&km.centers[b][1]))
+        });
+        let centers: Vec<[f64; 2]> = order
+            .iter()
+            .map(|&c| [km.centers[c][0], km.centers[c][1]])
+            .collect();
+        let centers_vec: Vec<Vec<f64>> = centers.iter().map(|c| c.to_vec()).collect();
+        let domains: Vec<usize> = plane
+            .iter()
+            .map(|p| kmeans::nearest(&centers_vec, p))
+            .collect();
+
+        // Train/val: per seen domain, a seeded shuffle of its (id-sorted) members.
+        let mut split = vec![Subset::Test; records.len()];
+        let mut rng = SplitMix64::new(config.seed ^ SPLIT_SEED_TAG);
+        for d in 0..centers.len() {
+            if config.unseen.contains(&d) {
+                continue;
+            }
+            let mut members: Vec<usize> = (0..records.len()).filter(|&i| domains[i] == d).collect();
+            for i in (1..members.len()).rev() {
+                members.swap(i, rng.range(0, i));
+            }
+            let train = (members.len() as f64 * config.train_share).round() as usize;
+            for (k, &i) in members.iter().enumerate() {
+                split[i] = if k < train {
+                    Subset::Train
+                } else {
+                    Subset::Val
+                };
+            }
+        }
+        let silhouette = silhouette(&plane, &domains, centers.len(), config.seed);
+        let k = centers.len();
+        let mut near_boundary = vec![vec![0.0; k]; k];
+        let mut sizes = vec![0usize; k];
+        for (p, &d) in plane.iter().zip(&domains) {
+            sizes[d] += 1;
+            let own = ((p[0] - centers[d][0]).powi(2) + (p[1] - centers[d][1]).powi(2)).sqrt();
+            for (b, c) in centers.iter().enumerate() {
+                let other = ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt();
+                if b != d && other <= 1.1 * own {
+                    near_boundary[d][b] += 1.0;
+                }
+            }
+        }
+        for (row, &n) in near_boundary.iter_mut().zip(&sizes) {
+            for v in row.iter_mut() {
+                *v /= n.max(1) as f64;
+            }
+        }
+        let scenarios = records
+            .into_iter()
+            .enumerate()
+            .map(|(i, r)| Entry {
+                id: r.id,
+                file: r.file,
+                city: r.city,
+                domain: domains[i],
+                split: split[i],
+                pc: [plane[i][0], plane[i][1]],
+            })
+            .collect();
+        Ok(Self {
+            tool: format!("frenetshift {}", env!("CARGO_PKG_VERSION")),
+            config: config.clone(),
+            feature_names: FEATURES.iter().map(|f| f.name.to_string()).collect(),
+            feature_units: FEATURES.iter().map(|f| f.unit.to_string()).collect(),
+            feature_definitions: FEATURES.iter().map(|f| f.definition.to_string()).collect(),
+            standardizer,
+            pca,
+            centers,
+            inertia: km.inertia,
+            domain_order: "domains numbered by their centre along PC1 (ascending), ties by PC2"
+                .into(),
+            silhouette,
+            near_boundary,
+            scenarios,
+        })
+    }
+
+    /// The domain and PCA position of a new scenario's features.
+    pub fn assign(&self, features: &[f64; FEATURE_COUNT]) -> (usize, [f64; 2]) {
+        let p = self.pca.project(&self.standardizer.apply(features));
+        let centers: Vec<Vec<f64>> = self.centers.iter().map(|c| c.to_vec()).collect();
+        (kmeans::nearest(&centers, &p), [p[0], p[1]])
+    }
+
+    /// Table I rows: (subset, domain ids, count, share of all scenarios in %).
+    pub fn table1(&self) -> Vec<(Subset, Vec<usize>, usize, f64)> {
+        let total = self.scenarios.len().max(1) as f64;
+        [Subset::Train, Subset::Val, Subset::Test]
+            .into_iter()
+            .map(|s| {
+                let members: Vec<&Entry> = self.scenarios.iter().filter(|e| e.split == s).collect();
+                let mut ids: Vec<usize> = members.iter().map(|e| e.domain).collect();
+                ids.sort_unstable();
+                ids.dedup();
+                (s, ids, members.len(), 100.0 * members.len() as f64 / total)
+            })
+            .collect()
+    }
+
+    /// Scenario counts per domain.
+    pub fn domain_counts(&self) -> BTreeMap<usize, usize> {
+        let mut m = BTreeMap::new();
+        for e in &self.scenarios {
+            *m.entry(e.domain).or_insert(0) += 1;
+        }
+        m
+    }
+
+    /// Table I as Markdown.
+    pub fn table1_markdown(&self) -> String {
+        let mut s = String::from("| subset | domains | scenarios | share |\n|---|---|---|---|\n");
+        for (subset, ids, n, share) in self.table1() {
+            let ids: Vec<String> = ids.iter().map(usize::to_string).collect();
+            s += &format!(
+                "| {} | {} | {n} | {share:.1}% |\n",
+                subset.as_str(),
+                ids.join(", ")
+            );
+        }
+        s += "\n| domain | scenarios | share | subset |\n|---|---|---|---|\n";
+        let total = self.scenarios.len().max(1) as f64;
+        for (d, n) in self.domain_counts() {
+            let subset = if self.config.unseen.contains(&d) {
+                "unseen (test)"
+            } else {
+                "seen (train/val)"
+            };
+            s += &format!(
+                "| {d} | {n} | {:.1}% | {subset} |\n",
+                100.0 * n as f64 / total
+            );
+        }
+        s
+    }
+
+    /// Table I as CSV (`subset,domains,scenarios,share_percent`).
+    pub fn table1_csv(&self) -> String {
+        let mut s = String::from("subset,domains,scenarios,share_percent\n");
+        for (subset, ids, n, share) in self.table1() {
+            let ids: Vec<String> = ids.iter().map(usize::to_string).collect();
+            s += &format!("{},{},{n},{share:.3}\n", subset.as_str(), ids.join(" "));
+        }
+        s
+    }
+}
+
+/// Mixed into the seed for the train/val shuffle.
+const SPLIT_SEED_TAG: u64 = 0x5EED_5911;
+/// Mixed into the seed for the silhouette sample.
+const SILHOUETTE_SEED_TAG: u64 = 0x5111_0E77;
+
+/// Mean silhouette coefficient over a seeded sample of at most 4,000 points.
+fn silhouette(points: &[Vec<f64>], labels: &[usize], k: usize, seed: u64) -> f64 {
+    let n = points.len();
+    let mut idx: Vec<usize> = (0..n).collect();
+    let mut rng = SplitMix64::new(seed ^ SILHOUETTE_SEED_TAG);
+    for i in (1..n).rev() {
+        idx.swap(i, rng.range(0, i));
+    }
+    idx.truncate(4000);
+    let mut total = 0.0;
+    let mut counted = 0usize;
+    for &i in &idx {
+        let mut sums = vec![0.0; k];
+        let mut counts = vec![0usize; k];
+        for &j in &idx {
+            if i != j {
+                let d = points[i]
+                    .iter()
+                    .zip(&points[j])
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum::<f64>()
+                    .sqrt();
+                sums[labels[j]] += d;
+                counts[labels[j]] += 1;
+            }
+        }
+        let own = labels[i];
+        if counts[own] == 0 {
+            continue;
+        }
+        let a = sums[own] / counts[own] as f64;
+        let b = (0..k)
+            .filter(|&c| c != own && counts[c] > 0)
+            .map(|c| sums[c] / counts[c] as f64)
+            .fold(f64::INFINITY, f64::min);
+        if b.is_finite() {
+            total += (b - a) / a.max(b).max(1e-12);
+            counted += 1;
+        }
+    }
+    if counted == 0 {
+        0.0
+    } else {
+        total / counted as f64
+    }
+}
+
+impl Manifest {
+    /// Scenario counts per (domain, city prefix of `prefix_len` characters): for the
+    /// synthetic benchmark the prefix is the road family's code.
+    pub fn city_mix(&self, prefix_len: usize) -> BTreeMap<(usize, String), usize> {
+        let mut m = BTreeMap::new();
+        for e in &self.scenarios {
+            let prefix: String = e.city.chars().take(prefix_len).collect();
+            *m.entry((e.domain, prefix)).or_insert(0) += 1;
+        }
+        m
+    }
+}
