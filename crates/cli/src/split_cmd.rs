@@ -56,13 +56,16 @@ fn kind_of(dir: &Path, format: FormatArg) -> Result<DatasetKind> {
     })
 }
 
+/// A file that failed to load: (file, reason).
+type Failed = (String, String);
+
 /// Reads a dataset and computes every scenario's features, in parallel; returns
 /// the records and the failures (file, reason).
 fn collect(
     dir: &Path,
     format: FormatArg,
     maps: Option<&PathBuf>,
-) -> Result<(Vec<Record>, Vec<(String, String)>)> {
+) -> Result<(Vec<Record>, Vec<Failed>)> {
     let kind = kind_of(dir, format)?;
     let mut read = ReadOptions::default();
     if kind == DatasetKind::Av1

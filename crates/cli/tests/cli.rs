@@ -363,3 +363,97 @@ fn preprocess_resumes_and_plot_selection_writes_a_png() {
     let o = frenetshift(&["plot-selection", "nothing.txt", "--out", "x.png"], d);
     assert!(!o.status.success());
 }
+
+#[test]
+fn synth_then_split_then_assign() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let o = frenetshift(
+        &["synth", "--out", "syn", "--scenarios", "240", "--seed", "3"],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = frenetshift(&["scan", "syn", "--json"], d);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["scenarios_ok"], 240);
+    let o = frenetshift(&["split", "--data", "syn", "--out", "bench"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "manifest.json",
+        "table1.md",
+        "table1.csv",
+        "domains.png",
+        "overlap.png",
+        "city_mix.csv",
+    ] {
+        assert!(d.join("bench").join(f).is_file(), "missing {f}");
+    }
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("bench/manifest.json")).expect("manifest"))
+            .expect("json");
+    let scenarios = m["scenarios"].as_array().expect("scenarios");
+    assert_eq!(scenarios.len(), 240);
+    for key in ["id", "file", "domain", "split"] {
+        assert!(!scenarios[0][key].is_null(), "entry lacks {key}");
+    }
+    assert_eq!(m["feature_names"].as_array().expect("names").len(), 21);
+    assert_eq!(m["centers"].as_array().expect("centers").len(), 10);
+    let csv = std::fs::read_to_string(d.join("bench/table1.csv")).expect("csv");
+    assert!(
+        csv.starts_with("subset,domains,scenarios,share_percent\ntrain,"),
+        "{csv}"
+    );
+    // Re-assigning the same data reproduces every domain.
+    let o = frenetshift(
+        &[
+            "split",
+            "--data",
+            "syn",
+            "--out",
+            "again",
+            "--assign",
+            "bench/manifest.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let a: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("again/assigned.json")).expect("assigned"))
+            .expect("json");
+    let domain_of: std::collections::HashMap<&str, &serde_json::Value> = scenarios
+        .iter()
+        .map(|e| (e["id"].as_str().expect("id"), &e["domain"]))
+        .collect();
+    for e in a["scenarios"].as_array().expect("list") {
+        assert_eq!(&e["domain"], domain_of[e["id"].as_str().expect("id")]);
+    }
+    // Too few scenarios for 10 domains is a clear error.
+    let av2 = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/argoverse2");
+    if av2.is_dir() {
+        let data = av2.to_str().expect("utf8");
+        let o = frenetshift(&["split", "--data", data, "--out", "av2"], d);
+        assert!(!o.status.success());
+        assert!(
+            stderr(&o).contains("cannot form 10 domains"),
+            "{}",
+            stderr(&o)
+        );
+        let o = frenetshift(
+            &[
+                "split",
+                "--data",
+                data,
+                "--out",
+                "av2",
+                "--domains",
+                "3",
+                "--unseen",
+                "2",
+            ],
+            d,
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+}

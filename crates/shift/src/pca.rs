@@ -2,6 +2,9 @@
 //! the covariance matrix; deterministic sign: each component's largest-magnitude
 //! entry is positive).
 
+// Dense symmetric-matrix code reads best with explicit indices.
+#![allow(clippy::needless_range_loop)]
+
 use serde::{Deserialize, Serialize};
 
 /// Per-feature mean and standard deviation (a zero deviation is replaced by 1).
