@@ -1,0 +1,287 @@
+//! Motion forecasting metrics, **exactly as argoverse-api's
+//! `eval_forecasting.get_displacement_errors_and_miss_rate` defines them**, in
+//! one place:
+//!
+//! 1. Mode selection: without probabilities the first `K` trajectories count;
+//!    with probabilities the `K` most probable (stable sort by descending
+//!    probability: equal probabilities keep their order), and their
+//!    probabilities are renormalised to sum to one over those `K`.
+//! 2. `j*` is the **first** selected trajectory with the minimum FDE (a later
+//!    trajectory must be strictly better to replace it).
+//! 3. minFDE = FDE of `j*`; **minADE = ADE of `j*`** (not the smallest ADE).
+//! 4. A miss is minFDE > [`MISS_THRESHOLD_M`] (2.0 m).
+//! 5. brier-minFDE = minFDE + (1 − p_{j*})² (only with probabilities).
+//!
+//! Metrics never see burn or a file format: trajectories are city-frame points.
+//!
+//! ```
+//! use eval::{Forecast, evaluate};
+//! use frenet::Point2;
+//! let gt = vec![Point2::new(1.0, 0.0), Point2::new(2.0, 0.0)];
+//! let modes = vec![
+//!     vec![Point2::new(1.0, 1.0), Point2::new(2.0, 1.0)], // ADE 1, FDE 1
+//!     vec![Point2::new(0.0, 0.0), Point2::new(2.0, 0.5)], // ADE 0.75, FDE 0.5
+//! ];
+//! let m = evaluate(&Forecast { modes: &modes, probabilities: None }, &gt, 6)?;
+//! assert_eq!((m.best_mode, m.min_fde, m.min_ade, m.miss), (1, 0.5, 0.75, false));
+//! # Ok::<(), eval::EvalError>(())
+//! ```
+
+use std::collections::BTreeMap;
+
+use frenet::Point2;
+use serde::{Deserialize, Serialize};
+
+/// A forecast is a miss when its minFDE exceeds this, metres.
+pub const MISS_THRESHOLD_M: f64 = 2.0;
+
+/// Why a forecast cannot be evaluated.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum EvalError {
+    /// No trajectory, or an empty ground truth, or `k` = 0.
+    #[error("nothing to evaluate: {0}")]
+    Empty(&'static str),
+    /// A trajectory is shorter than the ground truth.
+    #[error("trajectory {mode} has {got} points, the ground truth {want}")]
+    Length {
+        /// Mode index.
+        mode: usize,
+        /// Its length.
+        got: usize,
+        /// Ground-truth length.
+        want: usize,
+    },
+    /// Probabilities do not match the trajectories or cannot be normalised.
+    #[error("probabilities: {0}")]
+    Probabilities(String),
+    /// A coordinate is NaN or infinite.
+    #[error("non-finite coordinate in {0}")]
+    NonFinite(&'static str),
+}
+
+/// K trajectories (city frame) and, optionally, one probability per trajectory.
+#[derive(Clone, Copy, Debug)]
+pub struct Forecast<'a> {
+    /// Trajectories, each at least as long as the ground truth.
+    pub modes: &'a [Vec<Point2>],
+    /// One probability (or unnormalised score ≥ 0) per trajectory.
+    pub probabilities: Option<&'a [f64]>,
+}
+
+/// Metrics of one forecast.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ForecastMetrics {
+    /// Index (into the forecast's modes) of `j*`.
+    pub best_mode: usize,
+    /// ADE of `j*`, metres.
+    pub min_ade: f64,
+    /// FDE of `j*`, metres.
+    pub min_fde: f64,
+    /// minFDE > 2 m.
+    pub miss: bool,
+    /// minFDE + (1 − p_{j*})², when probabilities were given.
+    pub brier_min_fde: Option<f64>,
+}
+
+/// Average displacement error over the ground truth's length, metres.
+pub fn ade(pred: &[Point2], gt: &[Point2]) -> f64 {
+    pred.iter()
+        .zip(gt)
+        .map(|(p, g)| p.distance(*g))
+        .sum::<f64>()
+        / gt.len().max(1) as f64
+}
+
+/// Final displacement error at the ground truth's last step, metres.
+pub fn fde(pred: &[Point2], gt: &[Point2]) -> f64 {
+    match gt.len() {
+        0 => 0.0,
+        n => pred[n - 1].distance(gt[n - 1]),
+    }
+}
+
+/// Evaluates one forecast at `k` modes (see the crate docs for the rules).
+///
+/// # Errors
+/// Empty input, a trajectory shorter than the ground truth, non-finite values,
+/// or probabilities that do not match or sum to zero over the selected modes.
+pub fn evaluate(
+    forecast: &Forecast,
+    gt: &[Point2],
+    k: usize,
+) -> Result<ForecastMetrics, EvalError> {
+    let modes = forecast.modes;
+    if modes.is_empty() {
+        return Err(EvalError::Empty("no trajectory"));
+    }
+    if gt.is_empty() {
+        return Err(EvalError::Empty("empty ground truth"));
+    }
+    if k == 0 {
+        return Err(EvalError::Empty("k = 0"));
+    }
+    if !gt.iter().all(|p| p.is_finite()) {
+        return Err(EvalError::NonFinite("the ground truth"));
+    }
+    for (mode, m) in modes.iter().enumerate() {
+        if m.len() < gt.len() {
+            return Err(EvalError::Length {
+                mode,
+                got: m.len(),
+                want: gt.len(),
+            });
+        }
+        if !m[..gt.len()].iter().all(|p| p.is_finite()) {
+            return Err(EvalError::NonFinite("a trajectory"));
+        }
+    }
+    let take = k.min(modes.len());
+    let (selected, probs): (Vec<usize>, Option<Vec<f64>>) = match forecast.probabilities {
+        None => ((0..take).collect(), None),
+        Some(p) => {
+            if p.len() != modes.len() {
+                return Err(EvalError::Probabilities(format!(
+                    "{} for {} trajectories",
+                    p.len(),
+                    modes.len()
+                )));
+            }
+            if !p.iter().all(|x| x.is_finite() && *x >= 0.0) {
+                return Err(EvalError::Probabilities("negative or non-finite".into()));
+            }
+            let mut order: Vec<usize> = (0..modes.len()).collect();
+            // Stable: equal probabilities keep their order.
+            order.sort_by(|&a, &b| p[b].total_cmp(&p[a]));
+            order.truncate(take);
+            let sum: f64 = order.iter().map(|&i| p[i]).sum();
+            if sum <= 0.0 {
+                return Err(EvalError::Probabilities(
+                    "the selected modes sum to 0".into(),
+                ));
+            }
+            let normalised = order.iter().map(|&i| p[i] / sum).collect();
+            (order, Some(normalised))
+        }
+    };
+    let mut best = 0usize;
+    let mut min_fde = f64::INFINITY;
+    for (j, &i) in selected.iter().enumerate() {
+        let f = fde(&modes[i], gt);
+        if f < min_fde {
+            min_fde = f;
+            best = j;
+        }
+    }
+    let min_ade = ade(&modes[selected[best]], gt);
+    Ok(ForecastMetrics {
+        best_mode: selected[best],
+        min_ade,
+        min_fde,
+        miss: min_fde > MISS_THRESHOLD_M,
+        brier_min_fde: probs.map(|p| min_fde + (1.0 - p[best]).powi(2)),
+    })
+}
+
+/// Averages over forecasts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Accumulator {
+    count: usize,
+    sum_ade: f64,
+    sum_fde: f64,
+    misses: usize,
+    brier_sum: f64,
+    brier_count: usize,
+}
+
+/// Averaged metrics.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Mean minADE, metres.
+    pub min_ade: f64,
+    /// Mean minFDE, metres.
+    pub min_fde: f64,
+    /// Miss rate (share of forecasts with minFDE > 2 m).
+    pub mr: f64,
+    /// Mean brier-minFDE over the forecasts that had probabilities (null if none).
+    pub brier_min_fde: Option<f64>,
+    /// Number of forecasts.
+    pub count: usize,
+}
+
+impl Accumulator {
+    /// Adds one forecast's metrics.
+    pub fn add(&mut self, m: &ForecastMetrics) {
+        self.count += 1;
+        self.sum_ade += m.min_ade;
+        self.sum_fde += m.min_fde;
+        self.misses += usize::from(m.miss);
+        if let Some(b) = m.brier_min_fde {
+            self.brier_sum += b;
+            self.brier_count += 1;
+        }
+    }
+
+    /// Merges another accumulator.
+    pub fn merge(&mut self, other: &Accumulator) {
+        self.count += other.count;
+        self.sum_ade += other.sum_ade;
+        self.sum_fde += other.sum_fde;
+        self.misses += other.misses;
+        self.brier_sum += other.brier_sum;
+        self.brier_count += other.brier_count;
+    }
+
+    /// The averages (all 0 for no forecast).
+    pub fn summary(&self) -> Summary {
+        let n = self.count.max(1) as f64;
+        Summary {
+            min_ade: self.sum_ade / n,
+            min_fde: self.sum_fde / n,
+            mr: self.misses as f64 / n,
+            brier_min_fde: (self.brier_count > 0).then(|| self.brier_sum / self.brier_count as f64),
+            count: self.count,
+        }
+    }
+}
+
+/// Accumulators per group (e.g. per domain), in key order.
+#[derive(Clone, Debug, Default)]
+pub struct Grouped<K: Ord> {
+    groups: BTreeMap<K, Accumulator>,
+}
+
+impl<K: Ord + Clone> Grouped<K> {
+    /// Adds one forecast to group `key`.
+    pub fn add(&mut self, key: K, m: &ForecastMetrics) {
+        self.groups.entry(key).or_default().add(m);
+    }
+
+    /// Summaries per group.
+    pub fn summaries(&self) -> BTreeMap<K, Summary> {
+        self.groups
+            .iter()
+            .map(|(k, a)| (k.clone(), a.summary()))
+            .collect()
+    }
+
+    /// The summary over the groups selected by `keep`.
+    pub fn combined(&self, keep: impl Fn(&K) -> bool) -> Summary {
+        let mut total = Accumulator::default();
+        for (k, a) in &self.groups {
+            if keep(k) {
+                total.merge(a);
+            }
+        }
+        total.summary()
+    }
+}
+
+/// Relative change from `seen` to `unseen`, percent (the parenthesised figure of
+/// the paper's Table II); 0 when `seen` is 0.
+pub fn degradation_percent(seen: f64, unseen: f64) -> f64 {
+    if seen.abs() < 1e-12 {
+        0.0
+    } else {
+        100.0 * (unseen - seen) / seen
+    }
+}

@@ -1,0 +1,348 @@
+//! Table-driven metric cases with hand-computed values.
+
+use eval::{
+    Accumulator, EvalError, Forecast, Grouped, MISS_THRESHOLD_M, degradation_percent, evaluate,
+};
+use frenet::Point2;
+
+fn line(points: &[(f64, f64)]) -> Vec<Point2> {
+    points.iter().map(|&(x, y)| Point2::new(x, y)).collect()
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() < 1e-12
+}
+
+/// Ground truth: straight along x, 1 m per step, 3 steps.
+fn gt() -> Vec<Point2> {
+    line(&[(1.0, 0.0), (2.0, 0.0), (3.0, 0.0)])
+}
+
+#[test]
+fn cases() {
+    struct Case {
+        name: &'static str,
+        modes: Vec<Vec<Point2>>,
+        probs: Option<Vec<f64>>,
+        k: usize,
+        gt: Vec<Point2>,
+        best: usize,
+        min_ade: f64,
+        min_fde: f64,
+        miss: bool,
+        brier: Option<f64>,
+    }
+    let stationary_gt = line(&[(5.0, 5.0), (5.0, 5.0), (5.0, 5.0)]);
+    let cases = vec![
+        Case {
+            name: "exact prediction",
+            modes: vec![gt()],
+            probs: None,
+            k: 6,
+            gt: gt(),
+            best: 0,
+            min_ade: 0.0,
+            min_fde: 0.0,
+            miss: false,
+            brier: None,
+        },
+        Case {
+            name: "stationary: constant offset 3-4-5",
+            modes: vec![line(&[(8.0, 9.0), (8.0, 9.0), (8.0, 9.0)])],
+            probs: None,
+            k: 6,
+            gt: stationary_gt.clone(),
+            best: 0,
+            min_ade: 5.0,
+            min_fde: 5.0,
+            miss: true,
+            brier: None,
+        },
+        Case {
+            name: "diagonal drift: errors 1, 2, 3 along the diagonal",
+            modes: vec![line(&[
+                (1.0 + 0.5f64.sqrt(), 0.5f64.sqrt()),
+                (2.0 + 2.0f64.sqrt(), 2.0f64.sqrt()),
+                (3.0 + 4.5f64.sqrt(), 4.5f64.sqrt()),
+            ])],
+            probs: None,
+            k: 1,
+            gt: gt(),
+            best: 0,
+            min_ade: 2.0,
+            min_fde: 3.0,
+            miss: true,
+            brier: None,
+        },
+        Case {
+            // Mode 0: ADE 0.5 but FDE 1.5; mode 1: ADE 1.0, FDE 1.0 -> j* = 1,
+            // minADE is mode 1's ADE (1.0), not the smallest ADE (0.5).
+            name: "minADE is the ADE of the min-FDE mode",
+            modes: vec![
+                line(&[(1.0, 0.0), (2.0, 0.0), (3.0, 1.5)]),
+                line(&[(1.0, 1.0), (2.0, 1.0), (3.0, 1.0)]),
+            ],
+            probs: None,
+            k: 6,
+            gt: gt(),
+            best: 1,
+            min_ade: 1.0,
+            min_fde: 1.0,
+            miss: false,
+            brier: None,
+        },
+        Case {
+            name: "ties: the first minimum wins",
+            modes: vec![
+                line(&[(1.0, 2.0), (2.0, 2.0), (3.0, 1.0)]),
+                line(&[(1.0, 0.0), (2.0, 0.0), (3.0, -1.0)]),
+            ],
+            probs: None,
+            k: 6,
+            gt: gt(),
+            best: 0,
+            min_ade: 5.0 / 3.0,
+            min_fde: 1.0,
+            miss: false,
+            brier: None,
+        },
+        Case {
+            name: "without probabilities only the first K count",
+            modes: vec![line(&[(1.0, 3.0), (2.0, 3.0), (3.0, 3.0)]), gt()],
+            probs: None,
+            k: 1,
+            gt: gt(),
+            best: 0,
+            min_ade: 3.0,
+            min_fde: 3.0,
+            miss: true,
+            brier: None,
+        },
+        Case {
+            name: "K larger than the number of trajectories uses them all",
+            modes: vec![
+                line(&[(1.0, 3.0), (2.0, 3.0), (3.0, 3.0)]),
+                line(&[(1.0, 0.0), (2.0, 0.0), (3.0, 2.0)]),
+            ],
+            probs: None,
+            k: 6,
+            gt: gt(),
+            best: 1,
+            min_ade: 2.0 / 3.0,
+            min_fde: 2.0,
+            miss: false, // exactly 2.0 is not a miss
+            brier: None,
+        },
+        Case {
+            // Probabilities 0.1, 0.6, 0.3 with K = 2: modes 1 and 2 are kept and
+            // renormalised to 2/3 and 1/3; mode 0 (exact) is dropped.
+            name: "probabilities select the top K and are renormalised",
+            modes: vec![
+                gt(),
+                line(&[(1.0, 1.0), (2.0, 1.0), (3.0, 1.0)]),
+                line(&[(1.0, 0.5), (2.0, 0.5), (3.0, 0.5)]),
+            ],
+            probs: Some(vec![0.1, 0.6, 0.3]),
+            k: 2,
+            gt: gt(),
+            best: 2,
+            min_ade: 0.5,
+            min_fde: 0.5,
+            miss: false,
+            brier: Some(0.5 + (1.0 - 1.0 / 3.0f64).powi(2)),
+        },
+        Case {
+            name: "probabilities that do not sum to one",
+            modes: vec![gt(), line(&[(1.0, 1.0), (2.0, 1.0), (3.0, 1.0)])],
+            probs: Some(vec![2.0, 6.0]),
+            k: 6,
+            gt: gt(),
+            best: 0,
+            min_ade: 0.0,
+            min_fde: 0.0,
+            miss: false,
+            brier: Some(0.0 + (1.0 - 0.25f64).powi(2)),
+        },
+        Case {
+            name: "equal probabilities keep their order (stable)",
+            modes: vec![
+                line(&[(1.0, 1.0), (2.0, 1.0), (3.0, 1.0)]),
+                gt(),
+                line(&[(1.0, 1.0), (2.0, 1.0), (3.0, 1.0)]),
+            ],
+            probs: Some(vec![0.2, 0.2, 0.2]),
+            k: 1,
+            gt: gt(),
+            best: 0,
+            min_ade: 1.0,
+            min_fde: 1.0,
+            miss: false,
+            brier: Some(1.0),
+        },
+    ];
+    for c in cases {
+        let f = Forecast {
+            modes: &c.modes,
+            probabilities: c.probs.as_deref(),
+        };
+        let m = evaluate(&f, &c.gt, c.k).unwrap_or_else(|e| panic!("{}: {e}", c.name));
+        assert_eq!(m.best_mode, c.best, "{}", c.name);
+        assert!(
+            close(m.min_ade, c.min_ade),
+            "{}: minADE {} vs {}",
+            c.name,
+            m.min_ade,
+            c.min_ade
+        );
+        assert!(
+            close(m.min_fde, c.min_fde),
+            "{}: minFDE {} vs {}",
+            c.name,
+            m.min_fde,
+            c.min_fde
+        );
+        assert_eq!(m.miss, c.miss, "{}", c.name);
+        match (m.brier_min_fde, c.brier) {
+            (None, None) => {}
+            (Some(a), Some(b)) => assert!(close(a, b), "{}: brier {a} vs {b}", c.name),
+            other => panic!("{}: brier {other:?}", c.name),
+        }
+    }
+    assert_eq!(MISS_THRESHOLD_M, 2.0);
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let g = gt();
+    let modes = vec![gt()];
+    assert!(matches!(
+        evaluate(
+            &Forecast {
+                modes: &[],
+                probabilities: None
+            },
+            &g,
+            6
+        ),
+        Err(EvalError::Empty(_))
+    ));
+    assert!(matches!(
+        evaluate(
+            &Forecast {
+                modes: &modes,
+                probabilities: None
+            },
+            &[],
+            6
+        ),
+        Err(EvalError::Empty(_))
+    ));
+    let short = vec![line(&[(1.0, 0.0)])];
+    assert!(matches!(
+        evaluate(
+            &Forecast {
+                modes: &short,
+                probabilities: None
+            },
+            &g,
+            6
+        ),
+        Err(EvalError::Length {
+            mode: 0,
+            got: 1,
+            want: 3
+        })
+    ));
+    assert!(matches!(
+        evaluate(
+            &Forecast {
+                modes: &modes,
+                probabilities: Some(&[0.5, 0.5])
+            },
+            &g,
+            6
+        ),
+        Err(EvalError::Probabilities(_))
+    ));
+    assert!(matches!(
+        evaluate(
+            &Forecast {
+                modes: &modes,
+                probabilities: Some(&[0.0])
+            },
+            &g,
+            6
+        ),
+        Err(EvalError::Probabilities(_))
+    ));
+    assert!(matches!(
+        evaluate(
+            &Forecast {
+                modes: &modes,
+                probabilities: Some(&[f64::NAN])
+            },
+            &g,
+            6
+        ),
+        Err(EvalError::Probabilities(_))
+    ));
+    let nan = vec![line(&[(1.0, 0.0), (f64::NAN, 0.0), (3.0, 0.0)])];
+    assert!(matches!(
+        evaluate(
+            &Forecast {
+                modes: &nan,
+                probabilities: None
+            },
+            &g,
+            6
+        ),
+        Err(EvalError::NonFinite(_))
+    ));
+}
+
+#[test]
+fn accumulators_average_and_group() {
+    let g = gt();
+    let good = vec![gt()];
+    let bad = vec![line(&[(1.0, 3.0), (2.0, 3.0), (3.0, 3.0)])];
+    let m_good = evaluate(
+        &Forecast {
+            modes: &good,
+            probabilities: None,
+        },
+        &g,
+        6,
+    )
+    .expect("good");
+    let m_bad = evaluate(
+        &Forecast {
+            modes: &bad,
+            probabilities: None,
+        },
+        &g,
+        6,
+    )
+    .expect("bad");
+    let mut acc = Accumulator::default();
+    acc.add(&m_good);
+    acc.add(&m_bad);
+    let s = acc.summary();
+    assert_eq!(
+        (s.count, s.min_ade, s.min_fde, s.mr, s.brier_min_fde),
+        (2, 1.5, 1.5, 0.5, None)
+    );
+    let mut by_domain: Grouped<usize> = Grouped::default();
+    by_domain.add(0, &m_good);
+    by_domain.add(8, &m_bad);
+    by_domain.add(9, &m_bad);
+    let seen = by_domain.combined(|d| *d < 7);
+    let unseen = by_domain.combined(|d| *d >= 7);
+    assert_eq!(
+        (seen.count, seen.min_fde, unseen.count, unseen.mr),
+        (1, 0.0, 2, 1.0)
+    );
+    assert_eq!(by_domain.summaries().len(), 3);
+    assert!(close(degradation_percent(1.0, 1.25), 25.0));
+    assert_eq!(degradation_percent(0.0, 3.0), 0.0);
+    assert_eq!(Accumulator::default().summary().count, 0);
+}
