@@ -8,12 +8,12 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use prep::cache::{Cache, preprocess};
 use prep::{Frame, NormalizerConfig, SampleTransform, normalize};
-use scene::dataset::{self, ReadOptions};
+use scene::dataset;
 use scene::{DatasetKind, Scenario};
 use serde::Serialize;
 
 use crate::bench::fastest;
-use crate::scan::FormatArg;
+use crate::scan::{FormatArg, read_options};
 
 /// Frames on the command line.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -31,32 +31,6 @@ impl From<FrameArg> for Frame {
             FrameArg::Frenet => Frame::Frenet,
         }
     }
-}
-
-fn resolve_kind(dir: &std::path::Path, format: FormatArg) -> Result<DatasetKind> {
-    Ok(match format {
-        FormatArg::Av1 => DatasetKind::Av1,
-        FormatArg::Av2 => DatasetKind::Av2,
-        FormatArg::Commonroad => DatasetKind::CommonRoad,
-        FormatArg::Auto => dataset::detect(dir)?,
-    })
-}
-
-fn read_options(
-    dir: &std::path::Path,
-    kind: DatasetKind,
-    maps: Option<&PathBuf>,
-) -> Result<ReadOptions> {
-    let mut options = ReadOptions::default();
-    if kind == DatasetKind::Av1
-        && let Some(m) = maps.cloned().or_else(|| dataset::find_map_dir(dir))
-    {
-        options.maps = Some(
-            scene::av1::MapSet::load_dir(&m)
-                .with_context(|| format!("loading maps from {}", m.display()))?,
-        );
-    }
-    Ok(options)
 }
 
 fn load_config(path: Option<&PathBuf>, frame: FrameArg) -> Result<NormalizerConfig> {
@@ -98,7 +72,7 @@ pub struct PreprocessArgs {
 
 /// Runs `preprocess`: exit 0 when every scenario was stored, 1 when any failed.
 pub fn run_preprocess(args: &PreprocessArgs) -> Result<ExitCode> {
-    let kind = resolve_kind(&args.data, args.format)?;
+    let kind = args.format.resolve(&args.data)?;
     let read = read_options(&args.data, kind, args.maps.as_ref())?;
     let config = load_config(args.config.as_ref(), args.frame)?;
     let cache = Cache::open(&args.out, &config)?;
@@ -181,7 +155,7 @@ pub fn run_bench(args: &PrepBenchArgs) -> Result<()> {
         "{}: not a folder (pass --data)",
         args.data.display()
     );
-    let kind = resolve_kind(&args.data, args.format)?;
+    let kind = args.format.resolve(&args.data)?;
     let read = read_options(&args.data, kind, args.maps.as_ref())?;
     let files = dataset::list_files(&args.data, kind)?;
     let mut loaded: Vec<Scenario> = Vec::new();

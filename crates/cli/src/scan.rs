@@ -27,6 +27,38 @@ pub enum FormatArg {
     Auto,
 }
 
+impl FormatArg {
+    /// The dataset format, guessing from the folder's files for `auto`.
+    ///
+    /// # Errors
+    /// `auto` on a folder without recognisable data files.
+    pub fn resolve(self, dir: &Path) -> Result<DatasetKind> {
+        Ok(match self {
+            FormatArg::Av1 => DatasetKind::Av1,
+            FormatArg::Av2 => DatasetKind::Av2,
+            FormatArg::Commonroad => DatasetKind::CommonRoad,
+            FormatArg::Auto => dataset::detect(dir)?,
+        })
+    }
+}
+
+/// Reader options for a dataset folder: for Argoverse 1, the city maps from
+/// `maps` or from a `map_files` folder beside or above `dir`, when there is one.
+///
+/// # Errors
+/// A map folder that fails to load.
+pub fn read_options(dir: &Path, kind: DatasetKind, maps: Option<&PathBuf>) -> Result<ReadOptions> {
+    let mut options = ReadOptions::default();
+    if kind == DatasetKind::Av1
+        && let Some(m) = maps.cloned().or_else(|| dataset::find_map_dir(dir))
+    {
+        options.maps = Some(
+            MapSet::load_dir(&m).with_context(|| format!("loading maps from {}", m.display()))?,
+        );
+    }
+    Ok(options)
+}
+
 /// Arguments of `frenetshift scan`.
 #[derive(Debug, Args)]
 pub struct ScanArgs {
@@ -100,23 +132,9 @@ pub fn run(args: &ScanArgs) -> Result<ExitCode> {
 fn scan(args: &ScanArgs) -> Result<ScanReport> {
     let dir = &args.dir;
     anyhow::ensure!(dir.is_dir(), "{}: not a folder", dir.display());
-    let kind = match args.format {
-        FormatArg::Av1 => DatasetKind::Av1,
-        FormatArg::Av2 => DatasetKind::Av2,
-        FormatArg::Commonroad => DatasetKind::CommonRoad,
-        FormatArg::Auto => dataset::detect(dir)?,
-    };
+    let kind = args.format.resolve(dir)?;
     let start = Instant::now();
-    let mut options = ReadOptions::default();
-    if kind == DatasetKind::Av1 {
-        let map_dir = args.maps.clone().or_else(|| dataset::find_map_dir(dir));
-        if let Some(m) = map_dir {
-            options.maps = Some(
-                MapSet::load_dir(&m)
-                    .with_context(|| format!("loading maps from {}", m.display()))?,
-            );
-        }
-    }
+    let options = read_options(dir, kind, args.maps.as_ref())?;
     let files = dataset::list_files(dir, kind)?;
     let (ok, tracks, lanes, maps) = (
         AtomicUsize::new(0),

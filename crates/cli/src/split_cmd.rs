@@ -7,12 +7,11 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 use rayon::prelude::*;
-use scene::DatasetKind;
-use scene::dataset::{self, ReadOptions};
+use scene::dataset;
 use shift::{FEATURES, Manifest, Record, SplitConfig};
 
 use crate::io::write_atomic;
-use crate::scan::FormatArg;
+use crate::scan::{FormatArg, read_options};
 
 /// Arguments of `frenetshift split`.
 #[derive(Debug, Args)]
@@ -47,15 +46,6 @@ pub struct SplitArgs {
     assign: Option<PathBuf>,
 }
 
-fn kind_of(dir: &Path, format: FormatArg) -> Result<DatasetKind> {
-    Ok(match format {
-        FormatArg::Av1 => DatasetKind::Av1,
-        FormatArg::Av2 => DatasetKind::Av2,
-        FormatArg::Commonroad => DatasetKind::CommonRoad,
-        FormatArg::Auto => dataset::detect(dir)?,
-    })
-}
-
 /// A file that failed to load: (file, reason).
 type Failed = (String, String);
 
@@ -66,16 +56,8 @@ fn collect(
     format: FormatArg,
     maps: Option<&PathBuf>,
 ) -> Result<(Vec<Record>, Vec<Failed>)> {
-    let kind = kind_of(dir, format)?;
-    let mut read = ReadOptions::default();
-    if kind == DatasetKind::Av1
-        && let Some(m) = maps.cloned().or_else(|| dataset::find_map_dir(dir))
-    {
-        read.maps = Some(
-            scene::av1::MapSet::load_dir(&m)
-                .with_context(|| format!("loading maps from {}", m.display()))?,
-        );
-    }
+    let kind = format.resolve(dir)?;
+    let read = read_options(dir, kind, maps)?;
     let files = dataset::list_files(dir, kind)?;
     let records = Mutex::new(Vec::new());
     let failures = dataset::for_each_file(&files, kind, &read, true, |file, scenarios| {

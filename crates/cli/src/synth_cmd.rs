@@ -83,12 +83,7 @@ pub fn run_motion_stats(args: &MotionStatsArgs) -> Result<()> {
     );
     println!("|---|---|---|---|---|---|---|---|");
     for dir in &args.dirs {
-        let kind = match args.format {
-            FormatArg::Av1 => scene::DatasetKind::Av1,
-            FormatArg::Av2 => scene::DatasetKind::Av2,
-            FormatArg::Commonroad => scene::DatasetKind::CommonRoad,
-            FormatArg::Auto => dataset::detect(dir)?,
-        };
+        let kind = args.format.resolve(dir)?;
         let files = dataset::list_files(dir, kind)?;
         let mut scenarios = Vec::new();
         for f in &files {
