@@ -21,6 +21,57 @@ pub enum BenchCommand {
     Prep(crate::prep_cmd::PrepBenchArgs),
     /// Features + PCA + K-Means of the shift split on many scenarios in memory.
     Split(crate::split_cmd::SplitBenchArgs),
+    /// NN+map exact search: query time against a large training set.
+    Nn(NnBenchArgs),
+}
+
+/// Arguments of `frenetshift bench nn`.
+#[derive(Debug, Args)]
+pub struct NnBenchArgs {
+    /// Training samples (20 observed steps each).
+    #[arg(long, default_value_t = 150_000)]
+    train: usize,
+    /// Queries.
+    #[arg(long, default_value_t = 2000)]
+    queries: usize,
+}
+
+fn bench_nn(args: &NnBenchArgs) {
+    use frenet::workload::SplitMix64;
+    let mut rng = SplitMix64::new(1);
+    let (obs, pred) = (20, 30);
+    let mut set = models::data::TrajectorySet {
+        obs,
+        pred,
+        histories: Vec::with_capacity(args.train * obs * 2),
+        futures: vec![0.0; args.train * pred * 2],
+        ids: (0..args.train).map(|i| i.to_string()).collect(),
+    };
+    for _ in 0..args.train * obs * 2 {
+        set.histories.push(rng.uniform(-30.0, 30.0) as f32);
+    }
+    let nn = models::nn::NearestNeighbours::new(set);
+    let queries: Vec<Vec<f32>> = (0..args.queries.max(1))
+        .map(|_| {
+            (0..obs * 2)
+                .map(|_| rng.uniform(-30.0, 30.0) as f32)
+                .collect()
+        })
+        .collect();
+    let t = Instant::now();
+    let mut checksum = 0usize;
+    for q in &queries {
+        checksum += nn.query(q, 6).first().map_or(0, |x| x.0);
+    }
+    let secs = t.elapsed().as_secs_f64();
+    black_box(checksum);
+    println!(
+        "NN+map exact search over {} training samples: {:.2} ms per query ({:.0} queries/s, {} threads)",
+        args.train,
+        1000.0 * secs / queries.len() as f64,
+        queries.len() as f64 / secs,
+        rayon::current_num_threads()
+    );
 }
 
 /// Arguments of `frenetshift bench frenet`.
@@ -93,6 +144,10 @@ pub fn run(what: BenchCommand) -> Result<()> {
         BenchCommand::Av1(args) => crate::bench_av1::run(&args),
         BenchCommand::Prep(args) => crate::prep_cmd::run_bench(&args),
         BenchCommand::Split(args) => crate::split_cmd::run_bench(&args),
+        BenchCommand::Nn(args) => {
+            bench_nn(&args);
+            Ok(())
+        }
     }
 }
 

@@ -9,6 +9,7 @@ mod prep_cmd;
 mod scan;
 mod split_cmd;
 mod synth_cmd;
+mod train_cmd;
 
 use std::process::ExitCode;
 
@@ -45,6 +46,10 @@ enum Command {
     /// Build the shift benchmark: 21 road features → PCA(2) → K-Means domains →
     /// train/val (seen) and test (unseen) manifests, Table I and figures.
     Split(split_cmd::SplitArgs),
+    /// Train a baseline (NN+map builds its index) on a shift benchmark's train split.
+    Train(train_cmd::TrainArgs),
+    /// Predict K = 6 city-frame trajectories per scenario of a split, with metrics.
+    Predict(train_cmd::PredictArgs),
     /// Generate the built-in synthetic benchmark in the Argoverse 1 format.
     Synth(synth_cmd::SynthArgs),
     /// Motion statistics (speed, acceleration, heading rate) of focal tracks, per folder.
@@ -67,6 +72,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Frenet(args) => frenet_cmd::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Scan(args) => scan::run(&args),
         Command::Preprocess(args) => prep_cmd::run_preprocess(&args),
+        Command::Train(args) => train_cmd::run_train(&args).map(|()| ExitCode::SUCCESS),
+        Command::Predict(args) => train_cmd::run_predict(&args).map(|()| ExitCode::SUCCESS),
         Command::Split(args) => split_cmd::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Synth(args) => synth_cmd::run_synth(&args).map(|()| ExitCode::SUCCESS),
         Command::MotionStats(args) => {

@@ -22,6 +22,8 @@ pub enum FrameArg {
     Cartesian,
     /// Frenét+ along the selected reference path.
     Frenet,
+    /// The original Argoverse "+map" (t, n) frame on heuristic centerlines.
+    ArgoNt,
 }
 
 impl From<FrameArg> for Frame {
@@ -29,6 +31,7 @@ impl From<FrameArg> for Frame {
         match f {
             FrameArg::Cartesian => Frame::Cartesian,
             FrameArg::Frenet => Frame::Frenet,
+            FrameArg::ArgoNt => Frame::ArgoNt,
         }
     }
 }

@@ -457,3 +457,74 @@ fn synth_then_split_then_assign() {
         assert!(o.status.success(), "{}", stderr(&o));
     }
 }
+
+#[test]
+fn train_and_predict_both_baselines_on_a_tiny_benchmark() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let run = |args: &[&str]| {
+        let o = frenetshift(args, d);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    run(&["synth", "--out", "syn", "--scenarios", "300", "--seed", "5"]);
+    run(&["split", "--data", "syn/data", "--out", "bench"]);
+    let trained = run(&[
+        "train", "--bench", "bench", "--model", "lstm-ed", "--frame", "frenet", "--epochs", "2",
+        "--out", "lstm",
+    ]);
+    assert!(trained.contains("epoch   2:"), "{trained}");
+    for f in [
+        "run.json",
+        "config.json",
+        "metrics.jsonl",
+        "best.model",
+        "last.model",
+        "last.optim",
+        "state.json",
+    ] {
+        assert!(d.join("lstm").join(f).is_file(), "missing {f}");
+    }
+    // Resuming a finished run trains nothing more.
+    let again = run(&[
+        "train", "--bench", "bench", "--model", "lstm-ed", "--frame", "frenet", "--epochs", "2",
+        "--out", "lstm",
+    ]);
+    assert_eq!(again.matches("epoch ").count(), 2, "{again}");
+    let predicted = run(&[
+        "predict", "--run", "lstm", "--bench", "bench", "--split", "test", "--out", "pred",
+    ]);
+    assert!(predicted.contains("K=6: minADE"), "{predicted}");
+    let p: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(d.join("pred/predictions.json")).expect("predictions"),
+    )
+    .expect("json");
+    let first = &p["scenarios"][0];
+    assert!(!first["modes"].as_array().expect("modes").is_empty());
+    assert_eq!(first["ground_truth"].as_array().expect("gt").len(), 30);
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("pred/metrics.json")).expect("metrics"))
+            .expect("json");
+    assert!(
+        m["k6"]["all"]["min_fde"]
+            .as_f64()
+            .expect("minFDE")
+            .is_finite()
+    );
+
+    run(&[
+        "train",
+        "--bench",
+        "bench",
+        "--model",
+        "nn",
+        "--frame",
+        "cartesian",
+        "--out",
+        "nn",
+    ]);
+    let nn = run(&[
+        "predict", "--run", "nn", "--bench", "bench", "--split", "val", "--out", "nn-pred",
+    ]);
+    assert!(nn.contains("{6: "), "NN gives 6 modes: {nn}");
+}

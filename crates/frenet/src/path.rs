@@ -479,6 +479,24 @@ impl ReferencePath {
         Ok(self.nearest_point(p))
     }
 
+    /// The inverse of [`Self::orthogonal_projection`] where it has one: the point
+    /// at arc length `s` on the polyline (clamped to it) moved by `d` along that
+    /// segment's own left normal. Not exact in the wedges, where orthogonal
+    /// projection maps many points to one.
+    ///
+    /// # Errors
+    /// [`FrenetError::BadInput`] if `s` or `d` is not finite or out of range.
+    pub fn orthogonal_to_cartesian(&self, s: f64, d: f64) -> Result<Point2, FrenetError> {
+        check_input(0, s, d)?;
+        let s = s.clamp(0.0, self.length_m);
+        let g = &self.segments[self.segment_at(s)];
+        let u = s - g.s0;
+        Ok(Point2::new(
+            g.ox + u * g.tx - d * g.ty,
+            g.oy + u * g.ty + d * g.tx,
+        ))
+    }
+
     fn nearest_point(&self, p: Point2) -> (f64, f64) {
         let mut best = (f64::INFINITY, 0.0, 0.0);
         for g in &self.segments {

@@ -21,9 +21,10 @@ pub mod select;
 
 pub use candidates::{CandidateConfig, CandidatePath, Candidates, candidate_paths};
 pub use normalize::{
-    Frame, FrameMap, LaneAttributes, NormalizerConfig, Sample, SampleTransform, normalize,
+    Frame, FrameMap, LaneAttributes, NormalizerConfig, Projection, Sample, SampleTransform,
+    normalize,
 };
-pub use select::{Ranked, rank, rank_oracle};
+pub use select::{Ranked, rank, rank_in_lane_polygons, rank_oracle};
 
 use std::path::PathBuf;
 

@@ -20,12 +20,16 @@ use crate::select::rank;
 
 /// Which frame samples are expressed in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "kebab-case")]
 pub enum Frame {
     /// Agent-centric Cartesian.
     Cartesian,
     /// Frenét+ along the selected reference path.
     Frenet,
+    /// The original Argoverse "+map" frame: (t, n) by plain orthogonal projection
+    /// onto heuristic candidate centerlines ranked by how many observed points fall
+    /// inside the lane polygons (observed steps only).
+    ArgoNt,
 }
 
 impl Frame {
@@ -34,6 +38,7 @@ impl Frame {
         match self {
             Frame::Cartesian => "cartesian",
             Frame::Frenet => "frenet",
+            Frame::ArgoNt => "argo-nt",
         }
     }
 }
@@ -109,7 +114,22 @@ pub enum SampleTransform {
         /// True when no lane was usable and the path is a straight line along the
         /// agent's heading (then the sample equals a rotated Cartesian one).
         fallback: bool,
+        /// Interpolated-normal Frenét (Frenét+) or plain orthogonal projection (argo-nt).
+        #[serde(default)]
+        projection: Projection,
     },
+}
+
+/// How points are mapped onto a reference path.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Projection {
+    /// `ReferencePath::to_frenet` / `to_cartesian`: exact both ways.
+    #[default]
+    Interpolated,
+    /// `ReferencePath::orthogonal_projection` / `orthogonal_to_cartesian`: the
+    /// classic nearest-point projection, not invertible in the wedges.
+    Orthogonal,
 }
 
 /// One scenario, normalized: f32 arrays in the sample frame, ready for tensors.
@@ -172,6 +192,8 @@ pub enum FrameMap {
         path: ReferencePath,
         /// Arc length subtracted from `s`.
         s_offset: f64,
+        /// How points are projected.
+        projection: Projection,
     },
 }
 
@@ -186,7 +208,14 @@ impl FrameMap {
                 let (dx, dy) = (p.x - origin.x, p.y - origin.y);
                 [c * dx + s * dy, -s * dx + c * dy]
             }
-            FrameMap::Frenet { path, s_offset } => match path.to_frenet(p) {
+            FrameMap::Frenet {
+                path,
+                s_offset,
+                projection: Projection::Orthogonal,
+            } => path
+                .orthogonal_projection(p)
+                .map_or([0.0, 0.0], |(s, d)| [s - s_offset, d]),
+            FrameMap::Frenet { path, s_offset, .. } => match path.to_frenet(p) {
                 Ok(f) => [f.s - s_offset, f.d],
                 Err(_) => [0.0, 0.0],
             },
@@ -196,8 +225,12 @@ impl FrameMap {
     /// Transforms a run of consecutive points (uses the sweep in the Frenet frame).
     pub fn to_sample_many(&self, points: &[Point2]) -> Vec<[f64; 2]> {
         match self {
-            FrameMap::Cartesian { .. } => points.iter().map(|&p| self.to_sample(p)).collect(),
-            FrameMap::Frenet { path, s_offset } => {
+            FrameMap::Cartesian { .. }
+            | FrameMap::Frenet {
+                projection: Projection::Orthogonal,
+                ..
+            } => points.iter().map(|&p| self.to_sample(p)).collect(),
+            FrameMap::Frenet { path, s_offset, .. } => {
                 let mut sweep = path.sweep();
                 points
                     .iter()
@@ -221,7 +254,14 @@ impl FrameMap {
                 origin.x + c * q[0] - s * q[1],
                 origin.y + s * q[0] + c * q[1],
             ),
-            FrameMap::Frenet { path, s_offset } => path
+            FrameMap::Frenet {
+                path,
+                s_offset,
+                projection: Projection::Orthogonal,
+            } => path
+                .orthogonal_to_cartesian(q[0] + s_offset, q[1])
+                .unwrap_or(Point2::new(0.0, 0.0)),
+            FrameMap::Frenet { path, s_offset, .. } => path
                 .to_cartesian(q[0] + s_offset, q[1])
                 .unwrap_or(Point2::new(0.0, 0.0)),
         }
@@ -233,7 +273,7 @@ impl FrameMap {
             FrameMap::Cartesian {
                 cos_sin: (c, s), ..
             } => wrap(heading_rad - s.atan2(*c)),
-            FrameMap::Frenet { path, s_offset } => {
+            FrameMap::Frenet { path, s_offset, .. } => {
                 path.heading_to_frenet(q[0] + s_offset, heading_rad)
             }
         }
@@ -263,7 +303,10 @@ impl SampleTransform {
                 cos_sin: (heading_rad.cos(), heading_rad.sin()),
             }),
             SampleTransform::Frenet {
-                paths, s_offsets, ..
+                paths,
+                s_offsets,
+                projection,
+                ..
             } => {
                 let line = paths.get(k).ok_or(PrepError::NoSuchPath {
                     index: k,
@@ -273,6 +316,7 @@ impl SampleTransform {
                 Ok(FrameMap::Frenet {
                     path: ReferencePath::new(&pts)?,
                     s_offset: s_offsets[k],
+                    projection: *projection,
                 })
             }
         }
@@ -338,7 +382,16 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
                 heading_rad: heading,
             },
         ),
-        Frame::Frenet => frenet_frame(scenario, &observed, heading, config)?,
+        Frame::Frenet => frenet_frame(
+            scenario,
+            &observed,
+            heading,
+            config,
+            Projection::Interpolated,
+        )?,
+        Frame::ArgoNt => {
+            frenet_frame(scenario, &observed, heading, config, Projection::Orthogonal)?
+        }
     };
 
     let history = map.to_sample_many(&observed);
@@ -482,6 +535,7 @@ fn frenet_frame(
     observed: &[Point2],
     heading: f64,
     config: &NormalizerConfig,
+    projection: Projection,
 ) -> Result<(FrameMap, SampleTransform), PrepError> {
     let step_s = if scenario.step_hz > 0.0 {
         1.0 / scenario.step_hz
@@ -494,7 +548,10 @@ fn frenet_frame(
         .as_ref()
         .map(|m| candidate_paths(m, observed, step_s, horizon_s, &config.candidates))
         .unwrap_or_default();
-    let ranked = rank(&candidates.paths, observed);
+    let ranked = match projection {
+        Projection::Interpolated => rank(&candidates.paths, observed),
+        Projection::Orthogonal => crate::select::rank_in_lane_polygons(&candidates.paths, observed),
+    };
     let first = observed[0];
     let mut paths = Vec::new();
     let mut path_lanes = Vec::new();
@@ -503,7 +560,10 @@ fn frenet_frame(
     let mut chosen: Option<ReferencePath> = None;
     for r in ranked.iter().take(config.top_k.max(1)) {
         let c = &candidates.paths[r.index];
-        let s1 = c.path.to_frenet(first)?.s;
+        let s1 = match projection {
+            Projection::Interpolated => c.path.to_frenet(first)?.s,
+            Projection::Orthogonal => c.path.orthogonal_projection(first)?.0,
+        };
         paths.push(c.path.vertices().iter().map(|p| [p.x, p.y]).collect());
         path_lanes.push(
             c.lanes
@@ -532,19 +592,27 @@ fn frenet_frame(
             paths.push(line.iter().map(|q| [q.x, q.y]).collect());
             path_lanes.push(Vec::new());
             scores.push(0.0);
-            s_offsets.push(p.to_frenet(first)?.s);
+            s_offsets.push(match projection {
+                Projection::Interpolated => p.to_frenet(first)?.s,
+                Projection::Orthogonal => p.orthogonal_projection(first)?.0,
+            });
             p
         }
     };
     let s_offset = s_offsets[0];
     Ok((
-        FrameMap::Frenet { path, s_offset },
+        FrameMap::Frenet {
+            path,
+            s_offset,
+            projection,
+        },
         SampleTransform::Frenet {
             paths,
             path_lanes,
             scores,
             s_offsets,
             fallback,
+            projection,
         },
     ))
 }

@@ -94,3 +94,38 @@ pub fn rank(candidates: &[CandidatePath], observed: &[Point2]) -> Vec<Ranked> {
 pub fn rank_oracle(candidates: &[CandidatePath], full_track: &[Point2]) -> Vec<Ranked> {
     rank_on(candidates, full_track)
 }
+
+/// Half the Argoverse lane polygon width (the API uses 3.8 m lanes), metres.
+pub const LANE_HALF_WIDTH_M: f64 = 1.9;
+
+/// The original Argoverse "+map" heuristic (argo-nt): rank candidates by how many
+/// observed points fall inside the lane polygons (orthogonal distance to the
+/// centerline at most [`LANE_HALF_WIDTH_M`], foot inside the polyline), more first;
+/// ties by smaller mean orthogonal distance, then candidate order. In the result,
+/// `s1` is the count, `s2` the mean distance (m), and `score` = count − mean/1000.
+pub fn rank_in_lane_polygons(candidates: &[CandidatePath], observed: &[Point2]) -> Vec<Ranked> {
+    let mut ranked: Vec<Ranked> = candidates
+        .iter()
+        .enumerate()
+        .map(|(index, c)| {
+            let (mut inside, mut sum) = (0usize, 0.0);
+            for &p in observed {
+                if let Ok((s, d)) = c.path.orthogonal_projection(p) {
+                    sum += d.abs();
+                    if d.abs() <= LANE_HALF_WIDTH_M && s > 0.0 && s < c.path.length_m() {
+                        inside += 1;
+                    }
+                }
+            }
+            let mean = sum / observed.len().max(1) as f64;
+            Ranked {
+                index,
+                s1: inside as f64,
+                s2: mean,
+                score: inside as f64 - mean / 1000.0,
+            }
+        })
+        .collect();
+    ranked.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.index.cmp(&b.index)));
+    ranked
+}

@@ -1,0 +1,104 @@
+//! Training data: the focal history and future of each sample, in the sample
+//! frame, as flat f32 arrays; deterministic shuffled batches.
+
+use frenet::workload::SplitMix64;
+use prep::Sample;
+
+use crate::ModelError;
+
+/// Focal histories and futures of a set of samples.
+///
+/// `histories` is `[n, obs, 2]` and `futures` is `[n, pred, 2]`, row-major.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrajectorySet {
+    /// Observed steps per sample.
+    pub obs: usize,
+    /// Future steps per sample.
+    pub pred: usize,
+    /// Histories, `[n, obs, 2]`.
+    pub histories: Vec<f32>,
+    /// Futures, `[n, pred, 2]`.
+    pub futures: Vec<f32>,
+    /// Scenario ids, `[n]`.
+    pub ids: Vec<String>,
+}
+
+impl TrajectorySet {
+    /// Collects the samples that have a future. All must share `obs` and `pred`.
+    ///
+    /// # Errors
+    /// Samples of different shapes, or none with a future.
+    pub fn from_samples<'a>(
+        samples: impl IntoIterator<Item = &'a Sample>,
+    ) -> Result<Self, ModelError> {
+        let mut set = Self {
+            obs: 0,
+            pred: 0,
+            histories: Vec::new(),
+            futures: Vec::new(),
+            ids: Vec::new(),
+        };
+        for s in samples {
+            let Some(future) = &s.focal_future else {
+                continue;
+            };
+            if set.ids.is_empty() {
+                set.obs = s.focal_history.len();
+                set.pred = future.len();
+            } else if s.focal_history.len() != set.obs || future.len() != set.pred {
+                return Err(ModelError::Data(format!(
+                    "sample {} has {} + {} steps, others {} + {}",
+                    s.scenario_id,
+                    s.focal_history.len(),
+                    future.len(),
+                    set.obs,
+                    set.pred
+                )));
+            }
+            set.histories.extend(s.focal_history.iter().flatten());
+            set.futures.extend(future.iter().flatten());
+            set.ids.push(s.scenario_id.clone());
+        }
+        if set.ids.is_empty() {
+            return Err(ModelError::Data(
+                "no sample with a ground-truth future".into(),
+            ));
+        }
+        Ok(set)
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    /// Whether the set is empty.
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
+    }
+
+    /// History of sample `i`, `[obs * 2]`.
+    pub fn history(&self, i: usize) -> &[f32] {
+        &self.histories[i * self.obs * 2..(i + 1) * self.obs * 2]
+    }
+
+    /// Future of sample `i`, `[pred * 2]`.
+    pub fn future(&self, i: usize) -> &[f32] {
+        &self.futures[i * self.pred * 2..(i + 1) * self.pred * 2]
+    }
+
+    /// The batches of one epoch: indices shuffled by a generator seeded from
+    /// `(seed, epoch)`, so an epoch's order does not depend on earlier epochs
+    /// (resuming reproduces it).
+    pub fn epoch_batches(&self, batch_size: usize, seed: u64, epoch: usize) -> Vec<Vec<usize>> {
+        let mut order: Vec<usize> = (0..self.len()).collect();
+        let mut rng = SplitMix64::new(seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        for i in (1..order.len()).rev() {
+            order.swap(i, rng.range(0, i));
+        }
+        order
+            .chunks(batch_size.max(1))
+            .map(<[usize]>::to_vec)
+            .collect()
+    }
+}

@@ -1,0 +1,174 @@
+//! Overfitting one batch, checkpoint round trips, resume, determinism, and exact
+//! nearest neighbours. Tiny configurations only.
+
+use models::data::TrajectorySet;
+use models::lstm_ed::LstmEdConfig;
+use models::nn::NearestNeighbours;
+use models::train::{TrainConfig, load_model, predict, save_model, train, training_device};
+
+/// `n` synthetic trajectories: constant velocity with a per-sample speed and a
+/// gentle per-sample curvature, 8 observed + 6 future steps.
+fn toy_set(n: usize, offset: usize) -> TrajectorySet {
+    let (obs, pred) = (8, 6);
+    let mut set = TrajectorySet {
+        obs,
+        pred,
+        histories: Vec::new(),
+        futures: Vec::new(),
+        ids: Vec::new(),
+    };
+    for i in 0..n {
+        let v = 0.5 + 0.25 * ((i + offset) % 7) as f32;
+        let bend = 0.02 * (((i + offset) % 5) as f32 - 2.0);
+        let point = |t: usize| {
+            let t = t as f32;
+            [v * t, bend * t * t]
+        };
+        set.histories.extend((0..obs).flat_map(point));
+        set.futures.extend((obs..obs + pred).flat_map(point));
+        set.ids.push(format!("toy{}", i + offset));
+    }
+    set
+}
+
+fn tiny(epochs: usize) -> TrainConfig {
+    TrainConfig {
+        model: LstmEdConfig {
+            embedding: 8,
+            hidden: 16,
+            pred_steps: 6,
+        },
+        epochs,
+        batch_size: 16,
+        learning_rate: 1e-2,
+        lr_decay: 0.98,
+        ..TrainConfig::default()
+    }
+}
+
+#[test]
+fn overfits_one_small_batch() {
+    let set = toy_set(16, 0);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let history = train(dir.path(), &tiny(150), &set, &set, false).expect("train");
+    let (first, last) = (history[0].train_loss, history[history.len() - 1].train_loss);
+    assert!(
+        last < 0.1 * first,
+        "loss fell from {first} to {last}, not by > 90%"
+    );
+    assert!(
+        history
+            .iter()
+            .all(|m| m.train_loss.is_finite() && m.val_ade_m.is_finite())
+    );
+}
+
+#[test]
+fn checkpoints_round_trip_and_runs_resume_deterministically() {
+    let (train_set, val_set) = (toy_set(48, 0), toy_set(16, 100));
+    let straight = tempfile::tempdir().expect("tempdir");
+    let full = train(straight.path(), &tiny(6), &train_set, &val_set, false).expect("train");
+    assert_eq!(full.len(), 6);
+    for f in [
+        "config.json",
+        "metrics.jsonl",
+        "last.model",
+        "last.optim",
+        "state.json",
+        "best.model",
+    ] {
+        assert!(straight.path().join(f).is_file(), "missing {f}");
+    }
+
+    // Same config twice: same metrics.
+    let again = tempfile::tempdir().expect("tempdir");
+    let twice = train(again.path(), &tiny(6), &train_set, &val_set, false).expect("train");
+    assert_eq!(
+        full.iter()
+            .map(|m| (m.train_loss, m.val_ade_m))
+            .collect::<Vec<_>>(),
+        twice
+            .iter()
+            .map(|m| (m.train_loss, m.val_ade_m))
+            .collect::<Vec<_>>()
+    );
+
+    // Interrupted after 3 epochs, then resumed to 6: continues from epoch 4 and
+    // ends where the uninterrupted run ended.
+    let resumed = tempfile::tempdir().expect("tempdir");
+    let part = train(resumed.path(), &tiny(3), &train_set, &val_set, false).expect("part");
+    assert_eq!(part.len(), 3);
+    let rest = train(resumed.path(), &tiny(6), &train_set, &val_set, false).expect("resume");
+    assert_eq!(
+        rest.iter().map(|m| m.epoch).collect::<Vec<_>>(),
+        vec![1, 2, 3, 4, 5, 6]
+    );
+    for (a, b) in rest.iter().zip(&full) {
+        assert!(
+            (a.train_loss - b.train_loss).abs() <= 1e-6 * b.train_loss.abs().max(1.0),
+            "epoch {}: {} vs {}",
+            a.epoch,
+            a.train_loss,
+            b.train_loss
+        );
+    }
+
+    // A different config in the same directory is refused.
+    let mut other = tiny(6);
+    other.learning_rate = 0.5;
+    assert!(train(resumed.path(), &other, &train_set, &val_set, false).is_err());
+
+    // Checkpoint round trip: identical predictions.
+    let device = training_device();
+    let model =
+        load_model(&tiny(6).model, &straight.path().join("last.model"), &device).expect("load");
+    let p1 = predict(&model, &val_set.histories, 8, 6, &device);
+    let copy = straight.path().join("copy.model");
+    save_model(&model, &copy).expect("save");
+    let reloaded = load_model(&tiny(6).model, &copy, &device).expect("reload");
+    assert_eq!(p1, predict(&reloaded, &val_set.histories, 8, 6, &device));
+    assert_eq!(p1.len(), val_set.len() * 6 * 2);
+}
+
+#[test]
+fn nearest_neighbours_are_exact() {
+    // Hand-made: histories are constant points at x = i (obs = 2), futures tag the index.
+    let n = 10_000;
+    let mut set = TrajectorySet {
+        obs: 2,
+        pred: 1,
+        histories: Vec::new(),
+        futures: Vec::new(),
+        ids: Vec::new(),
+    };
+    for i in 0..n {
+        let x = i as f32;
+        set.histories.extend([x, 0.0, x, 0.0]);
+        set.futures.extend([x, 1.0]);
+        set.ids.push(i.to_string());
+    }
+    let nn = NearestNeighbours::new(set);
+    // Query at x = 4242.4: nearest are 4242, 4243, 4241, 4244, 4240, 4245.
+    let q = [4242.4f32, 0.0, 4242.4, 0.0];
+    let found: Vec<usize> = nn.query(&q, 6).into_iter().map(|(i, _)| i).collect();
+    assert_eq!(found, vec![4242, 4243, 4241, 4244, 4240, 4245]);
+    // Ties break by index: x = 10.5 is equidistant from 10 and 11.
+    let tie: Vec<usize> = nn
+        .query(&[10.5, 0.0, 10.5, 0.0], 2)
+        .into_iter()
+        .map(|(i, _)| i)
+        .collect();
+    assert_eq!(tie, vec![10, 11]);
+    // Brute force agrees on a random-ish query.
+    let q = [777.7f32, 3.0, 778.1, -2.0];
+    let mut brute: Vec<(usize, f32)> = (0..n)
+        .map(|i| {
+            let h = nn.set().history(i);
+            (i, h.iter().zip(&q).map(|(a, b)| (a - b) * (a - b)).sum())
+        })
+        .collect();
+    brute.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+    assert_eq!(nn.query(&q, 6), brute[..6].to_vec());
+    assert_eq!(nn.predict(&q, 1)[0], vec![778.0, 1.0]);
+    assert!(nn.query(&[1.0], 3).is_empty(), "wrong query length");
+}
