@@ -3,6 +3,7 @@
 
 mod bench;
 mod bench_av1;
+mod experiment_cmd;
 mod frenet_cmd;
 mod io;
 mod prep_cmd;
@@ -46,6 +47,11 @@ enum Command {
     /// Build the shift benchmark: 21 road features → PCA(2) → K-Means domains →
     /// train/val (seen) and test (unseen) manifests, Table I and figures.
     Split(split_cmd::SplitArgs),
+    /// The main job: the whole pipeline on the built-in synthetic benchmark, ending
+    /// with Table II and the figures.
+    Demo(experiment_cmd::DemoArgs),
+    /// Train and evaluate every model × frame pair: Table II, results, figures.
+    Experiment(experiment_cmd::ExperimentArgs),
     /// Train a baseline (NN+map builds its index) on a shift benchmark's train split.
     Train(train_cmd::TrainArgs),
     /// Predict K = 6 city-frame trajectories per scenario of a split, with metrics.
@@ -72,6 +78,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Frenet(args) => frenet_cmd::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Scan(args) => scan::run(&args),
         Command::Preprocess(args) => prep_cmd::run_preprocess(&args),
+        Command::Demo(args) => experiment_cmd::run_demo(&args).map(|()| ExitCode::SUCCESS),
+        Command::Experiment(args) => {
+            experiment_cmd::run_experiment(&args).map(|()| ExitCode::SUCCESS)
+        }
         Command::Train(args) => train_cmd::run_train(&args).map(|()| ExitCode::SUCCESS),
         Command::Predict(args) => train_cmd::run_predict(&args).map(|()| ExitCode::SUCCESS),
         Command::Split(args) => split_cmd::run(&args).map(|()| ExitCode::SUCCESS),

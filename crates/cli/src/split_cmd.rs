@@ -51,7 +51,7 @@ type Failed = (String, String);
 
 /// Reads a dataset and computes every scenario's features, in parallel; returns
 /// the records and the failures (file, reason).
-fn collect(
+pub fn collect(
     dir: &Path,
     format: FormatArg,
     maps: Option<&PathBuf>,
@@ -127,44 +127,10 @@ pub fn run(args: &SplitArgs) -> Result<()> {
         restarts: args.restarts,
         ..SplitConfig::default()
     };
-    let fit_start = Instant::now();
-    let n = records.len();
-    let manifest = Manifest::build(records, &config)?;
-    let fit_s = fit_start.elapsed().as_secs_f64();
-    write_atomic(
-        &args.out.join("manifest.json"),
-        serde_json::to_string_pretty(&manifest)?.as_bytes(),
-    )?;
-    let table = manifest.table1_markdown();
-    write_atomic(&args.out.join("table1.md"), table.as_bytes())?;
-    write_atomic(
-        &args.out.join("table1.csv"),
-        manifest.table1_csv().as_bytes(),
-    )?;
-    let mut mix = String::from("domain,city_prefix,scenarios\n");
-    for ((d, prefix), count) in manifest.city_mix(3) {
-        mix += &format!("{d},{prefix},{count}\n");
-    }
-    write_atomic(&args.out.join("city_mix.csv"), mix.as_bytes())?;
-    let points: Vec<([f64; 2], usize)> = manifest
-        .scenarios
-        .iter()
-        .map(|e| (e.pc, e.domain))
-        .collect();
-    report::plot_domains(
-        &points,
-        &manifest.centers,
-        &args.out.join("domains.png"),
-        50_000,
-    )?;
-    report::plot_overlap(
-        &points,
-        manifest.centers.len(),
-        &args.out.join("overlap.png"),
-        3_000,
-    )?;
+    let (manifest, fit_s) = write_bench(records, &config, &args.out)?;
     println!(
-        "{n} scenarios from {} -> {} ({:.2} s reading + {} features, {:.2} s standardize + PCA + K-Means)",
+        "{} scenarios from {} -> {} ({:.2} s reading + {} features, {:.2} s standardize + PCA + K-Means)",
+        manifest.scenarios.len(),
         args.data.display(),
         args.out.display(),
         read_s,
@@ -177,8 +143,51 @@ pub fn run(args: &SplitArgs) -> Result<()> {
         100.0 * manifest.pca.explained_ratio.get(1).copied().unwrap_or(0.0),
         manifest.silhouette
     );
-    print!("{table}");
+    print!("{}", manifest.table1_markdown());
     Ok(())
+}
+
+/// Builds the benchmark from feature records (as `split` does) and writes its
+/// files to `out`; returns the manifest and the fit time in seconds.
+///
+/// # Errors
+/// Too few scenarios, or a file that cannot be written.
+pub fn write_bench(
+    records: Vec<Record>,
+    config: &SplitConfig,
+    out: &Path,
+) -> Result<(Manifest, f64)> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let fit_start = Instant::now();
+    let manifest = Manifest::build(records, config)?;
+    let fit_s = fit_start.elapsed().as_secs_f64();
+    write_atomic(
+        &out.join("manifest.json"),
+        serde_json::to_string_pretty(&manifest)?.as_bytes(),
+    )?;
+    write_atomic(
+        &out.join("table1.md"),
+        manifest.table1_markdown().as_bytes(),
+    )?;
+    write_atomic(&out.join("table1.csv"), manifest.table1_csv().as_bytes())?;
+    let mut mix = String::from("domain,city_prefix,scenarios\n");
+    for ((d, prefix), count) in manifest.city_mix(3) {
+        mix += &format!("{d},{prefix},{count}\n");
+    }
+    write_atomic(&out.join("city_mix.csv"), mix.as_bytes())?;
+    let points: Vec<([f64; 2], usize)> = manifest
+        .scenarios
+        .iter()
+        .map(|e| (e.pc, e.domain))
+        .collect();
+    report::plot_domains(&points, &manifest.centers, &out.join("domains.png"), 50_000)?;
+    report::plot_overlap(
+        &points,
+        manifest.centers.len(),
+        &out.join("overlap.png"),
+        3_000,
+    )?;
+    Ok((manifest, fit_s))
 }
 
 /// Arguments of `frenetshift bench split`.

@@ -138,67 +138,93 @@ fn samples(
         .collect()
 }
 
-fn normalizer_for(frame: FrameArg) -> NormalizerConfig {
-    NormalizerConfig {
-        frame: frame.into(),
-        ..NormalizerConfig::default()
-    }
-}
-
 /// Runs `train`.
 pub fn run_train(args: &TrainArgs) -> Result<()> {
-    let manifest = load_manifest(&args.bench)?;
-    let normalizer = normalizer_for(args.frame);
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    let config = match &args.config {
+        Some(p) => Some(
+            serde_json::from_str(
+                &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            )
+            .with_context(|| format!("{}: not a training config", p.display()))?,
+        ),
+        None => None,
+    };
+    train_run(
+        &args.bench,
+        args.model,
+        args.frame.into(),
+        config,
+        args.epochs,
+        &args.out,
+        true,
+    )
+}
+
+/// Trains `model` in `frame` on the benchmark's train split into run directory `out`
+/// (NN+map: builds and saves the index). Resumes an unfinished LSTM run.
+///
+/// # Errors
+/// Unreadable benchmark, normalization failures, or training errors.
+pub fn train_run(
+    bench: &Path,
+    model: ModelArg,
+    frame: prep::Frame,
+    config: Option<TrainConfig>,
+    epochs: Option<usize>,
+    out: &Path,
+    verbose: bool,
+) -> Result<()> {
+    let manifest = load_manifest(bench)?;
+    let normalizer = NormalizerConfig {
+        frame,
+        ..NormalizerConfig::default()
+    };
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let info = RunInfo {
-        model: args.model,
-        frame: normalizer.frame,
+        model,
+        frame,
         normalizer: normalizer.clone(),
-        bench: args.bench.display().to_string(),
+        bench: bench.display().to_string(),
     };
     write_atomic(
-        &args.out.join("run.json"),
+        &out.join("run.json"),
         serde_json::to_string_pretty(&info)?.as_bytes(),
     )?;
-    let train_samples = samples(&args.bench, &manifest, &normalizer, &[Subset::Train])?;
+    let train_samples = samples(bench, &manifest, &normalizer, &[Subset::Train])?;
     let train_set = TrajectorySet::from_samples(train_samples.iter().map(|(s, _)| s))?;
-    match args.model {
+    match model {
         ModelArg::Nn => {
             let bytes = postcard::to_stdvec(&train_set).context("encoding the NN index")?;
-            write_atomic(&args.out.join("nn.index"), &bytes)?;
-            println!(
-                "NN+map index of {} training samples -> {}",
-                train_set.len(),
-                args.out.display()
-            );
+            write_atomic(&out.join("nn.index"), &bytes)?;
+            if verbose {
+                println!(
+                    "NN+map index of {} training samples -> {}",
+                    train_set.len(),
+                    out.display()
+                );
+            }
         }
         ModelArg::LstmEd => {
-            let mut config: TrainConfig = match &args.config {
-                Some(p) => serde_json::from_str(
-                    &std::fs::read_to_string(p)
-                        .with_context(|| format!("reading {}", p.display()))?,
-                )
-                .with_context(|| format!("{}: not a training config", p.display()))?,
-                None => TrainConfig::default(),
-            };
-            if let Some(e) = args.epochs {
+            let mut config = config.unwrap_or_default();
+            if let Some(e) = epochs {
                 config.epochs = e;
             }
             config.model.pred_steps = train_set.pred;
-            let val_samples = samples(&args.bench, &manifest, &normalizer, &[Subset::Val])?;
+            let val_samples = samples(bench, &manifest, &normalizer, &[Subset::Val])?;
             let val_set = TrajectorySet::from_samples(val_samples.iter().map(|(s, _)| s))?;
-            let history = models::train::train(&args.out, &config, &train_set, &val_set, true)?;
-            for m in &history {
-                println!(
-                    "epoch {:>3}: train MSE {:.4} m², val ADE {:.3} m, FDE {:.3} m, lr {:.2e}, {:.0} samples/s",
-                    m.epoch,
-                    m.train_loss,
-                    m.val_ade_m,
-                    m.val_fde_m,
-                    m.learning_rate,
-                    m.samples_per_s
-                );
+            let history = models::train::train(out, &config, &train_set, &val_set, true)?;
+            if verbose {
+                for m in &history {
+                    println!(
+                        "epoch {:>3}: train MSE {:.4} m², val ADE {:.3} m, FDE {:.3} m, lr {:.2e}, {:.0} samples/s",
+                        m.epoch,
+                        m.train_loss,
+                        m.val_ade_m,
+                        m.val_fde_m,
+                        m.learning_rate,
+                        m.samples_per_s
+                    );
+                }
             }
         }
     }
@@ -229,21 +255,56 @@ fn to_city(map: &prep::FrameMap, flat: &[f32]) -> Vec<[f64; 2]> {
 
 /// Runs `predict`: K = 6 city-frame trajectories per scenario, and their metrics.
 pub fn run_predict(args: &PredictArgs) -> Result<()> {
-    let info_path = args.run.join("run.json");
+    let subset = match args.split {
+        SplitArg::Val => Subset::Val,
+        SplitArg::Test => Subset::Test,
+    };
+    let outcome = predict_run(&args.run, &args.bench, subset, &args.out)?;
+    println!(
+        "modes produced per scenario (count: scenarios): {:?}",
+        outcome.modes_produced
+    );
+    for (k, g) in &outcome.by_k {
+        let all = g.combined(|_| true);
+        println!(
+            "K={k}: minADE {:.3} m, minFDE {:.3} m, MR {:.3} over {} scenarios",
+            all.min_ade, all.min_fde, all.mr, all.count
+        );
+    }
+    Ok(())
+}
+
+/// What [`predict_run`] measured.
+pub struct PredictOutcome {
+    /// Metrics per K (1 and 6), grouped by domain.
+    pub by_k: BTreeMap<usize, eval::Grouped<usize>>,
+    /// Number of modes produced → number of scenarios.
+    pub modes_produced: BTreeMap<usize, usize>,
+}
+
+/// Predicts every scenario of `subset` with the run in `run`, writing
+/// `out/predictions.json` and `out/metrics.json`.
+///
+/// # Errors
+/// An unreadable run or benchmark, or a sample that cannot be denormalized.
+pub fn predict_run(
+    run: &Path,
+    bench: &Path,
+    subset: Subset,
+    out_dir: &Path,
+) -> Result<PredictOutcome> {
+    let info_path = run.join("run.json");
+
     let info: RunInfo = serde_json::from_str(
         &std::fs::read_to_string(&info_path)
             .with_context(|| format!("reading {}", info_path.display()))?,
     )
     .with_context(|| format!("{}: not a run", info_path.display()))?;
-    let manifest = load_manifest(&args.bench)?;
-    let subset = match args.split {
-        SplitArg::Val => Subset::Val,
-        SplitArg::Test => Subset::Test,
-    };
-    let samples = samples(&args.bench, &manifest, &info.normalizer, &[subset])?;
+    let manifest = load_manifest(&bench)?;
+    let samples = samples(&bench, &manifest, &info.normalizer, &[subset])?;
     let nn = match info.model {
         ModelArg::Nn => {
-            let path = args.run.join("nn.index");
+            let path = run.join("nn.index");
             let bytes =
                 std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
             Some(NearestNeighbours::new(
@@ -257,9 +318,9 @@ pub fn run_predict(args: &PredictArgs) -> Result<()> {
     let lstm = match info.model {
         ModelArg::LstmEd => {
             let config: TrainConfig =
-                serde_json::from_str(&std::fs::read_to_string(args.run.join("config.json"))?)?;
+                serde_json::from_str(&std::fs::read_to_string(run.join("config.json"))?)?;
             Some((
-                load_model(&config.model, &args.run.join("best.model"), &device)?,
+                load_model(&config.model, &run.join("best.model"), &device)?,
                 config,
             ))
         }
@@ -341,30 +402,27 @@ pub fn run_predict(args: &PredictArgs) -> Result<()> {
             ground_truth,
         });
     }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let doc = serde_json::json!({"run": args.run.display().to_string(), "split": format!("{:?}", args.split).to_lowercase(), "k": K, "scenarios": out});
+    std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
+    let doc = serde_json::json!({"run": run.display().to_string(), "split": subset.as_str(), "k": K, "scenarios": out});
     write_atomic(
-        &args.out.join("predictions.json"),
+        &out_dir.join("predictions.json"),
         serde_json::to_string(&doc)?.as_bytes(),
     )?;
     let mut metrics = serde_json::Map::new();
-    println!("modes produced per scenario (count: scenarios): {modes_produced:?}");
     metrics.insert("modes_produced".into(), serde_json::json!(modes_produced));
     for (k, g) in &by_k {
         let all = g.combined(|_| true);
-        println!(
-            "K={k}: minADE {:.3} m, minFDE {:.3} m, MR {:.3} over {} scenarios",
-            all.min_ade, all.min_fde, all.mr, all.count
-        );
         metrics.insert(
             format!("k{k}"),
             serde_json::json!({"all": all, "per_domain": g.summaries()}),
         );
     }
     write_atomic(
-        &args.out.join("metrics.json"),
+        &out_dir.join("metrics.json"),
         serde_json::to_string_pretty(&metrics)?.as_bytes(),
     )?;
-    Ok(())
+    Ok(PredictOutcome {
+        by_k,
+        modes_produced,
+    })
 }

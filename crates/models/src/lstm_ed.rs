@@ -60,6 +60,12 @@ impl LstmEdConfig {
 }
 
 impl LstmEd {
+    /// The same network predicting `pred_steps` steps.
+    pub fn with_pred_steps(mut self, pred_steps: usize) -> Self {
+        self.pred_steps = pred_steps;
+        self
+    }
+
     /// Predicts the future from the history.
     ///
     /// `history`: `[batch, obs, 2]` in the sample frame, metres. Returns

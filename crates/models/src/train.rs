@@ -102,12 +102,23 @@ fn io(path: &Path, e: impl std::fmt::Display) -> ModelError {
 static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Initialises a network reproducibly from `seed`.
+///
+/// burn initialises parameters lazily, on first use: a forward pass on a dummy
+/// input inside the lock draws every initial weight before another run can touch
+/// the generator.
 pub fn seeded_init(config: &LstmEdConfig, seed: u64, device: &Device) -> LstmEd {
     let _guard = INIT_LOCK
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     device.seed(seed);
-    config.init(device)
+    let model = LstmEdConfig {
+        pred_steps: config.pred_steps.max(1),
+        ..config.clone()
+    }
+    .init(device);
+    let dummy = Tensor::<3>::from_data(TensorData::new(vec![0.0f32; 2], [1, 1, 2]), device);
+    let _ = model.forward(dummy).into_data();
+    model.with_pred_steps(config.pred_steps)
 }
 
 /// The CPU training device (autodiff on flex).

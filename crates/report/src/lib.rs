@@ -337,3 +337,162 @@ pub fn plot_overlap(
         Ok(())
     })
 }
+
+/// Red: the first variant's predicted modes (e.g. Cartesian) in [`plot_predictions`].
+pub const VARIANT_A_COLOUR: RGBColor = RGBColor(220, 40, 40);
+/// Purple: the second variant's predicted modes (e.g. Frenét+).
+pub const VARIANT_B_COLOUR: RGBColor = RGBColor(130, 50, 200);
+
+/// The paper's Fig. 5: lanes (light grey), history (blue), ground truth (green)
+/// and the modes of two model variants (red, purple) around the agent.
+///
+/// # Errors
+/// The file cannot be written.
+pub fn plot_predictions(
+    map: Option<&scene::LaneMap>,
+    history: &[Point2],
+    truth: &[Point2],
+    variants: [&[Vec<Point2>]; 2],
+    out: &Path,
+) -> Result<(), ReportError> {
+    let mut all: Vec<([f64; 2], usize)> = history
+        .iter()
+        .chain(truth)
+        .map(|p| ([p.x, p.y], 0))
+        .collect();
+    for v in variants {
+        all.extend(v.iter().flatten().map(|p| ([p.x, p.y], 0)));
+    }
+    let (xr, yr) = bounds(&all);
+    let half = ((xr.end - xr.start).max(yr.end - yr.start) / 2.0 + 15.0).max(20.0);
+    let (cx, cy) = ((xr.start + xr.end) / 2.0, (yr.start + yr.end) / 2.0);
+    draw_png(out, (900, 900), |root| {
+        let mut chart = ChartBuilder::on(root)
+            .margin(10)
+            .build_cartesian_2d((cx - half)..(cx + half), (cy - half)..(cy + half))
+            .map_err(|e| e.to_string())?;
+        if let Some(map) = map {
+            for (i, _) in map.lanes_within(Point2::new(cx, cy), half * 1.5) {
+                let line: Vec<(f64, f64)> =
+                    map.lane(i).centerline.iter().map(|p| (p.x, p.y)).collect();
+                chart
+                    .draw_series(LineSeries::new(line, LANE_COLOUR.stroke_width(2)))
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        for (modes, colour) in variants.iter().zip([VARIANT_A_COLOUR, VARIANT_B_COLOUR]) {
+            for m in modes.iter() {
+                let line: Vec<(f64, f64)> = m.iter().map(|p| (p.x, p.y)).collect();
+                chart
+                    .draw_series(LineSeries::new(line, colour.stroke_width(2)))
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        let line = |v: &[Point2]| v.iter().map(|p| (p.x, p.y)).collect::<Vec<_>>();
+        chart
+            .draw_series(LineSeries::new(line(truth), FUTURE_COLOUR.stroke_width(4)))
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(
+                history
+                    .iter()
+                    .map(|p| Circle::new((p.x, p.y), 3, OBSERVED_COLOUR.filled())),
+            )
+            .map_err(|e| e.to_string())?;
+        Ok(())
+    })
+}
+
+/// A blue → white → red colour for `v` in [−1, 1].
+fn diverging(v: f64) -> RGBColor {
+    let v = v.clamp(-1.0, 1.0);
+    let t = |a: f64| (255.0 * a).round() as u8;
+    if v < 0.0 {
+        RGBColor(t(1.0 + v), t(1.0 + v), 255)
+    } else {
+        RGBColor(255, t(1.0 - v), t(1.0 - v))
+    }
+}
+
+/// A white → dark blue colour for `v` in [0, 1].
+fn sequential(v: f64) -> RGBColor {
+    let v = v.clamp(0.0, 1.0);
+    let t = |a: f64| (255.0 * a).round() as u8;
+    RGBColor(t(1.0 - 0.9 * v), t(1.0 - 0.7 * v), t(1.0 - 0.3 * v))
+}
+
+/// The paper's Fig. 6, three panels left to right, for predicted points on a grid
+/// of ±`half_m` around a ground-truth point at arc length `s_m` on `path`:
+/// the Frenét-frame error `|(Δs, Δd)|`, the Cartesian error `|Δx, Δy|` (both
+/// white = 0 → dark blue = `half_m`), and their difference (blue: the Frenét
+/// error is smaller, red: larger; full colour at ±`half_m` / 4). The path is
+/// drawn in black. Returns the largest |difference| on the grid, metres.
+///
+/// # Errors
+/// The file cannot be written, or the path rejects the point.
+pub fn plot_error_contours(
+    path: &frenet::ReferencePath,
+    s_m: f64,
+    half_m: f64,
+    out: &Path,
+) -> Result<f64, ReportError> {
+    let err = |e: frenet::FrenetError| ReportError::Draw {
+        path: out.display().to_string(),
+        message: e.to_string(),
+    };
+    let g = path.to_cartesian(s_m, 0.0).map_err(err)?;
+    let n = 80usize;
+    let cell = 2.0 * half_m / n as f64;
+    let mut grid = Vec::with_capacity(n * n);
+    let mut max_diff: f64 = 0.0;
+    for i in 0..n {
+        for j in 0..n {
+            let p = Point2::new(
+                g.x - half_m + (j as f64 + 0.5) * cell,
+                g.y - half_m + (i as f64 + 0.5) * cell,
+            );
+            let f = path.to_frenet(p).map_err(err)?;
+            let e_frenet = (f.s - s_m).hypot(f.d);
+            let e_cart = p.distance(g);
+            max_diff = max_diff.max((e_frenet - e_cart).abs());
+            grid.push((p, e_frenet, e_cart));
+        }
+    }
+    let line: Vec<(f64, f64)> = path.vertices().iter().map(|p| (p.x, p.y)).collect();
+    draw_png(out, (1500, 520), |root| {
+        let panels = root.split_evenly((1, 3));
+        for (k, panel) in panels.iter().enumerate() {
+            let mut chart = ChartBuilder::on(panel)
+                .margin(8)
+                .build_cartesian_2d(
+                    (g.x - half_m)..(g.x + half_m),
+                    (g.y - half_m)..(g.y + half_m),
+                )
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(grid.iter().map(|(p, ef, ec)| {
+                    let colour = match k {
+                        0 => sequential(ef / half_m),
+                        1 => sequential(ec / half_m),
+                        _ => diverging((ef - ec) / (half_m / 4.0)),
+                    };
+                    Rectangle::new(
+                        [
+                            (p.x - cell / 2.0, p.y - cell / 2.0),
+                            (p.x + cell / 2.0, p.y + cell / 2.0),
+                        ],
+                        colour.filled(),
+                    )
+                }))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(LineSeries::new(line.clone(), BLACK.stroke_width(2)))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(std::iter::once(Circle::new((g.x, g.y), 4, GREEN.filled())))
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    })?;
+    Ok(max_diff)
+}
