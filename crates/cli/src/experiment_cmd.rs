@@ -351,6 +351,8 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
 /// Demo sizes.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum Profile {
+    /// 400 scenarios, 2 epochs: seconds; for CI and smoke tests (numbers mean little).
+    Tiny,
     /// 8,000 scenarios, 10 epochs: a few minutes on 2 cores.
     Quick,
     /// 40,000 scenarios, 30 epochs.
@@ -376,6 +378,7 @@ pub struct DemoArgs {
 pub fn run_demo(args: &DemoArgs) -> Result<()> {
     let start = Instant::now();
     let (scenarios, epochs) = match args.profile {
+        Profile::Tiny => (400, 2),
         Profile::Quick => (8_000, 10),
         Profile::Full => (40_000, 30),
     };

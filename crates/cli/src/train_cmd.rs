@@ -300,8 +300,8 @@ pub fn predict_run(
             .with_context(|| format!("reading {}", info_path.display()))?,
     )
     .with_context(|| format!("{}: not a run", info_path.display()))?;
-    let manifest = load_manifest(&bench)?;
-    let samples = samples(&bench, &manifest, &info.normalizer, &[subset])?;
+    let manifest = load_manifest(bench)?;
+    let samples = samples(bench, &manifest, &info.normalizer, &[subset])?;
     let nn = match info.model {
         ModelArg::Nn => {
             let path = run.join("nn.index");
@@ -329,7 +329,42 @@ pub fn predict_run(
     let mut out = Vec::with_capacity(samples.len());
     let mut modes_produced: BTreeMap<usize, usize> = BTreeMap::new();
     let mut by_k: BTreeMap<usize, eval::Grouped<usize>> = BTreeMap::new();
-    for (sample, domain) in &samples {
+    // LSTM ED: one trajectory per (scenario, reference path), predicted in one
+    // batched pass: (history along path k, frame of path k) for every pair.
+    let mut lstm_modes: Vec<Vec<Vec<[f64; 2]>>> = vec![Vec::new(); samples.len()];
+    if let Some((model, config)) = &lstm {
+        let mut pairs: Vec<(usize, prep::FrameMap)> = Vec::new();
+        let mut histories: Vec<f32> = Vec::new();
+        for (i, (sample, _)) in samples.iter().enumerate() {
+            let frame0 = sample.transform.frame_map(0)?;
+            let paths = match &sample.transform {
+                prep::SampleTransform::Frenet { paths, .. } => paths.len().min(K),
+                prep::SampleTransform::Cartesian { .. } => 1,
+            };
+            let city_history: Vec<Point2> = sample
+                .focal_history
+                .iter()
+                .map(|q| frame0.to_city([f64::from(q[0]), f64::from(q[1])]))
+                .collect();
+            for k in 0..paths {
+                let frame = sample.transform.frame_map(k)?;
+                histories.extend(
+                    frame
+                        .to_sample_many(&city_history)
+                        .iter()
+                        .flat_map(|q| [q[0] as f32, q[1] as f32]),
+                );
+                pairs.push((i, frame));
+            }
+        }
+        let obs = samples.first().map_or(0, |(s, _)| s.obs_steps);
+        let pred = config.model.pred_steps;
+        let flat = lstm_predict(model, &histories, obs, pred, &device);
+        for (j, (i, frame)) in pairs.iter().enumerate() {
+            lstm_modes[*i].push(to_city(frame, &flat[j * pred * 2..(j + 1) * pred * 2]));
+        }
+    }
+    for (index, (sample, domain)) in samples.iter().enumerate() {
         let Some(future) = &sample.focal_future else {
             continue;
         };
@@ -342,35 +377,8 @@ pub fn predict_run(
                 .iter()
                 .map(|f| to_city(&frame0, f))
                 .collect()
-        } else if let Some((model, config)) = &lstm {
-            // One trajectory per reference path (Frenet frames), in rank order.
-            let paths = match &sample.transform {
-                prep::SampleTransform::Frenet { paths, .. } => paths.len().min(K),
-                prep::SampleTransform::Cartesian { .. } => 1,
-            };
-            let city_history: Vec<Point2> = sample
-                .focal_history
-                .iter()
-                .map(|q| frame0.to_city([f64::from(q[0]), f64::from(q[1])]))
-                .collect();
-            let mut modes = Vec::with_capacity(paths);
-            for k in 0..paths {
-                let frame = sample.transform.frame_map(k)?;
-                let h: Vec<f32> = frame
-                    .to_sample_many(&city_history)
-                    .iter()
-                    .flat_map(|q| [q[0] as f32, q[1] as f32])
-                    .collect();
-                let pred = lstm_predict(
-                    model,
-                    &h,
-                    sample.obs_steps,
-                    config.model.pred_steps,
-                    &device,
-                );
-                modes.push(to_city(&frame, &pred));
-            }
-            modes
+        } else if lstm.is_some() {
+            std::mem::take(&mut lstm_modes[index])
         } else {
             Vec::new()
         };

@@ -528,3 +528,53 @@ fn train_and_predict_both_baselines_on_a_tiny_benchmark() {
     ]);
     assert!(nn.contains("{6: "), "NN gives 6 modes: {nn}");
 }
+
+#[test]
+fn tiny_demo_runs_end_to_end_and_resumes() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let o = frenetshift(&["demo", "--out", "demo", "--profile", "tiny"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        out.contains("| model | frame | modes |"),
+        "Table II printed: {out}"
+    );
+    let r = d.join("demo/report");
+    for f in [
+        "table2.md",
+        "table2.csv",
+        "results.json",
+        "figures/fig6_error_contours.png",
+    ] {
+        assert!(r.join(f).is_file(), "missing {f}");
+    }
+    let results: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(r.join("results.json")).expect("results"))
+            .expect("json");
+    let rows = results["rows"].as_array().expect("rows");
+    assert_eq!(rows.len(), 6, "2 models x 3 frames");
+    for row in rows {
+        for key in ["model", "frame", "k"] {
+            assert!(!row[key].is_null(), "row lacks {key}");
+        }
+        for part in ["seen", "unseen"] {
+            for key in ["min_ade", "min_fde", "mr", "count"] {
+                assert!(row[part][key].is_number(), "{part}.{key} in {row}");
+            }
+            assert!(row[part].get("brier_min_fde").is_some());
+        }
+    }
+    let fig5 = std::fs::read_dir(r.join("figures"))
+        .expect("figures")
+        .filter(|e| {
+            e.as_ref()
+                .is_ok_and(|e| e.file_name().to_string_lossy().starts_with("fig5_"))
+        });
+    assert!(fig5.count() >= 1, "at least one Fig. 5 panel");
+    // A second run reuses everything: no pair is trained again.
+    let o = frenetshift(&["demo", "--out", "demo", "--profile", "tiny"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let again = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(again.matches("already done").count(), 6, "{again}");
+}
