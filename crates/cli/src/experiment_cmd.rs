@@ -328,15 +328,7 @@ fn experiment(
 
 /// Runs `experiment`.
 pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
-    let config: Option<TrainConfig> = match &args.config {
-        Some(p) => Some(
-            serde_json::from_str(
-                &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
-            )
-            .with_context(|| format!("{}: not a training config", p.display()))?,
-        ),
-        None => None,
-    };
+    let config = crate::train_cmd::load_train_config(args.config.as_ref())?;
     experiment(
         &args.bench,
         &args.out,

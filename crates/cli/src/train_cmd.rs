@@ -138,17 +138,23 @@ fn samples(
         .collect()
 }
 
+/// Reads a training config (JSON; absent fields take their defaults), if a path is given.
+///
+/// # Errors
+/// The file cannot be read or is not a training config.
+pub fn load_train_config(path: Option<&PathBuf>) -> Result<Option<TrainConfig>> {
+    path.map(|p| {
+        let text =
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+        serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a training config", p.display()))
+    })
+    .transpose()
+}
+
 /// Runs `train`.
 pub fn run_train(args: &TrainArgs) -> Result<()> {
-    let config = match &args.config {
-        Some(p) => Some(
-            serde_json::from_str(
-                &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
-            )
-            .with_context(|| format!("{}: not a training config", p.display()))?,
-        ),
-        None => None,
-    };
+    let config = load_train_config(args.config.as_ref())?;
     train_run(
         &args.bench,
         args.model,
