@@ -13,7 +13,7 @@ use scene::{DatasetKind, Scenario};
 use serde::Serialize;
 
 use crate::bench::fastest;
-use crate::scan::{FormatArg, read_options};
+use crate::scan::{DatasetArgs, FormatArg, read_options};
 
 /// Frames on the command line.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -53,15 +53,8 @@ fn load_config(path: Option<&PathBuf>, frame: FrameArg) -> Result<NormalizerConf
 /// Arguments of `frenetshift preprocess`.
 #[derive(Debug, Args)]
 pub struct PreprocessArgs {
-    /// Dataset folder.
-    #[arg(long)]
-    data: PathBuf,
-    /// Dataset format.
-    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
-    format: FormatArg,
-    /// Argoverse 1 map folder.
-    #[arg(long)]
-    maps: Option<PathBuf>,
+    #[command(flatten)]
+    dataset: DatasetArgs,
     /// Sample frame.
     #[arg(long, value_enum, default_value_t = FrameArg::Frenet)]
     frame: FrameArg,
@@ -75,16 +68,15 @@ pub struct PreprocessArgs {
 
 /// Runs `preprocess`: exit 0 when every scenario was stored, 1 when any failed.
 pub fn run_preprocess(args: &PreprocessArgs) -> Result<ExitCode> {
-    let kind = args.format.resolve(&args.data)?;
-    let read = read_options(&args.data, kind, args.maps.as_ref())?;
+    let (kind, read) = args.dataset.open()?;
     let config = load_config(args.config.as_ref(), args.frame)?;
     let cache = Cache::open(&args.out, &config)?;
-    let files = dataset::list_files(&args.data, kind)?;
+    let files = dataset::list_files(&args.dataset.data, kind)?;
     let start = Instant::now();
     let report = preprocess(&files, kind, &read, &config, &cache, true);
     println!(
         "{}: {} samples written, {} files already done, {} failures, in {:.2} s -> {}",
-        args.data.display(),
+        args.dataset.data.display(),
         report.written,
         report.files_skipped,
         report.failures.len(),

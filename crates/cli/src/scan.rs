@@ -59,6 +59,31 @@ pub fn read_options(dir: &Path, kind: DatasetKind, maps: Option<&PathBuf>) -> Re
     Ok(options)
 }
 
+/// The dataset arguments shared by commands that read a dataset folder.
+#[derive(Debug, Args)]
+pub struct DatasetArgs {
+    /// Dataset folder.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Dataset format.
+    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
+    pub format: FormatArg,
+    /// Argoverse 1 map folder (default: `map_files` beside or above the data folder).
+    #[arg(long)]
+    pub maps: Option<PathBuf>,
+}
+
+impl DatasetArgs {
+    /// The resolved format and the reader options (maps loaded).
+    ///
+    /// # Errors
+    /// As [`FormatArg::resolve`] and [`read_options`].
+    pub fn open(&self) -> Result<(DatasetKind, ReadOptions)> {
+        let kind = self.format.resolve(&self.data)?;
+        Ok((kind, read_options(&self.data, kind, self.maps.as_ref())?))
+    }
+}
+
 /// Arguments of `frenetshift scan`.
 #[derive(Debug, Args)]
 pub struct ScanArgs {

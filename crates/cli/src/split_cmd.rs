@@ -11,20 +11,13 @@ use scene::dataset;
 use shift::{FEATURES, Manifest, Record, SplitConfig};
 
 use crate::io::write_atomic;
-use crate::scan::{FormatArg, read_options};
+use crate::scan::{DatasetArgs, FormatArg, read_options};
 
 /// Arguments of `frenetshift split`.
 #[derive(Debug, Args)]
 pub struct SplitArgs {
-    /// Dataset folder.
-    #[arg(long)]
-    data: PathBuf,
-    /// Dataset format.
-    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
-    format: FormatArg,
-    /// Argoverse 1 map folder (default: `map_files` beside or above DIR).
-    #[arg(long)]
-    maps: Option<PathBuf>,
+    #[command(flatten)]
+    dataset: DatasetArgs,
     /// Output folder (`manifest.json`, `table1.md`, `table1.csv`, `domains.png`,
     /// `overlap.png`, `city_mix.csv`); with `--assign`, `assigned.json`.
     #[arg(long)]
@@ -86,7 +79,11 @@ pub fn run(args: &SplitArgs) -> Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let start = Instant::now();
-    let (records, failures) = collect(&args.data, args.format, args.maps.as_ref())?;
+    let (records, failures) = collect(
+        &args.dataset.data,
+        args.dataset.format,
+        args.dataset.maps.as_ref(),
+    )?;
     let read_s = start.elapsed().as_secs_f64();
     if !failures.is_empty() {
         eprintln!(
@@ -131,7 +128,7 @@ pub fn run(args: &SplitArgs) -> Result<()> {
     println!(
         "{} scenarios from {} -> {} ({:.2} s reading + {} features, {:.2} s standardize + PCA + K-Means)",
         manifest.scenarios.len(),
-        args.data.display(),
+        args.dataset.data.display(),
         args.out.display(),
         read_s,
         FEATURES.len(),
