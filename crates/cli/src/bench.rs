@@ -37,7 +37,7 @@ pub struct NnBenchArgs {
 }
 
 fn bench_nn(args: &NnBenchArgs) {
-    use frenet::workload::SplitMix64;
+    use common::SplitMix64;
     let mut rng = SplitMix64::new(1);
     let (obs, pred) = (20, 30);
     let mut set = models::data::TrajectorySet {

@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::{Context, Result};
 use clap::Args;
-use frenet::workload::SplitMix64;
+use common::SplitMix64;
 use scene::DatasetKind;
 use scene::dataset::{self, ReadOptions};
 use serde::Serialize;
@@ -66,7 +66,7 @@ fn scenario_csv(rng: &mut SplitMix64) -> String {
         })
         .collect();
     let mut s = String::with_capacity(100_000);
-    s.push_str("TIMESTAMP,TRACK_ID,OBJECT_TYPE,X,Y,CITY_NAME\n");
+    s.push_str(scene::av1::CSV_HEADER);
     for step in 0..50 {
         let k = step as f64;
         let _ = writeln!(

@@ -7,7 +7,9 @@ use anyhow::{Context, Result};
 use clap::Args;
 use frenet::{Point2, ReferencePath};
 
-use crate::io::{read_columns, write_atomic};
+use common::write_atomic;
+
+use crate::io::read_columns;
 
 /// Arguments of `frenetshift frenet`.
 #[derive(Debug, Args)]
@@ -60,7 +62,7 @@ pub fn run(args: &FrenetArgs) -> Result<()> {
         }
     }
     match &args.out {
-        Some(out) => write_atomic(out, text.as_bytes()),
+        Some(out) => Ok(write_atomic(out, text.as_bytes())?),
         None => {
             print!("{text}");
             Ok(())

@@ -52,8 +52,10 @@ enum Command {
     Demo(experiment_cmd::DemoArgs),
     /// Train and evaluate every model × frame pair: Table II, results, figures.
     Experiment(experiment_cmd::ExperimentArgs),
-    /// Train a baseline (NN+map builds its index) on a shift benchmark's train split.
+    /// Train a registered model (NN+map builds its index) on a shift benchmark's train split.
     Train(train_cmd::TrainArgs),
+    /// List the registered models, their named configs and parameter counts.
+    Models(train_cmd::ModelsArgs),
     /// Predict K = 6 city-frame trajectories per scenario of a split, with metrics.
     Predict(train_cmd::PredictArgs),
     /// Generate the built-in synthetic benchmark in the Argoverse 1 format.
@@ -62,12 +64,42 @@ enum Command {
     MotionStats(synth_cmd::MotionStatsArgs),
 }
 
+/// A usage error: bad arguments or config values (exit status 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct UsageError(String);
+
+/// A usage error with `message`.
+pub fn usage(message: impl Into<String>) -> anyhow::Error {
+    UsageError(message.into()).into()
+}
+
+/// Exit status 2 for the caller's mistakes (bad arguments or config values),
+/// 1 for everything else (the data or a run failed).
+fn exit_code(err: &anyhow::Error) -> ExitCode {
+    let is_usage = err.chain().any(|e| {
+        e.is::<UsageError>()
+            || e.downcast_ref::<experiment::ExperimentError>()
+                .is_some_and(experiment::ExperimentError::is_usage)
+            || e.is::<models::ConfigError>()
+            || matches!(
+                e.downcast_ref::<models::ModelError>(),
+                Some(models::ModelError::Config(_) | models::ModelError::UnknownModel { .. })
+            )
+            || matches!(
+                e.downcast_ref::<prep::PrepError>(),
+                Some(prep::PrepError::Config { .. })
+            )
+    });
+    ExitCode::from(if is_usage { 2 } else { 1 })
+}
+
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(code) => code,
         Err(err) => {
             eprintln!("error: {err:#}");
-            ExitCode::from(2)
+            exit_code(&err)
         }
     }
 }
@@ -78,11 +110,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Frenet(args) => frenet_cmd::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Scan(args) => scan::run(&args),
         Command::Preprocess(args) => prep_cmd::run_preprocess(&args),
-        Command::Demo(args) => experiment_cmd::run_demo(&args).map(|()| ExitCode::SUCCESS),
-        Command::Experiment(args) => {
-            experiment_cmd::run_experiment(&args).map(|()| ExitCode::SUCCESS)
-        }
+        Command::Demo(args) => experiment_cmd::run_demo_cmd(&args).map(|()| ExitCode::SUCCESS),
+        Command::Experiment(args) => experiment_cmd::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Train(args) => train_cmd::run_train(&args).map(|()| ExitCode::SUCCESS),
+        Command::Models(args) => train_cmd::run_models(&args).map(|()| ExitCode::SUCCESS),
         Command::Predict(args) => train_cmd::run_predict(&args).map(|()| ExitCode::SUCCESS),
         Command::Split(args) => split_cmd::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Synth(args) => synth_cmd::run_synth(&args).map(|()| ExitCode::SUCCESS),

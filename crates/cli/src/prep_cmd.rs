@@ -287,21 +287,12 @@ pub struct PlotSelectionArgs {
 
 /// Runs `plot-selection`.
 pub fn run_plot_selection(args: &PlotSelectionArgs) -> Result<()> {
-    let ext = args
-        .file
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    let kind = match ext.as_str() {
-        "csv" => DatasetKind::Av1,
-        "parquet" => DatasetKind::Av2,
-        "xml" => DatasetKind::CommonRoad,
-        _ => anyhow::bail!(
+    let kind = DatasetKind::from_path(&args.file).ok_or_else(|| {
+        crate::usage(format!(
             "{}: not a .csv, .parquet or .xml scenario file",
             args.file.display()
-        ),
-    };
+        ))
+    })?;
     let dir = args.file.parent().unwrap_or(std::path::Path::new("."));
     let read = read_options(dir, kind, args.maps.as_ref())?;
     anyhow::ensure!(

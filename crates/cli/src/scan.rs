@@ -10,7 +10,6 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use scene::DatasetKind;
-use scene::av1::MapSet;
 use scene::dataset::{self, ReadOptions};
 use serde::Serialize;
 
@@ -42,21 +41,14 @@ impl FormatArg {
     }
 }
 
-/// Reader options for a dataset folder: for Argoverse 1, the city maps from
-/// `maps` or from a `map_files` folder beside or above `dir`, when there is one.
+/// Reader options for a dataset folder ([`ReadOptions::for_dir`]), with the map
+/// folder named in the error.
 ///
 /// # Errors
 /// A map folder that fails to load.
 pub fn read_options(dir: &Path, kind: DatasetKind, maps: Option<&PathBuf>) -> Result<ReadOptions> {
-    let mut options = ReadOptions::default();
-    if kind == DatasetKind::Av1
-        && let Some(m) = maps.cloned().or_else(|| dataset::find_map_dir(dir))
-    {
-        options.maps = Some(
-            MapSet::load_dir(&m).with_context(|| format!("loading maps from {}", m.display()))?,
-        );
-    }
-    Ok(options)
+    ReadOptions::for_dir(dir, kind, maps.map(PathBuf::as_path))
+        .with_context(|| format!("loading the maps for {}", dir.display()))
 }
 
 /// The dataset arguments shared by commands that read a dataset folder.

@@ -1,17 +1,16 @@
 //! `frenetshift split` (build or apply the domain split) and `frenetshift bench split`.
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
 use rayon::prelude::*;
-use scene::dataset;
 use shift::{FEATURES, Manifest, Record, SplitConfig};
 
-use crate::io::write_atomic;
-use crate::scan::{DatasetArgs, FormatArg, read_options};
+use crate::scan::DatasetArgs;
+use common::write_atomic;
+use experiment::dataset::{collect_records, write_bench};
 
 /// Arguments of `frenetshift split`.
 #[derive(Debug, Args)]
@@ -40,50 +39,14 @@ pub struct SplitArgs {
 }
 
 /// A file that failed to load: (file, reason).
-type Failed = (String, String);
-
-/// Reads a dataset and computes every scenario's features, in parallel; returns
-/// the records and the failures (file, reason).
-pub fn collect(
-    dir: &Path,
-    format: FormatArg,
-    maps: Option<&PathBuf>,
-) -> Result<(Vec<Record>, Vec<Failed>)> {
-    let kind = format.resolve(dir)?;
-    let read = read_options(dir, kind, maps)?;
-    let files = dataset::list_files(dir, kind)?;
-    let records = Mutex::new(Vec::new());
-    let failures = dataset::for_each_file(&files, kind, &read, true, |file, scenarios| {
-        let mut out: Vec<Record> = scenarios
-            .iter()
-            .map(|s| Record {
-                id: s.id.clone(),
-                file: file.display().to_string(),
-                city: s.city.clone(),
-                features: shift::features(s),
-            })
-            .collect();
-        if let Ok(mut r) = records.lock() {
-            r.append(&mut out);
-        }
-    });
-    let failures = failures
-        .into_iter()
-        .map(|f| (f.file.display().to_string(), f.error.to_string()))
-        .collect();
-    Ok((records.into_inner().unwrap_or_default(), failures))
-}
 
 /// Runs `split`. Exit status 0; failed files are reported and left out.
 pub fn run(args: &SplitArgs) -> Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let start = Instant::now();
-    let (records, failures) = collect(
-        &args.dataset.data,
-        args.dataset.format,
-        args.dataset.maps.as_ref(),
-    )?;
+    let (kind, read) = args.dataset.open()?;
+    let (records, failures) = collect_records(&args.dataset.data, kind, &read)?;
     let read_s = start.elapsed().as_secs_f64();
     if !failures.is_empty() {
         eprintln!(
@@ -140,51 +103,8 @@ pub fn run(args: &SplitArgs) -> Result<()> {
         100.0 * manifest.pca.explained_ratio.get(1).copied().unwrap_or(0.0),
         manifest.silhouette
     );
-    print!("{}", manifest.table1_markdown());
+    print!("{}", report::tables::table1_markdown(&manifest));
     Ok(())
-}
-
-/// Builds the benchmark from feature records (as `split` does) and writes its
-/// files to `out`; returns the manifest and the fit time in seconds.
-///
-/// # Errors
-/// Too few scenarios, or a file that cannot be written.
-pub fn write_bench(
-    records: Vec<Record>,
-    config: &SplitConfig,
-    out: &Path,
-) -> Result<(Manifest, f64)> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let fit_start = Instant::now();
-    let manifest = Manifest::build(records, config)?;
-    let fit_s = fit_start.elapsed().as_secs_f64();
-    write_atomic(
-        &out.join("manifest.json"),
-        serde_json::to_string_pretty(&manifest)?.as_bytes(),
-    )?;
-    write_atomic(
-        &out.join("table1.md"),
-        manifest.table1_markdown().as_bytes(),
-    )?;
-    write_atomic(&out.join("table1.csv"), manifest.table1_csv().as_bytes())?;
-    let mut mix = String::from("domain,city_prefix,scenarios\n");
-    for ((d, prefix), count) in manifest.city_mix(3) {
-        mix += &format!("{d},{prefix},{count}\n");
-    }
-    write_atomic(&out.join("city_mix.csv"), mix.as_bytes())?;
-    let points: Vec<([f64; 2], usize)> = manifest
-        .scenarios
-        .iter()
-        .map(|e| (e.pc, e.domain))
-        .collect();
-    report::plot_domains(&points, &manifest.centers, &out.join("domains.png"), 50_000)?;
-    report::plot_overlap(
-        &points,
-        manifest.centers.len(),
-        &out.join("overlap.png"),
-        3_000,
-    )?;
-    Ok((manifest, fit_s))
 }
 
 /// Arguments of `frenetshift bench split`.

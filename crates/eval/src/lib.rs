@@ -285,3 +285,28 @@ pub fn degradation_percent(seen: f64, unseen: f64) -> f64 {
         100.0 * (unseen - seen) / seen
     }
 }
+
+/// One (model, frame) row of the paper's Table II: seen (validation) and unseen
+/// (test) domains at K = 6 and K = 1, per domain, and how many modes the model
+/// produced.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TableRow {
+    /// Model name.
+    pub model: String,
+    /// Frame name.
+    pub frame: String,
+    /// K of the seen/unseen figures.
+    pub k: usize,
+    /// Seen domains (the val split), K = `k`.
+    pub seen: Summary,
+    /// Unseen domains (the test split), K = `k`.
+    pub unseen: Summary,
+    /// The same at K = 1.
+    pub seen_k1: Summary,
+    /// The same at K = 1.
+    pub unseen_k1: Summary,
+    /// K = `k` per domain (seen and unseen domains).
+    pub per_domain: BTreeMap<usize, Summary>,
+    /// Modes produced per scenario → scenarios (test split).
+    pub modes_produced: BTreeMap<usize, usize>,
+}

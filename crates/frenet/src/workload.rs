@@ -10,6 +10,8 @@
 //! within half the tightest radius of the path, so every point lies in the model's
 //! valid domain).
 
+use common::SplitMix64;
+
 use crate::{FrenetError, Point2, ReferencePath};
 
 /// Points per generated trajectory (Argoverse 1: 20 observed + 30 future).
@@ -20,42 +22,6 @@ pub const STEP_S: f64 = 0.1;
 pub const MAX_ABS_D_M: f64 = 4.0;
 /// Trajectories generated per path.
 const TRAJECTORIES_PER_PATH: usize = 10;
-
-/// SplitMix64: a tiny, fast, seedable generator with a fixed output sequence
-/// (unlike `rand`'s `StdRng`, it never changes between versions).
-#[derive(Clone, Debug)]
-pub struct SplitMix64(u64);
-
-impl SplitMix64 {
-    /// A generator from a seed.
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
-    /// Uniform in [lo, hi).
-    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-
-    /// Uniform integer in [lo, hi] (inclusive).
-    pub fn range(&mut self, lo: usize, hi: usize) -> usize {
-        lo + (self.next_u64() % ((hi - lo + 1) as u64)) as usize
-    }
-}
 
 /// The shape family of a generated centerline.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -1,6 +1,7 @@
 //! Property tests: round trips, rigid-motion invariance, and sweep == brute force.
 
-use frenet::workload::{self, PathKind, SplitMix64};
+use common::SplitMix64;
+use frenet::workload::{self, PathKind};
 use frenet::{Point2, ReferencePath, Status};
 use proptest::prelude::*;
 

@@ -1,7 +1,6 @@
 //! Training data: the focal history and future of each sample, in the sample
 //! frame, as flat f32 arrays; deterministic shuffled batches.
 
-use frenet::workload::SplitMix64;
 use prep::Sample;
 
 use crate::ModelError;
@@ -85,20 +84,5 @@ impl TrajectorySet {
     /// Future of sample `i`, `[pred * 2]`.
     pub fn future(&self, i: usize) -> &[f32] {
         &self.futures[i * self.pred * 2..(i + 1) * self.pred * 2]
-    }
-
-    /// The batches of one epoch: indices shuffled by a generator seeded from
-    /// `(seed, epoch)`, so an epoch's order does not depend on earlier epochs
-    /// (resuming reproduces it).
-    pub fn epoch_batches(&self, batch_size: usize, seed: u64, epoch: usize) -> Vec<Vec<usize>> {
-        let mut order: Vec<usize> = (0..self.len()).collect();
-        let mut rng = SplitMix64::new(seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        for i in (1..order.len()).rev() {
-            order.swap(i, rng.range(0, i));
-        }
-        order
-            .chunks(batch_size.max(1))
-            .map(<[usize]>::to_vec)
-            .collect()
     }
 }

@@ -1,10 +1,34 @@
 //! NN+map: exact nearest neighbours over the training histories (sum of squared
 //! distances over the observed steps, in the sample frame); the prediction is the
-//! futures of the `k` nearest, nearest first (ties: lower index).
+//! futures of the `k` nearest, nearest first (ties: lower index), applied in the
+//! query's own frame. "Training" builds and saves the index (`nn.index`).
 
+use std::path::Path;
+
+use prep::Sample;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use crate::data::TrajectorySet;
+use crate::network::ModelConfig;
+use crate::registry::{TrainJob, parse_config};
+use crate::train::EpochMetrics;
+use crate::{ConfigError, Forecast, Forecaster, Mode, ModelError, io_error, write_file};
+
+/// NN+map has nothing to configure; the training fields of its config are ignored.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NnConfig {}
+
+impl ModelConfig for NnConfig {
+    fn check(&self) -> Result<(), ConfigError> {
+        Ok(())
+    }
+
+    fn presets() -> Vec<(&'static str, &'static str, Self)> {
+        vec![("exact", "exact search, no parameters", Self {})]
+    }
+}
 
 /// The training set, ready for queries.
 #[derive(Clone, Debug)]
@@ -14,6 +38,9 @@ pub struct NearestNeighbours {
 
 /// Training samples per parallel chunk of the search.
 const CHUNK: usize = 4096;
+
+/// The index file of a run.
+const INDEX_FILE: &str = "nn.index";
 
 impl NearestNeighbours {
     /// Indexes a training set ("training" NN+map is building this index).
@@ -68,6 +95,36 @@ impl NearestNeighbours {
     }
 }
 
+impl Forecaster for NearestNeighbours {
+    fn predict(&self, samples: &[&Sample], k: usize) -> Result<Vec<Forecast>, ModelError> {
+        samples
+            .iter()
+            .map(|s| {
+                if s.focal_history.len() != self.set.obs {
+                    return Err(ModelError::Data(format!(
+                        "sample {} has {} observed steps, the index {}",
+                        s.scenario_id,
+                        s.focal_history.len(),
+                        self.set.obs
+                    )));
+                }
+                let history: Vec<f32> = s.focal_history.iter().flatten().copied().collect();
+                let modes = NearestNeighbours::predict(self, &history, k)
+                    .into_iter()
+                    .map(|f| Mode {
+                        path: 0,
+                        points_sample: f.chunks(2).map(|q| [q[0], q[1]]).collect(),
+                    })
+                    .collect();
+                Ok(Forecast {
+                    modes,
+                    probabilities: None,
+                })
+            })
+            .collect()
+    }
+}
+
 /// Keeps `best` sorted by (distance, index) with at most `k` entries.
 fn insert(best: &mut Vec<(usize, f32)>, item: (usize, f32), k: usize) {
     let pos = best.partition_point(|&(i, d)| d < item.1 || (d == item.1 && i < item.0));
@@ -75,4 +132,33 @@ fn insert(best: &mut Vec<(usize, f32)>, item: (usize, f32), k: usize) {
         best.insert(pos, item);
         best.truncate(k);
     }
+}
+
+/// Builds the index of the training samples and saves it with the config.
+///
+/// # Errors
+/// A bad config, no usable sample, or a file that cannot be written.
+pub fn train(job: &TrainJob<'_>) -> Result<Vec<EpochMetrics>, ModelError> {
+    let config = parse_config::<NnConfig>(job.config)?;
+    let set = TrajectorySet::from_samples(job.train)?;
+    std::fs::create_dir_all(job.run).map_err(|e| io_error(job.run, e))?;
+    let index = job.run.join(INDEX_FILE);
+    let bytes = postcard::to_stdvec(&set).map_err(|e| io_error(&index, e))?;
+    write_file(&index, &bytes)?;
+    let config_path = job.run.join("config.json");
+    let text = serde_json::to_string_pretty(&config).map_err(|e| io_error(&config_path, e))?;
+    write_file(&config_path, text.as_bytes())?;
+    Ok(Vec::new())
+}
+
+/// Loads the index of a run.
+///
+/// # Errors
+/// A missing or corrupt index.
+pub fn load(run: &Path) -> Result<Box<dyn Forecaster>, ModelError> {
+    let path = run.join(INDEX_FILE);
+    let bytes = std::fs::read(&path).map_err(|e| io_error(&path, e))?;
+    let set: TrajectorySet = postcard::from_bytes(&bytes)
+        .map_err(|e| io_error(&path, format!("not an NN+map index: {e}")))?;
+    Ok(Box::new(NearestNeighbours::new(set)))
 }

@@ -1,35 +1,35 @@
-//! The training loop for LSTM ED: Adam (AdamW with weight decay), exponential
-//! learning-rate decay per epoch, gradient-norm clipping, per-epoch validation,
-//! the best checkpoint kept, atomic checkpoints, and resume.
+//! The one training loop, for every [`Network`]: Adam (AdamW with weight decay),
+//! exponential learning-rate decay per epoch, gradient-norm clipping, per-epoch
+//! validation, the best checkpoint kept, atomic checkpoints, and resume.
 //!
 //! A run directory holds `config.json` (the resolved config, seed included),
-//! `metrics.jsonl` (one object per finished epoch), `last.model` + `last.optim` +
-//! `state.json` (written after every epoch) and `best.model` (lowest validation
-//! ADE). Re-running with the same directory and config (the epoch count may
-//! grow) resumes after the last finished epoch; training the same config twice
-//! gives the same metrics.
+//! `data.json` (the sample shape the network was built for), `metrics.jsonl` (one
+//! object per finished epoch), `last.model` + `last.optim` + `state.json` (written
+//! after every epoch) and `best.model` (lowest validation ADE). Re-running with
+//! the same directory and config (the epoch count may grow) resumes after the
+//! last finished epoch; training the same config twice gives the same metrics.
 
 use std::path::Path;
 use std::time::Instant;
 
-use burn::module::Module;
 use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, AdamWConfig, GradientsParams, ModuleOptimizer};
 use burn::store::ModuleRecord;
-use burn::tensor::{Bytes, Device, Tensor, TensorData};
+use burn::tensor::{Bytes, Device, Tensor};
+use common::SplitMix64;
 use indicatif::{ProgressBar, ProgressStyle};
+use prep::Sample;
 use serde::{Deserialize, Serialize};
 
-use crate::data::TrajectorySet;
-use crate::lstm_ed::{LstmEd, LstmEdConfig};
-use crate::{ModelError, write_atomic};
+use crate::network::{DataShape, ModelConfig, Network};
+use crate::{ConfigError, ModelError, io_error, write_file};
 
-/// Everything that determines a training run.
+/// Everything that determines a training run: the model's config and the optimisation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TrainConfig {
-    /// Network sizes.
-    pub model: LstmEdConfig,
+#[serde(default, deny_unknown_fields, bound = "C: ModelConfig")]
+pub struct TrainConfig<C> {
+    /// The model's own config.
+    pub model: C,
     /// Epochs.
     pub epochs: usize,
     /// Samples per batch.
@@ -46,10 +46,10 @@ pub struct TrainConfig {
     pub seed: u64,
 }
 
-impl Default for TrainConfig {
+impl<C: ModelConfig> Default for TrainConfig<C> {
     fn default() -> Self {
         Self {
-            model: LstmEdConfig::default(),
+            model: C::default(),
             epochs: 20,
             batch_size: 64,
             learning_rate: 1e-3,
@@ -61,14 +61,39 @@ impl Default for TrainConfig {
     }
 }
 
+impl<C: ModelConfig> TrainConfig<C> {
+    /// Rejects values training cannot run with (the model's fields included).
+    ///
+    /// # Errors
+    /// The first bad field, named as in the JSON (`model.hidden`, `batch_size`).
+    pub fn check(&self) -> Result<(), ConfigError> {
+        self.model.check().map_err(|e| e.within("model"))?;
+        ConfigError::positive("batch_size", self.batch_size)?;
+        ConfigError::finite_positive("learning_rate", self.learning_rate)?;
+        if !(self.lr_decay.is_finite() && self.lr_decay > 0.0 && self.lr_decay <= 1.0) {
+            return Err(ConfigError::new(
+                "lr_decay",
+                format!("{} must be in (0, 1]", self.lr_decay),
+            ));
+        }
+        if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
+            return Err(ConfigError::new(
+                "weight_decay",
+                format!("{} must be a finite number ≥ 0", self.weight_decay),
+            ));
+        }
+        ConfigError::finite_positive("grad_clip_norm", self.grad_clip_norm)
+    }
+}
+
 /// One finished epoch.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpochMetrics {
     /// Epoch number, from 1.
     pub epoch: usize,
-    /// Mean training MSE, m².
+    /// Mean training loss (the model's, e.g. MSE in m²).
     pub train_loss: f64,
-    /// Validation MSE, m².
+    /// Mean validation loss.
     pub val_loss: f64,
     /// Validation ADE in the sample frame, metres.
     pub val_ade_m: f64,
@@ -89,36 +114,28 @@ struct RunState {
     best_epoch: usize,
 }
 
-fn io(path: &Path, e: impl std::fmt::Display) -> ModelError {
-    ModelError::Io {
-        message: e.to_string(),
-        path: path.to_path_buf(),
-    }
-}
-
-/// burn's seed may be global to the backend: hold this while seeding and
-/// drawing initial weights, so concurrent runs (tests, experiment pairs) cannot
+/// burn's seed is global to the backend: hold this while seeding and drawing
+/// initial weights, so concurrent runs (tests, experiment pairs) cannot
 /// interleave their draws.
 static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Initialises a network reproducibly from `seed`.
 ///
-/// burn initialises parameters lazily, on first use: a forward pass on a dummy
-/// input inside the lock draws every initial weight before another run can touch
-/// the generator.
-pub fn seeded_init(config: &LstmEdConfig, seed: u64, device: &Device) -> LstmEd {
+/// burn initialises parameters lazily, on first use: [`Network::touch`] inside
+/// the lock draws every initial weight before another run can touch the generator.
+pub fn seeded_init<N: Network>(
+    config: &N::Config,
+    shape: DataShape,
+    seed: u64,
+    device: &Device,
+) -> N {
     let _guard = INIT_LOCK
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     device.seed(seed);
-    let model = LstmEdConfig {
-        pred_steps: config.pred_steps.max(1),
-        ..config.clone()
-    }
-    .init(device);
-    let dummy = Tensor::<3>::from_data(TensorData::new(vec![0.0f32; 2], [1, 1, 2]), device);
-    let _ = model.forward(dummy).into_data();
-    model.with_pred_steps(config.pred_steps)
+    let model = N::init(config, shape, device);
+    model.touch(device);
+    model
 }
 
 /// The CPU training device (autodiff on flex).
@@ -126,16 +143,8 @@ pub fn training_device() -> Device {
     Device::flex().autodiff()
 }
 
-/// A batch of rows (`[len]` each) from `data` as a `[batch, steps, 2]` tensor.
-fn batch(data: &[f32], row: usize, steps: usize, indices: &[usize], device: &Device) -> Tensor<3> {
-    let mut v = Vec::with_capacity(indices.len() * row);
-    for &i in indices {
-        v.extend_from_slice(&data[i * row..(i + 1) * row]);
-    }
-    Tensor::from_data(TensorData::new(v, [indices.len(), steps, 2]), device)
-}
-
-fn scalar(t: Tensor<1>) -> f64 {
+/// The first value of a one-element tensor.
+pub(crate) fn scalar(t: Tensor<1>) -> f64 {
     t.into_data()
         .try_to_vec::<f32>()
         .ok()
@@ -143,48 +152,22 @@ fn scalar(t: Tensor<1>) -> f64 {
         .map_or(f64::NAN, f64::from)
 }
 
-/// Predicts the futures of `histories` (`[n, obs, 2]`), returning `[n, pred, 2]`.
-pub fn predict(
-    model: &LstmEd,
-    histories: &[f32],
-    obs: usize,
-    pred: usize,
-    device: &Device,
-) -> Vec<f32> {
-    let n = histories.len() / (obs * 2).max(1);
-    let mut out = Vec::with_capacity(n * pred * 2);
-    let all: Vec<usize> = (0..n).collect();
-    for chunk in all.chunks(256) {
-        let x = batch(histories, obs * 2, obs, chunk, device);
-        let y = model
-            .forward(x)
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap_or_default();
-        out.extend(y);
-    }
-    out
+/// The batches of one epoch over `n` items: indices shuffled by a generator seeded
+/// from `(seed, epoch)`, so an epoch's order does not depend on earlier epochs
+/// (resuming reproduces it). `batch_size` must be positive (checked configs are).
+pub fn epoch_batches(n: usize, batch_size: usize, seed: u64, epoch: usize) -> Vec<Vec<usize>> {
+    let mut order: Vec<usize> = (0..n).collect();
+    SplitMix64::new(seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)).shuffle(&mut order);
+    order
+        .chunks(batch_size.max(1))
+        .map(<[usize]>::to_vec)
+        .collect()
 }
 
-/// Mean ADE and FDE (metres) of predictions against a set's futures.
-pub fn displacement_errors(pred: &[f32], set: &TrajectorySet) -> (f64, f64) {
-    let (mut ade, mut fde) = (0.0, 0.0);
-    for i in 0..set.len() {
-        let (p, g) = (
-            &pred[i * set.pred * 2..(i + 1) * set.pred * 2],
-            set.future(i),
-        );
-        let d: Vec<f64> = (0..set.pred)
-            .map(|t| f64::from((p[2 * t] - g[2 * t]).hypot(p[2 * t + 1] - g[2 * t + 1])))
-            .collect();
-        ade += d.iter().sum::<f64>() / set.pred as f64;
-        fde += d[set.pred - 1];
-    }
-    let n = set.len().max(1) as f64;
-    (ade / n, fde / n)
-}
+/// Items per validation forward pass.
+const VALID_CHUNK: usize = 256;
 
-fn optimizer(config: &TrainConfig) -> ModuleOptimizer {
+fn optimizer<C>(config: &TrainConfig<C>) -> ModuleOptimizer {
     let clip = Some(GradientClippingConfig::Norm(config.grad_clip_norm as f32));
     if config.weight_decay > 0.0 {
         AdamWConfig::new()
@@ -196,60 +179,121 @@ fn optimizer(config: &TrainConfig) -> ModuleOptimizer {
     }
 }
 
-/// Saves a model's weights atomically.
+/// Saves a network's weights atomically.
 ///
 /// # Errors
 /// Encoding or writing fails.
-pub fn save_model(model: &LstmEd, path: &Path) -> Result<(), ModelError> {
+pub fn save_model<N: Network>(model: &N, path: &Path) -> Result<(), ModelError> {
     let bytes = model
         .clone()
         .into_record()
         .into_bytes()
-        .map_err(|e| io(path, format!("{e:?}")))?;
-    write_atomic(path, &bytes)
+        .map_err(|e| io_error(path, format!("cannot encode the weights: {e:?}")))?;
+    write_file(path, &bytes)
 }
 
-/// Loads weights saved by [`save_model`] into a network of the given config.
+/// Loads weights saved by [`save_model`] into a network of the given config and shape.
 ///
 /// # Errors
 /// Reading or decoding fails, or the weights do not fit the config.
-pub fn load_model(
-    config: &LstmEdConfig,
+pub fn load_model<N: Network>(
+    config: &N::Config,
+    shape: DataShape,
     path: &Path,
     device: &Device,
-) -> Result<LstmEd, ModelError> {
-    let bytes = std::fs::read(path).map_err(|e| io(path, e))?;
+) -> Result<N, ModelError> {
+    let bytes = std::fs::read(path).map_err(|e| io_error(path, e))?;
     let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes))
-        .map_err(|e| io(path, format!("{e:?}")))?;
+        .map_err(|e| io_error(path, format!("not a weights file: {e:?}")))?;
     // Initialising draws from burn's global generator too: go through the lock.
-    seeded_init(config, 0, device)
+    seeded_init::<N>(config, shape, 0, device)
         .try_load_record(record)
-        .map_err(|e| io(path, format!("{e:?}")))
+        .map_err(|e| io_error(path, format!("the weights do not fit the config: {e:?}")))
 }
 
-/// Trains (or resumes training) LSTM ED in `run`.
+/// Reads and parses a JSON file of the run directory.
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ModelError> {
+    let text = std::fs::read_to_string(path).map_err(|e| io_error(path, e))?;
+    serde_json::from_str(&text).map_err(|e| io_error(path, e))
+}
+
+fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), ModelError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| io_error(path, e))?;
+    write_file(path, text.as_bytes())
+}
+
+/// A trained network loaded from its run directory, with the device it runs on.
+pub struct Trained<N: Network> {
+    /// The network (best checkpoint).
+    pub network: N,
+    /// Its training config.
+    pub config: TrainConfig<N::Config>,
+    /// The sample shape it was built for.
+    pub shape: DataShape,
+    /// The device it runs on.
+    pub device: Device,
+}
+
+impl<N: Network> Trained<N> {
+    /// Loads `best.model` of a finished run.
+    ///
+    /// # Errors
+    /// Missing or unreadable run files.
+    pub fn load(run: &Path) -> Result<Self, ModelError> {
+        let config: TrainConfig<N::Config> = read_json(&run.join("config.json"))?;
+        let shape: DataShape = read_json(&run.join("data.json"))?;
+        let device = training_device();
+        let network = load_model::<N>(&config.model, shape, &run.join("best.model"), &device)?;
+        Ok(Self {
+            network,
+            config,
+            shape,
+            device,
+        })
+    }
+}
+
+impl<N: Network> crate::Forecaster for Trained<N> {
+    fn predict(&self, samples: &[&Sample], k: usize) -> Result<Vec<crate::Forecast>, ModelError> {
+        self.network.forecast(samples, k, &self.device)
+    }
+}
+
+/// Trains (or resumes training) network `N` in `run` on the samples with a future.
 ///
 /// # Errors
-/// Empty data, a run directory holding another config, or a file that cannot be
-/// read or written.
-pub fn train(
+/// A config that fails its check, empty data, a run directory holding another
+/// config, or a file that cannot be read or written.
+pub fn train<N: Network>(
     run: &Path,
-    config: &TrainConfig,
-    train: &TrajectorySet,
-    val: &TrajectorySet,
+    config: &TrainConfig<N::Config>,
+    train: &[Sample],
+    val: &[Sample],
     progress: bool,
 ) -> Result<Vec<EpochMetrics>, ModelError> {
-    if train.is_empty() || val.is_empty() {
+    config.check()?;
+    let shape = DataShape::of(train)?;
+    let val_shape = DataShape::of(val)?;
+    if val_shape != shape {
+        return Err(ModelError::Data(format!(
+            "validation samples have {} + {} steps, training samples {} + {}",
+            val_shape.obs_steps, val_shape.pred_steps, shape.obs_steps, shape.pred_steps
+        )));
+    }
+    let train_data = N::prepare(train, shape)?;
+    let val_data = N::prepare(val, shape)?;
+    let (n_train, n_val) = (N::len(&train_data), N::len(&val_data));
+    if n_train == 0 || n_val == 0 {
         return Err(ModelError::Data(
             "training and validation sets must not be empty".into(),
         ));
     }
-    std::fs::create_dir_all(run).map_err(|e| io(run, e))?;
+    std::fs::create_dir_all(run).map_err(|e| io_error(run, e))?;
     let config_path = run.join("config.json");
-    let config_json = serde_json::to_string_pretty(config).map_err(|e| io(&config_path, e))?;
     let state_path = run.join("state.json");
+    let shape_path = run.join("data.json");
     let device = training_device();
-    let mut model = seeded_init(&config.model, config.seed, &device);
+    let mut model = seeded_init::<N>(&config.model, shape, config.seed, &device);
     let mut optim = optimizer(config);
     let mut state = RunState {
         epochs_done: 0,
@@ -258,35 +302,30 @@ pub fn train(
     };
     let mut history: Vec<EpochMetrics> = Vec::new();
     if state_path.exists() {
-        // A run is identified by its config except the epoch count: asking for
-        // more epochs continues it.
-        let existing = std::fs::read_to_string(&config_path).map_err(|e| io(&config_path, e))?;
-        let identity = |c: &TrainConfig| {
-            serde_json::to_string(&TrainConfig {
-                epochs: 0,
-                ..c.clone()
-            })
-            .unwrap_or_default()
+        // A run is identified by its config except the epoch count, and by its
+        // data shape: asking for more epochs continues it.
+        let identity = |c: &TrainConfig<N::Config>| TrainConfig {
+            epochs: 0,
+            ..c.clone()
         };
-        let same = serde_json::from_str::<TrainConfig>(&existing)
-            .is_ok_and(|old| identity(&old) == identity(config));
+        let same = read_json::<TrainConfig<N::Config>>(&config_path)
+            .is_ok_and(|old| identity(&old) == identity(config))
+            && read_json::<DataShape>(&shape_path).is_ok_and(|old| old == shape);
         if !same {
-            return Err(io(
+            return Err(io_error(
                 &config_path,
-                "the run directory holds a different config; use another --out",
+                "the run directory holds a different config or data shape; use another --out",
             ));
         }
-        write_atomic(&config_path, config_json.as_bytes())?;
-        let text = std::fs::read_to_string(&state_path).map_err(|e| io(&state_path, e))?;
-        state = serde_json::from_str(&text).map_err(|e| io(&state_path, e))?;
-        model = load_model(&config.model, &run.join("last.model"), &device)?;
+        write_json(&config_path, config)?;
+        state = read_json(&state_path)?;
+        model = load_model::<N>(&config.model, shape, &run.join("last.model"), &device)?;
         let optim_path = run.join("last.optim");
-        let bytes = std::fs::read(&optim_path).map_err(|e| io(&optim_path, e))?;
+        let bytes = std::fs::read(&optim_path).map_err(|e| io_error(&optim_path, e))?;
         optim = optim
             .from_bytes(Bytes::from_bytes_vec(bytes))
-            .map_err(|e| io(&optim_path, format!("{e:?}")))?;
-        let metrics_path = run.join("metrics.jsonl");
-        if let Ok(text) = std::fs::read_to_string(&metrics_path) {
+            .map_err(|e| io_error(&optim_path, format!("not an optimizer state: {e:?}")))?;
+        if let Ok(text) = std::fs::read_to_string(run.join("metrics.jsonl")) {
             history = text
                 .lines()
                 .filter_map(|l| serde_json::from_str::<EpochMetrics>(l).ok())
@@ -294,11 +333,12 @@ pub fn train(
                 .collect();
         }
     } else {
-        write_atomic(&config_path, config_json.as_bytes())?;
+        write_json(&config_path, config)?;
+        write_json(&shape_path, &shape)?;
     }
 
     let bar = if progress {
-        ProgressBar::new((config.epochs * train.len()) as u64)
+        ProgressBar::new((config.epochs * n_train) as u64)
     } else {
         ProgressBar::hidden()
     };
@@ -307,43 +347,37 @@ pub fn train(
     ) {
         bar.set_style(style.progress_chars("=> "));
     }
-    bar.set_position((state.epochs_done * train.len()) as u64);
+    bar.set_position((state.epochs_done * n_train) as u64);
+    let val_indices: Vec<usize> = (0..n_val).collect();
     for epoch in state.epochs_done..config.epochs {
         let start = Instant::now();
         let lr = config.learning_rate * config.lr_decay.powi(epoch as i32);
         bar.set_message(format!("{}", epoch + 1));
         let (mut loss_sum, mut count) = (0.0, 0usize);
-        for indices in train.epoch_batches(config.batch_size, config.seed, epoch) {
-            let x = batch(
-                &train.histories,
-                train.obs * 2,
-                train.obs,
-                &indices,
-                &device,
-            );
-            let y = batch(
-                &train.futures,
-                train.pred * 2,
-                train.pred,
-                &indices,
-                &device,
-            );
-            let loss = (model.forward(x) - y).powi_scalar(2).mean();
-            loss_sum += scalar(loss.clone()) * indices.len() as f64;
+        for indices in epoch_batches(n_train, config.batch_size, config.seed, epoch) {
+            let loss = model.loss(&train_data, &indices, &device);
+            let value = scalar(loss.clone());
+            if !value.is_finite() {
+                return Err(ModelError::Data(format!(
+                    "epoch {}: the training loss is {value}; lower learning_rate or check the data",
+                    epoch + 1
+                )));
+            }
+            loss_sum += value * indices.len() as f64;
             count += indices.len();
             let grads = GradientsParams::from_grads(loss.backward(), &model);
             model = optim.step(lr, model, grads);
             bar.inc(indices.len() as u64);
         }
         let train_seconds = start.elapsed().as_secs_f64();
-        let val_pred = predict(&model, &val.histories, val.obs, val.pred, &device);
-        let (val_ade, val_fde) = displacement_errors(&val_pred, val);
-        let val_loss = val_pred
-            .iter()
-            .zip(&val.futures)
-            .map(|(p, g)| f64::from((p - g) * (p - g)))
-            .sum::<f64>()
-            / val_pred.len().max(1) as f64;
+        let errors: Vec<_> = val_indices
+            .chunks(VALID_CHUNK)
+            .flat_map(|chunk| model.validate(&val_data, chunk, &device))
+            .collect();
+        let mean = |f: fn(&crate::network::ValidError) -> f64| {
+            errors.iter().map(f).sum::<f64>() / errors.len().max(1) as f64
+        };
+        let (val_ade, val_fde, val_loss) = (mean(|e| e.ade_m), mean(|e| e.fde_m), mean(|e| e.loss));
         let metrics = EpochMetrics {
             epoch: epoch + 1,
             train_loss: loss_sum / count.max(1) as f64,
@@ -356,10 +390,11 @@ pub fn train(
         };
         // Checkpoint: weights and optimizer first, then the state that points at them.
         save_model(&model, &run.join("last.model"))?;
+        let optim_path = run.join("last.optim");
         let optim_bytes = optim
             .into_bytes()
-            .map_err(|e| io(&run.join("last.optim"), format!("{e:?}")))?;
-        write_atomic(&run.join("last.optim"), &optim_bytes)?;
+            .map_err(|e| io_error(&optim_path, format!("cannot encode: {e:?}")))?;
+        write_file(&optim_path, &optim_bytes)?;
         if val_ade < state.best_val_ade_m {
             state.best_val_ade_m = val_ade;
             state.best_epoch = epoch + 1;
@@ -371,10 +406,9 @@ pub fn train(
             .filter_map(|m| serde_json::to_string(m).ok())
             .map(|l| l + "\n")
             .collect();
-        write_atomic(&run.join("metrics.jsonl"), lines.as_bytes())?;
+        write_file(&run.join("metrics.jsonl"), lines.as_bytes())?;
         state.epochs_done = epoch + 1;
-        let state_json = serde_json::to_string_pretty(&state).map_err(|e| io(&state_path, e))?;
-        write_atomic(&state_path, state_json.as_bytes())?;
+        write_json(&state_path, &state)?;
     }
     bar.finish_and_clear();
     Ok(history)

@@ -1,42 +1,65 @@
-//! Overfitting one batch, checkpoint round trips, resume, determinism, and exact
-//! nearest neighbours. Tiny configurations only.
+//! Overfitting one batch, checkpoint round trips, resume, determinism, exact
+//! nearest neighbours, config checks and the registry. Tiny configurations only.
 
 use models::data::TrajectorySet;
-use models::lstm_ed::LstmEdConfig;
+use models::lstm_ed::{LstmEd, LstmEdConfig};
+use models::network::{DataShape, Network};
 use models::nn::NearestNeighbours;
-use models::train::{TrainConfig, load_model, predict, save_model, train, training_device};
+use models::train::{TrainConfig, load_model, save_model, train, training_device};
+use prep::{Frame, Sample, SampleTransform};
+
+/// A Cartesian sample with only a focal history and future.
+fn sample(id: String, history: Vec<[f32; 2]>, future: Vec<[f32; 2]>) -> Sample {
+    Sample {
+        scenario_id: id,
+        city: "toy".into(),
+        frame: Frame::Cartesian,
+        obs_steps: history.len(),
+        pred_steps: future.len(),
+        focal_history: history,
+        focal_heading: None,
+        focal_future: Some(future),
+        neighbour_ids: Vec::new(),
+        neighbour_history: Vec::new(),
+        neighbour_history_mask: Vec::new(),
+        neighbour_future: Vec::new(),
+        neighbour_future_mask: Vec::new(),
+        lane_vectors: Vec::new(),
+        lane_of_vector: Vec::new(),
+        lane_attributes: Vec::new(),
+        transform: SampleTransform::Cartesian {
+            origin: [0.0, 0.0],
+            heading_rad: 0.0,
+        },
+    }
+}
 
 /// `n` synthetic trajectories: constant velocity with a per-sample speed and a
 /// gentle per-sample curvature, 8 observed + 6 future steps.
-fn toy_set(n: usize, offset: usize) -> TrajectorySet {
+fn toy_set(n: usize, offset: usize) -> Vec<Sample> {
     let (obs, pred) = (8, 6);
-    let mut set = TrajectorySet {
-        obs,
-        pred,
-        histories: Vec::new(),
-        futures: Vec::new(),
-        ids: Vec::new(),
-    };
-    for i in 0..n {
-        let v = 0.5 + 0.25 * ((i + offset) % 7) as f32;
-        let bend = 0.02 * (((i + offset) % 5) as f32 - 2.0);
-        let point = |t: usize| {
-            let t = t as f32;
-            [v * t, bend * t * t]
-        };
-        set.histories.extend((0..obs).flat_map(point));
-        set.futures.extend((obs..obs + pred).flat_map(point));
-        set.ids.push(format!("toy{}", i + offset));
-    }
-    set
+    (0..n)
+        .map(|i| {
+            let v = 0.5 + 0.25 * ((i + offset) % 7) as f32;
+            let bend = 0.02 * (((i + offset) % 5) as f32 - 2.0);
+            let point = |t: usize| {
+                let t = t as f32;
+                [v * t, bend * t * t]
+            };
+            sample(
+                format!("toy{}", i + offset),
+                (0..obs).map(point).collect(),
+                (obs..obs + pred).map(point).collect(),
+            )
+        })
+        .collect()
 }
 
-fn tiny(epochs: usize) -> TrainConfig {
+fn tiny(epochs: usize) -> TrainConfig<LstmEdConfig> {
     TrainConfig {
         model: LstmEdConfig {
             embedding: 8,
             hidden: 16,
-            pred_steps: 6,
         },
         epochs,
         batch_size: 16,
@@ -46,11 +69,30 @@ fn tiny(epochs: usize) -> TrainConfig {
     }
 }
 
+const SHAPE: DataShape = DataShape {
+    obs_steps: 8,
+    pred_steps: 6,
+};
+
+fn predict_all(model: &LstmEd, samples: &[Sample]) -> Vec<f32> {
+    let refs: Vec<&Sample> = samples.iter().collect();
+    model
+        .forecast(&refs, 6, &training_device())
+        .expect("forecast")
+        .iter()
+        .flat_map(|f| {
+            f.modes
+                .iter()
+                .flat_map(|m| m.points_sample.iter().flatten().copied())
+        })
+        .collect()
+}
+
 #[test]
 fn overfits_one_small_batch() {
     let set = toy_set(16, 0);
     let dir = tempfile::tempdir().expect("tempdir");
-    let history = train(dir.path(), &tiny(150), &set, &set, false).expect("train");
+    let history = train::<LstmEd>(dir.path(), &tiny(150), &set, &set, false).expect("train");
     let (first, last) = (history[0].train_loss, history[history.len() - 1].train_loss);
     assert!(
         last < 0.1 * first,
@@ -67,10 +109,12 @@ fn overfits_one_small_batch() {
 fn checkpoints_round_trip_and_runs_resume_deterministically() {
     let (train_set, val_set) = (toy_set(48, 0), toy_set(16, 100));
     let straight = tempfile::tempdir().expect("tempdir");
-    let full = train(straight.path(), &tiny(6), &train_set, &val_set, false).expect("train");
+    let full =
+        train::<LstmEd>(straight.path(), &tiny(6), &train_set, &val_set, false).expect("train");
     assert_eq!(full.len(), 6);
     for f in [
         "config.json",
+        "data.json",
         "metrics.jsonl",
         "last.model",
         "last.optim",
@@ -82,7 +126,8 @@ fn checkpoints_round_trip_and_runs_resume_deterministically() {
 
     // Same config twice: same metrics.
     let again = tempfile::tempdir().expect("tempdir");
-    let twice = train(again.path(), &tiny(6), &train_set, &val_set, false).expect("train");
+    let twice =
+        train::<LstmEd>(again.path(), &tiny(6), &train_set, &val_set, false).expect("train");
     assert_eq!(
         full.iter()
             .map(|m| (m.train_loss, m.val_ade_m))
@@ -96,9 +141,11 @@ fn checkpoints_round_trip_and_runs_resume_deterministically() {
     // Interrupted after 3 epochs, then resumed to 6: continues from epoch 4 and
     // ends where the uninterrupted run ended.
     let resumed = tempfile::tempdir().expect("tempdir");
-    let part = train(resumed.path(), &tiny(3), &train_set, &val_set, false).expect("part");
+    let part =
+        train::<LstmEd>(resumed.path(), &tiny(3), &train_set, &val_set, false).expect("part");
     assert_eq!(part.len(), 3);
-    let rest = train(resumed.path(), &tiny(6), &train_set, &val_set, false).expect("resume");
+    let rest =
+        train::<LstmEd>(resumed.path(), &tiny(6), &train_set, &val_set, false).expect("resume");
     assert_eq!(
         rest.iter().map(|m| m.epoch).collect::<Vec<_>>(),
         vec![1, 2, 3, 4, 5, 6]
@@ -116,17 +163,22 @@ fn checkpoints_round_trip_and_runs_resume_deterministically() {
     // A different config in the same directory is refused.
     let mut other = tiny(6);
     other.learning_rate = 0.5;
-    assert!(train(resumed.path(), &other, &train_set, &val_set, false).is_err());
+    assert!(train::<LstmEd>(resumed.path(), &other, &train_set, &val_set, false).is_err());
 
     // Checkpoint round trip: identical predictions.
     let device = training_device();
-    let model =
-        load_model(&tiny(6).model, &straight.path().join("last.model"), &device).expect("load");
-    let p1 = predict(&model, &val_set.histories, 8, 6, &device);
+    let model: LstmEd = load_model(
+        &tiny(6).model,
+        SHAPE,
+        &straight.path().join("last.model"),
+        &device,
+    )
+    .expect("load");
+    let p1 = predict_all(&model, &val_set);
     let copy = straight.path().join("copy.model");
     save_model(&model, &copy).expect("save");
-    let reloaded = load_model(&tiny(6).model, &copy, &device).expect("reload");
-    assert_eq!(p1, predict(&reloaded, &val_set.histories, 8, 6, &device));
+    let reloaded: LstmEd = load_model(&tiny(6).model, SHAPE, &copy, &device).expect("reload");
+    assert_eq!(p1, predict_all(&reloaded, &val_set));
     assert_eq!(p1.len(), val_set.len() * 6 * 2);
 }
 
@@ -171,4 +223,80 @@ fn nearest_neighbours_are_exact() {
     assert_eq!(nn.query(&q, 6), brute[..6].to_vec());
     assert_eq!(nn.predict(&q, 1)[0], vec![778.0, 1.0]);
     assert!(nn.query(&[1.0], 3).is_empty(), "wrong query length");
+}
+
+#[test]
+fn config_checks_name_the_field() {
+    let cases: &[(&str, &str)] = &[
+        (r#"{"model": {"hidden": 0}}"#, "model.hidden"),
+        (r#"{"model": {"embedding": 0}}"#, "model.embedding"),
+        (r#"{"batch_size": 0}"#, "batch_size"),
+        (r#"{"learning_rate": 0.0}"#, "learning_rate"),
+        (r#"{"learning_rate": -1e-3}"#, "learning_rate"),
+        (r#"{"lr_decay": 1.5}"#, "lr_decay"),
+        (r#"{"lr_decay": 0.0}"#, "lr_decay"),
+        (r#"{"weight_decay": -0.1}"#, "weight_decay"),
+        (r#"{"grad_clip_norm": 0.0}"#, "grad_clip_norm"),
+        (r#"{"model": {"hiden": 4}}"#, "hiden"),
+        (r#"{"epochs": "ten"}"#, "epochs"),
+    ];
+    let entry = models::find("lstm-ed").expect("registered");
+    for (json, field) in cases {
+        let value: serde_json::Value = serde_json::from_str(json).expect("json");
+        let err = (entry.resolve)(&value).expect_err(json).to_string();
+        assert!(err.contains(field), "{json}: {err} does not name {field}");
+    }
+    let ok = (entry.resolve)(&serde_json::json!({"epochs": 3})).expect("valid");
+    assert_eq!(ok["model"]["hidden"], 16, "defaults filled in: {ok}");
+    assert!(models::find("nn").is_ok());
+    let unknown = models::find("gpt").err().expect("unknown").to_string();
+    assert!(
+        unknown.contains("lstm-ed") && unknown.contains("nn"),
+        "{unknown}"
+    );
+}
+
+#[test]
+fn every_registered_model_trains_predicts_and_reloads() {
+    let (train_set, val_set) = (toy_set(40, 0), toy_set(12, 100));
+    let refs: Vec<&Sample> = val_set.iter().collect();
+    for entry in models::registry() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let config = serde_json::json!({"epochs": 1, "batch_size": 8});
+        let job = models::TrainJob {
+            run: dir.path(),
+            config: &config,
+            train: &train_set,
+            val: &val_set,
+            progress: false,
+        };
+        (entry.train)(&job).unwrap_or_else(|e| panic!("{}: train: {e}", entry.name));
+        let first =
+            (entry.load)(dir.path()).unwrap_or_else(|e| panic!("{}: load: {e}", entry.name));
+        let a = first.predict(&refs, 6).expect("predict");
+        assert_eq!(a.len(), refs.len(), "{}", entry.name);
+        for (f, s) in a.iter().zip(&val_set) {
+            assert!(!f.modes.is_empty() && f.modes.len() <= 6, "{}", entry.name);
+            let city = f.modes_city(s).expect("to city");
+            assert!(
+                city.iter()
+                    .flatten()
+                    .all(|p| p.x.is_finite() && p.y.is_finite()),
+                "{}: non-finite output",
+                entry.name
+            );
+            assert!(city.iter().all(|m| m.len() == 6), "{}", entry.name);
+        }
+        let again = (entry.load)(dir.path())
+            .expect("reload")
+            .predict(&refs, 6)
+            .expect("predict");
+        assert_eq!(
+            a, again,
+            "{}: checkpoint round trip changed predictions",
+            entry.name
+        );
+        let presets = (entry.presets)();
+        assert!(!presets.is_empty(), "{} has no preset", entry.name);
+    }
 }

@@ -46,14 +46,10 @@ fn cache_err(path: &Path, message: impl Into<String>) -> PrepError {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same folder.
+/// Writes `bytes` to `path` atomically ([`common::write_atomic`]).
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PrepError> {
-    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(|e| cache_err(&tmp, format!("cannot write: {e}")))?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        cache_err(path, format!("cannot rename into place: {e}"))
-    })
+    common::write_atomic(path, bytes)
+        .map_err(|e| cache_err(&e.path, format!("{} failed: {}", e.action, e.source)))
 }
 
 /// One config's cache folder.

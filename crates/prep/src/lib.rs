@@ -21,10 +21,10 @@ pub mod select;
 
 pub use candidates::{CandidateConfig, CandidatePath, Candidates, candidate_paths};
 pub use normalize::{
-    Frame, FrameMap, LaneAttributes, NormalizerConfig, Projection, Sample, SampleTransform,
-    normalize,
+    Frame, FrameMap, LaneAttributes, NormalizerConfig, Projection, Ranking, Sample,
+    SampleTransform, normalize,
 };
-pub use select::{Ranked, rank, rank_in_lane_polygons, rank_oracle};
+pub use select::{Ranked, Selection, rank, rank_in_lane_polygons, rank_oracle, select_reference};
 
 use std::path::PathBuf;
 
@@ -48,6 +48,14 @@ pub enum PrepError {
     /// A scenario file could not be read.
     #[error(transparent)]
     Scene(#[from] scene::SceneError),
+    /// A normalizer config value that cannot be used (never clamped).
+    #[error("normalizer config field `{field}`: {why}")]
+    Config {
+        /// The field.
+        field: &'static str,
+        /// Why it is rejected.
+        why: String,
+    },
     /// A cache file could not be written or read.
     #[error("{message} ({})", path.display())]
     Cache {

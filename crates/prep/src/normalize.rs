@@ -15,8 +15,8 @@ use scene::{Scenario, Track};
 use serde::{Deserialize, Serialize};
 
 use crate::PrepError;
-use crate::candidates::{CandidateConfig, candidate_paths, motion_heading};
-use crate::select::rank;
+use crate::candidates::{CandidateConfig, motion_heading};
+use crate::select::select_reference;
 
 /// Which frame samples are expressed in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -32,13 +32,42 @@ pub enum Frame {
     ArgoNt,
 }
 
+/// How a lane-aligned frame ranks its candidate reference paths.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Ranking {
+    /// Frenét+: S1 + S2 on the observed positions ([`crate::select::rank`]).
+    S1S2,
+    /// argoverse-api: observed points inside the lane polygons
+    /// ([`crate::select::rank_in_lane_polygons`]).
+    LanePolygons,
+}
+
 impl Frame {
+    /// Every frame, in table order.
+    pub const ALL: [Frame; 3] = [Frame::Cartesian, Frame::Frenet, Frame::ArgoNt];
+
     /// Its name in configs and on the command line.
     pub fn as_str(self) -> &'static str {
         match self {
             Frame::Cartesian => "cartesian",
             Frame::Frenet => "frenet",
             Frame::ArgoNt => "argo-nt",
+        }
+    }
+
+    /// The frame called `name` ([`Frame::as_str`]).
+    pub fn from_name(name: &str) -> Option<Frame> {
+        Frame::ALL.into_iter().find(|f| f.as_str() == name)
+    }
+
+    /// The definition of a frame, in one place: how its reference paths are ranked
+    /// and how points are projected onto them; `None` for the agent-centric
+    /// Cartesian frame, which has no reference path.
+    pub fn reference(self) -> Option<(Ranking, Projection)> {
+        match self {
+            Frame::Cartesian => None,
+            Frame::Frenet => Some((Ranking::S1S2, Projection::Interpolated)),
+            Frame::ArgoNt => Some((Ranking::LanePolygons, Projection::Orthogonal)),
         }
     }
 }
@@ -75,6 +104,31 @@ impl Default for NormalizerConfig {
             lane_radius_m: 50.0,
             max_lanes: 128,
         }
+    }
+}
+
+impl NormalizerConfig {
+    /// Rejects values normalization cannot use; nothing is clamped.
+    ///
+    /// # Errors
+    /// The first bad field, with the reason.
+    pub fn check(&self) -> Result<(), PrepError> {
+        let bad = |field, why: String| Err(PrepError::Config { field, why });
+        if self.top_k == 0 {
+            return bad(
+                "top_k",
+                "must be at least 1 (the selected path), got 0".into(),
+            );
+        }
+        for (field, v) in [
+            ("neighbour_radius_m", self.neighbour_radius_m),
+            ("lane_radius_m", self.lane_radius_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(field, format!("must be a finite distance ≥ 0 m, got {v}"));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -199,8 +253,11 @@ pub enum FrameMap {
 
 impl FrameMap {
     /// City → sample frame.
-    pub fn to_sample(&self, p: Point2) -> [f64; 2] {
-        match self {
+    ///
+    /// # Errors
+    /// A point the projection cannot take (non-finite, or beyond the coordinate limit).
+    pub fn to_sample(&self, p: Point2) -> Result<[f64; 2], PrepError> {
+        Ok(match self {
             FrameMap::Cartesian {
                 origin,
                 cos_sin: (c, s),
@@ -212,18 +269,22 @@ impl FrameMap {
                 path,
                 s_offset,
                 projection: Projection::Orthogonal,
-            } => path
-                .orthogonal_projection(p)
-                .map_or([0.0, 0.0], |(s, d)| [s - s_offset, d]),
-            FrameMap::Frenet { path, s_offset, .. } => match path.to_frenet(p) {
-                Ok(f) => [f.s - s_offset, f.d],
-                Err(_) => [0.0, 0.0],
-            },
-        }
+            } => {
+                let (s, d) = path.orthogonal_projection(p)?;
+                [s - s_offset, d]
+            }
+            FrameMap::Frenet { path, s_offset, .. } => {
+                let f = path.to_frenet(p)?;
+                [f.s - s_offset, f.d]
+            }
+        })
     }
 
     /// Transforms a run of consecutive points (uses the sweep in the Frenet frame).
-    pub fn to_sample_many(&self, points: &[Point2]) -> Vec<[f64; 2]> {
+    ///
+    /// # Errors
+    /// As [`FrameMap::to_sample`], for the first point that fails.
+    pub fn to_sample_many(&self, points: &[Point2]) -> Result<Vec<[f64; 2]>, PrepError> {
         match self {
             FrameMap::Cartesian { .. }
             | FrameMap::Frenet {
@@ -235,9 +296,8 @@ impl FrameMap {
                 points
                     .iter()
                     .map(|&p| {
-                        sweep
-                            .to_frenet(p)
-                            .map_or([0.0, 0.0], |f| [f.s - s_offset, f.d])
+                        let f = sweep.to_frenet(p)?;
+                        Ok([f.s - s_offset, f.d])
                     })
                     .collect()
             }
@@ -245,8 +305,11 @@ impl FrameMap {
     }
 
     /// Sample frame → city.
-    pub fn to_city(&self, q: [f64; 2]) -> Point2 {
-        match self {
+    ///
+    /// # Errors
+    /// A non-finite or out-of-range sample coordinate.
+    pub fn to_city(&self, q: [f64; 2]) -> Result<Point2, PrepError> {
+        Ok(match self {
             FrameMap::Cartesian {
                 origin,
                 cos_sin: (c, s),
@@ -258,13 +321,9 @@ impl FrameMap {
                 path,
                 s_offset,
                 projection: Projection::Orthogonal,
-            } => path
-                .orthogonal_to_cartesian(q[0] + s_offset, q[1])
-                .unwrap_or(Point2::new(0.0, 0.0)),
-            FrameMap::Frenet { path, s_offset, .. } => path
-                .to_cartesian(q[0] + s_offset, q[1])
-                .unwrap_or(Point2::new(0.0, 0.0)),
-        }
+            } => path.orthogonal_to_cartesian(q[0] + s_offset, q[1])?,
+            FrameMap::Frenet { path, s_offset, .. } => path.to_cartesian(q[0] + s_offset, q[1])?,
+        })
     }
 
     /// A city-frame heading relative to the frame at sample position `q`.
@@ -330,14 +389,14 @@ impl Sample {
     /// As [`SampleTransform::frame_map`].
     pub fn denormalize(&self, modes: &[Vec<[f32; 2]>]) -> Result<Vec<Vec<Point2>>, PrepError> {
         let map = self.transform.frame_map(0)?;
-        Ok(modes
+        modes
             .iter()
             .map(|m| {
                 m.iter()
                     .map(|q| map.to_city([f64::from(q[0]), f64::from(q[1])]))
                     .collect()
             })
-            .collect())
+            .collect()
     }
 }
 
@@ -360,8 +419,10 @@ fn focal_heading(track: &Track, obs: usize, observed: &[Point2]) -> f64 {
 /// observed steps only.
 ///
 /// # Errors
-/// The focal track is missing an observed position, or a path cannot be built.
+/// A config that fails [`NormalizerConfig::check`], the focal track is missing an
+/// observed position, or a path cannot be built.
 pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sample, PrepError> {
+    config.check()?;
     let obs = scenario.obs_steps;
     let focal = scenario.focal_track();
     let observed: Vec<Point2> = (0..obs)
@@ -371,8 +432,8 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
     let last = observed[obs - 1];
     let heading = focal_heading(focal, obs, &observed);
 
-    let (map, transform) = match config.frame {
-        Frame::Cartesian => (
+    let (map, transform) = match config.frame.reference() {
+        None => (
             FrameMap::Cartesian {
                 origin: last,
                 cos_sin: (heading.cos(), heading.sin()),
@@ -382,19 +443,12 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
                 heading_rad: heading,
             },
         ),
-        Frame::Frenet => frenet_frame(
-            scenario,
-            &observed,
-            heading,
-            config,
-            Projection::Interpolated,
-        )?,
-        Frame::ArgoNt => {
-            frenet_frame(scenario, &observed, heading, config, Projection::Orthogonal)?
+        Some((ranking, projection)) => {
+            frenet_frame(scenario, &observed, heading, config, ranking, projection)?
         }
     };
 
-    let history = map.to_sample_many(&observed);
+    let history = map.to_sample_many(&observed)?;
     let focal_heading = if focal.states[..obs]
         .iter()
         .all(|s| s.is_some_and(|s| s.heading_rad.is_some()))
@@ -415,7 +469,10 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
         let pts: Option<Vec<Point2>> = (obs..obs + scenario.pred_steps)
             .map(|t| focal.position(t))
             .collect();
-        pts.map(|p| map.to_sample_many(&p).into_iter().map(to_f32).collect())
+        match pts {
+            Some(p) => Some(map.to_sample_many(&p)?.into_iter().map(to_f32).collect()),
+            None => None,
+        }
     } else {
         None
     };
@@ -442,10 +499,11 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
             .then(a.2.cmp(&b.2))
     });
     neighbours.truncate(config.max_neighbours);
-    let track_part = |t: &Track, range: std::ops::Range<usize>| -> (Vec<[f32; 2]>, Vec<bool>) {
+    type Part = (Vec<[f32; 2]>, Vec<bool>);
+    let track_part = |t: &Track, range: std::ops::Range<usize>| -> Result<Part, PrepError> {
         let mask: Vec<bool> = range.clone().map(|k| t.position(k).is_some()).collect();
         let pts: Vec<Point2> = range.clone().filter_map(|k| t.position(k)).collect();
-        let mut mapped = map.to_sample_many(&pts).into_iter();
+        let mut mapped = map.to_sample_many(&pts)?.into_iter();
         let values = mask
             .iter()
             .map(|&m| {
@@ -456,14 +514,14 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
                 }
             })
             .collect();
-        (values, mask)
+        Ok((values, mask))
     };
     let mut sample_neighbours = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for &(_, _, i) in &neighbours {
         let t = &scenario.tracks[i];
-        let (h, hm) = track_part(t, 0..obs);
+        let (h, hm) = track_part(t, 0..obs)?;
         let (f, fm) = if steps > obs {
-            track_part(t, obs..steps.min(obs + scenario.pred_steps))
+            track_part(t, obs..steps.min(obs + scenario.pred_steps))?
         } else {
             (Vec::new(), Vec::new())
         };
@@ -482,7 +540,7 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
         near.truncate(config.max_lanes);
         for (li, &(lane_index, _)) in near.iter().enumerate() {
             let lane = lane_map.lane(lane_index);
-            let pts = map.to_sample_many(&lane.centerline);
+            let pts = map.to_sample_many(&lane.centerline)?;
             for w in pts.windows(2) {
                 lane_vectors.push([
                     w[0][0] as f32,
@@ -535,30 +593,18 @@ fn frenet_frame(
     observed: &[Point2],
     heading: f64,
     config: &NormalizerConfig,
+    ranking: Ranking,
     projection: Projection,
 ) -> Result<(FrameMap, SampleTransform), PrepError> {
-    let step_s = if scenario.step_hz > 0.0 {
-        1.0 / scenario.step_hz
-    } else {
-        0.1
-    };
-    let horizon_s = scenario.pred_steps as f64 * step_s;
-    let candidates = scenario
-        .map
-        .as_ref()
-        .map(|m| candidate_paths(m, observed, step_s, horizon_s, &config.candidates))
-        .unwrap_or_default();
-    let ranked = match projection {
-        Projection::Interpolated => rank(&candidates.paths, observed),
-        Projection::Orthogonal => crate::select::rank_in_lane_polygons(&candidates.paths, observed),
-    };
+    let selection = select_reference(scenario, observed, ranking, &config.candidates);
+    let (candidates, ranked) = (&selection.candidates, &selection.ranked);
     let first = observed[0];
     let mut paths = Vec::new();
     let mut path_lanes = Vec::new();
     let mut scores = Vec::new();
     let mut s_offsets = Vec::new();
     let mut chosen: Option<ReferencePath> = None;
-    for r in ranked.iter().take(config.top_k.max(1)) {
+    for r in ranked.iter().take(config.top_k) {
         let c = &candidates.paths[r.index];
         let s1 = match projection {
             Projection::Interpolated => c.path.to_frenet(first)?.s,

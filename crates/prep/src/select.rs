@@ -15,8 +15,10 @@
 //! only, never for evaluation.
 
 use frenet::{Point2, ReferencePath};
+use scene::Scenario;
 
-use crate::candidates::CandidatePath;
+use crate::candidates::{CandidateConfig, CandidatePath, Candidates, candidate_paths};
+use crate::normalize::Ranking;
 
 /// Added to each mean distance before inverting it, metres: caps a score term at 100.
 pub const SCORE_EPS_M: f64 = 0.01;
@@ -128,4 +130,48 @@ pub fn rank_in_lane_polygons(candidates: &[CandidatePath], observed: &[Point2]) 
         .collect();
     ranked.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.index.cmp(&b.index)));
     ranked
+}
+
+/// The candidate reference paths of a scenario and their ranking, best first.
+#[derive(Clone, Debug)]
+pub struct Selection {
+    /// Every candidate path from the lane graph.
+    pub candidates: Candidates,
+    /// The candidates ranked, best first (empty without a map or a candidate).
+    pub ranked: Vec<Ranked>,
+}
+
+impl Selection {
+    /// The best-ranked candidate, if any.
+    pub fn best(&self) -> Option<(&CandidatePath, Ranked)> {
+        let r = *self.ranked.first()?;
+        Some((&self.candidates.paths[r.index], r))
+    }
+}
+
+/// The one way every caller (normalization, figures, benchmarks) chooses reference
+/// paths: candidates from the scenario's lane graph around the **observed**
+/// positions, ranked by `ranking`. Never reads the future.
+pub fn select_reference(
+    scenario: &Scenario,
+    observed: &[Point2],
+    ranking: Ranking,
+    config: &CandidateConfig,
+) -> Selection {
+    let step_s = if scenario.step_hz > 0.0 {
+        1.0 / scenario.step_hz
+    } else {
+        0.1
+    };
+    let horizon_s = scenario.pred_steps as f64 * step_s;
+    let candidates = scenario
+        .map
+        .as_ref()
+        .map(|m| candidate_paths(m, observed, step_s, horizon_s, config))
+        .unwrap_or_default();
+    let ranked = match ranking {
+        Ranking::S1S2 => rank(&candidates.paths, observed),
+        Ranking::LanePolygons => rank_in_lane_polygons(&candidates.paths, observed),
+    };
+    Selection { candidates, ranked }
 }

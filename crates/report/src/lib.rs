@@ -1,6 +1,8 @@
 //! Figures, drawn with plotters into PNG files. No text is drawn (so no system
 //! fonts are needed); each function documents its colour legend instead.
 
+pub mod tables;
+
 use std::path::Path;
 
 use frenet::Point2;
@@ -105,18 +107,8 @@ pub fn plot_selection(
     let x_range = (centre.0 - half * aspect.max(1.0))..(centre.0 + half * aspect.max(1.0));
     let y_range = (centre.1 - half / aspect.min(1.0))..(centre.1 + half / aspect.min(1.0));
 
-    let draw_err = |e: &dyn std::fmt::Display| ReportError::Draw {
-        path: out.display().to_string(),
-        message: e.to_string(),
-    };
-    // Draw into a temporary PNG beside the output, then rename: never a half-written figure.
-    let stem = out
-        .file_stem()
-        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
-    let tmp = out.with_file_name(format!(".{stem}.tmp{}.png", std::process::id()));
-    {
-        let root = BitMapBackend::new(&tmp, size_px).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| draw_err(&e))?;
+    draw_png(out, size_px, |root| {
+        let draw_err = |e: &dyn std::fmt::Display| e.to_string();
         let mut chart = ChartBuilder::on(&root)
             .margin(10)
             .build_cartesian_2d(x_range, y_range)
@@ -172,11 +164,7 @@ pub fn plot_selection(
                     .map(|p| Circle::new((p.x, p.y), 4, OBSERVED_COLOUR.filled())),
             )
             .map_err(|e| draw_err(&e))?;
-        root.present().map_err(|e| draw_err(&e))?;
-    }
-    std::fs::rename(&tmp, out).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        draw_err(&e)
+        Ok(())
     })?;
     Ok(SelectionFigure {
         candidates: candidates.paths.len(),
@@ -224,23 +212,18 @@ fn draw_png(
     size: (u32, u32),
     draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String>,
 ) -> Result<(), ReportError> {
-    let stem = out
-        .file_stem()
-        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
-    let tmp = out.with_file_name(format!(".{stem}.tmp{}.png", std::process::id()));
-    let err = |message: String| ReportError::Draw {
+    // Drawn into a temporary PNG beside the output, then renamed: never a half-written figure.
+    common::write_atomic_with(out, |tmp| {
+        let root = BitMapBackend::new(tmp, size).into_drawing_area();
+        root.fill(&WHITE)
+            .map_err(|e| std::io::Error::other(e.to_string()))?;
+        draw(&root).map_err(std::io::Error::other)?;
+        root.present()
+            .map_err(|e| std::io::Error::other(e.to_string()))
+    })
+    .map_err(|e| ReportError::Draw {
         path: out.display().to_string(),
-        message,
-    };
-    {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-        draw(&root).map_err(err)?;
-        root.present().map_err(|e| err(e.to_string()))?;
-    }
-    std::fs::rename(&tmp, out).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        err(e.to_string())
+        message: format!("{} failed: {}", e.action, e.source),
     })
 }
 

@@ -36,6 +36,10 @@ pub const COLUMNS: [&str; 6] = [
     "CITY_NAME",
 ];
 
+/// The CSV header line ([`COLUMNS`] joined by commas, newline included): what
+/// writers of Argoverse 1 files (the synthetic benchmark, tests) start with.
+pub const CSV_HEADER: &str = "TIMESTAMP,TRACK_ID,OBJECT_TYPE,X,Y,CITY_NAME\n";
+
 /// Largest accepted |coordinate| (metres), as in the transform.
 const MAX_ABS_COORD_M: f64 = frenet::MAX_ABS_COORD_M;
 

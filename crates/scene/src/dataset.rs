@@ -26,6 +26,18 @@ impl std::str::FromStr for DatasetKind {
 }
 
 impl DatasetKind {
+    /// The format of one scenario file, from its extension (`.csv` Argoverse 1,
+    /// `.parquet` Argoverse 2, `.xml` CommonRoad; any case); `None` otherwise.
+    pub fn from_path(path: &Path) -> Option<DatasetKind> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        match ext.as_str() {
+            "csv" => Some(DatasetKind::Av1),
+            "parquet" => Some(DatasetKind::Av2),
+            "xml" => Some(DatasetKind::CommonRoad),
+            _ => None,
+        }
+    }
+
     /// The format's name on the command line (`av1`, `av2`, `commonroad`).
     pub fn as_str(self) -> &'static str {
         match self {
@@ -126,6 +138,24 @@ pub struct ReadOptions {
     pub maps: Option<MapSet>,
     /// How CommonRoad scenes are cut into scenarios.
     pub windows: WindowOptions,
+}
+
+impl ReadOptions {
+    /// The options for reading `kind` from `dir`: for Argoverse 1, the city maps
+    /// from `maps`, or from a `map_files` folder beside or above `dir` when there
+    /// is one ([`find_map_dir`]).
+    ///
+    /// # Errors
+    /// A map folder that fails to load.
+    pub fn for_dir(dir: &Path, kind: DatasetKind, maps: Option<&Path>) -> Result<Self> {
+        let mut options = ReadOptions::default();
+        if kind == DatasetKind::Av1
+            && let Some(m) = maps.map(Path::to_path_buf).or_else(|| find_map_dir(dir))
+        {
+            options.maps = Some(MapSet::load_dir(&m)?);
+        }
+        Ok(options)
+    }
 }
 
 /// Reads one data file into its scenarios (one for Argoverse, zero or more for CommonRoad).

@@ -1,7 +1,7 @@
 //! K-Means with k-means++ initialisation and restarts (the best inertia wins),
 //! seeded; assignments in parallel.
 
-use frenet::workload::SplitMix64;
+use common::SplitMix64;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 

@@ -11,7 +11,7 @@ pub mod pca;
 
 use std::collections::BTreeMap;
 
-use frenet::workload::SplitMix64;
+use common::SplitMix64;
 use serde::{Deserialize, Serialize};
 
 pub use features::{FEATURE_COUNT, FEATURES, FeatureDef, features, road_features};
@@ -283,43 +283,6 @@ impl Manifest {
             *m.entry(e.domain).or_insert(0) += 1;
         }
         m
-    }
-
-    /// Table I as Markdown.
-    pub fn table1_markdown(&self) -> String {
-        let mut s = String::from("| subset | domains | scenarios | share |\n|---|---|---|---|\n");
-        for (subset, ids, n, share) in self.table1() {
-            let ids: Vec<String> = ids.iter().map(usize::to_string).collect();
-            s += &format!(
-                "| {} | {} | {n} | {share:.1}% |\n",
-                subset.as_str(),
-                ids.join(", ")
-            );
-        }
-        s += "\n| domain | scenarios | share | subset |\n|---|---|---|---|\n";
-        let total = self.scenarios.len().max(1) as f64;
-        for (d, n) in self.domain_counts() {
-            let subset = if self.config.unseen.contains(&d) {
-                "unseen (test)"
-            } else {
-                "seen (train/val)"
-            };
-            s += &format!(
-                "| {d} | {n} | {:.1}% | {subset} |\n",
-                100.0 * n as f64 / total
-            );
-        }
-        s
-    }
-
-    /// Table I as CSV (`subset,domains,scenarios,share_percent`).
-    pub fn table1_csv(&self) -> String {
-        let mut s = String::from("subset,domains,scenarios,share_percent\n");
-        for (subset, ids, n, share) in self.table1() {
-            let ids: Vec<String> = ids.iter().map(usize::to_string).collect();
-            s += &format!("{},{},{n},{share:.3}\n", subset.as_str(), ids.join(" "));
-        }
-        s
     }
 }
 

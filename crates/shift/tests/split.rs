@@ -4,8 +4,8 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
+use common::SplitMix64;
 use frenet::Point2;
-use frenet::workload::SplitMix64;
 use scene::{LaneMap, RawLane};
 use shift::{FEATURE_COUNT, Manifest, Record, SplitConfig, Subset};
 

@@ -18,7 +18,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use frenet::workload::SplitMix64;
+use common::SplitMix64;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use scene::TurnDirection;
@@ -342,7 +342,7 @@ pub fn network(index: usize, config: &SynthConfig) -> NetworkOutput {
                 .map(|v| (v, "OTHERS")),
         );
         let mut csv = String::with_capacity(60_000);
-        csv.push_str("TIMESTAMP,TRACK_ID,OBJECT_TYPE,X,Y,CITY_NAME\n");
+        csv.push_str(scene::av1::CSV_HEADER);
         for k in range.clone() {
             let t = t0 + k as f64 * STEP_S;
             for &(v, kind) in &order {
@@ -370,13 +370,10 @@ pub fn network(index: usize, config: &SynthConfig) -> NetworkOutput {
 }
 
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
-    let err = |e: std::io::Error| SynthError::Write {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    };
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(err)?;
-    std::fs::rename(&tmp, path).map_err(err)
+    common::write_atomic(path, bytes).map_err(|e| SynthError::Write {
+        path: e.path.clone(),
+        message: format!("{} failed: {}", e.action, e.source),
+    })
 }
 
 /// Writes `out/data/<k>.csv`, `out/map_files/*.xml` and `out/synth.json`.

@@ -1,8 +1,8 @@
 //! Road networks: geometry primitives, two-way multi-lane roads split into lane
 //! segments, junctions (intersections, roundabouts, merges), one builder per family.
 
+use common::SplitMix64;
 use frenet::Point2;
-use frenet::workload::SplitMix64;
 use scene::TurnDirection;
 
 use crate::Family;

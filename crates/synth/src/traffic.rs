@@ -4,8 +4,8 @@
 //! acceptance), exclusive occupation of conflicting intersection connectors, and
 //! occasional lane changes with a smooth lateral profile.
 
+use common::SplitMix64;
 use frenet::Point2;
-use frenet::workload::SplitMix64;
 
 use crate::road::Network;
 

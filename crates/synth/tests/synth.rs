@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
+use common::SplitMix64;
 use frenet::Point2;
-use frenet::workload::SplitMix64;
 use scene::DatasetKind;
 use scene::dataset::{self, ReadOptions};
 use synth::road;

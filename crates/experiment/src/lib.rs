@@ -1,0 +1,116 @@
+//! The frenetshift pipeline as a library, so that the CLI, tests and bindings call
+//! the same code:
+//!
+//! * [`dataset`]: read a dataset folder into shift records, build and write a
+//!   shift benchmark (manifest, Table I, domain figures);
+//! * [`Benchmark`]: a shift benchmark folder (manifest + sample cache), and the
+//!   normalized samples of its splits;
+//! * [`run`]: run directories (`run.json`, the model's config, checkpoints),
+//!   [`run::train_run`], [`run::predict_split`] (predictions in memory, city
+//!   frame) and [`run::evaluate_split`] (metrics per K and domain);
+//! * [`pipeline`]: every model × frame pair → the rows of Table II, results and
+//!   figures, and the demo on the synthetic benchmark.
+//!
+//! Rendering (tables, figures) lives in `report`; models in `models`.
+
+pub mod dataset;
+pub mod pipeline;
+pub mod run;
+
+mod benchmark;
+
+pub use benchmark::Benchmark;
+
+use std::path::{Path, PathBuf};
+
+/// Why a pipeline step failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    /// A file or folder could not be read or written.
+    #[error("{message} ({})", path.display())]
+    Io {
+        /// What went wrong.
+        message: String,
+        /// The file or folder.
+        path: PathBuf,
+    },
+    /// An argument or config value that cannot be used (a usage error).
+    #[error("{0}")]
+    Usage(String),
+    /// Some inputs could not be used; the message says how many and which.
+    #[error("{0}")]
+    Data(String),
+    /// Reading a dataset failed.
+    #[error(transparent)]
+    Scene(#[from] scene::SceneError),
+    /// Normalization failed.
+    #[error(transparent)]
+    Prep(#[from] prep::PrepError),
+    /// Building the shift split failed.
+    #[error(transparent)]
+    Split(#[from] shift::SplitError),
+    /// Training or prediction failed.
+    #[error(transparent)]
+    Model(#[from] models::ModelError),
+    /// A metric could not be computed.
+    #[error(transparent)]
+    Eval(#[from] eval::EvalError),
+    /// A figure could not be drawn.
+    #[error(transparent)]
+    Report(#[from] report::ReportError),
+    /// The synthetic benchmark could not be generated.
+    #[error(transparent)]
+    Synth(#[from] synth::SynthError),
+    /// A transform failed.
+    #[error(transparent)]
+    Frenet(#[from] frenet::FrenetError),
+}
+
+impl ExperimentError {
+    /// Whether the error is the caller's (bad arguments or config: exit status 2)
+    /// rather than the data's or the run's (exit status 1).
+    pub fn is_usage(&self) -> bool {
+        matches!(
+            self,
+            ExperimentError::Usage(_)
+                | ExperimentError::Model(models::ModelError::Config(_))
+                | ExperimentError::Model(models::ModelError::UnknownModel { .. })
+                | ExperimentError::Prep(prep::PrepError::Config { .. })
+        )
+    }
+}
+
+/// Shorthand for results of this crate.
+pub type Result<T, E = ExperimentError> = std::result::Result<T, E>;
+
+pub(crate) fn io_error(path: &Path, e: impl std::fmt::Display) -> ExperimentError {
+    ExperimentError::Io {
+        message: e.to_string(),
+        path: path.to_path_buf(),
+    }
+}
+
+/// Writes `bytes` atomically ([`common::write_atomic`]).
+pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    common::write_atomic(path, bytes)
+        .map_err(|e| io_error(&e.path, format!("{} failed: {}", e.action, e.source)))
+}
+
+/// Writes `value` as pretty JSON, atomically.
+pub(crate) fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| io_error(path, e))?;
+    write_file(path, text.as_bytes())
+}
+
+/// Reads a JSON file.
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path, what: &str) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|e| io_error(path, e))?;
+    serde_json::from_str(&text).map_err(|e| io_error(path, format!("not {what}: {e}")))
+}
+
+pub(crate) fn create_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| io_error(dir, format!("cannot create: {e}")))
+}
+
+/// Progress lines of long steps, for the caller to print (or not).
+pub type Log<'a> = &'a (dyn Fn(&str) + Sync);

@@ -1,0 +1,353 @@
+//! Every model × frame pair → Table II, `results.json` and figures; and the demo:
+//! synthetic benchmark → domain split → the experiment.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use eval::TableRow;
+use frenet::Point2;
+use prep::Frame;
+use scene::DatasetKind;
+use scene::dataset::ReadOptions;
+use shift::Subset;
+
+use crate::run::{
+    K, SplitMetrics, SplitPrediction, evaluate_split, predict_split, split_dir, train_run,
+    write_split,
+};
+use crate::{
+    Benchmark, ExperimentError, Log, Result, create_dir, read_json, write_file, write_json,
+};
+
+/// What [`run_experiment`] trains and evaluates.
+#[derive(Clone, Debug)]
+pub struct ExperimentSpec {
+    /// Shift benchmark folder.
+    pub bench: PathBuf,
+    /// Report folder: `table2.md`, `table2.csv`, `results.json`, `figures/`,
+    /// `runs/`, `predictions/`.
+    pub out: PathBuf,
+    /// Registered model names, in table order.
+    pub models: Vec<String>,
+    /// Frames, in table order.
+    pub frames: Vec<Frame>,
+    /// Training config (JSON) for every model; absent fields default.
+    pub config: serde_json::Value,
+}
+
+/// What [`run_experiment`] produced.
+#[derive(Clone, Debug)]
+pub struct ExperimentOutcome {
+    /// Table II, one row per (model, frame).
+    pub rows: Vec<TableRow>,
+    /// The figures written.
+    pub figures: Vec<PathBuf>,
+    /// Fig. 6: the largest |Frenét error − Cartesian error| on its grid, metres.
+    pub fig6_max_difference_m: f64,
+}
+
+/// The name of a (model, frame) pair: its run and prediction folders.
+pub fn pair_name(model: &str, frame: Frame) -> String {
+    format!("{model}-{}", frame.as_str())
+}
+
+fn row(model: &str, frame: Frame, seen: &SplitMetrics, unseen: &SplitMetrics) -> Result<TableRow> {
+    let missing = || ExperimentError::Data(format!("{model}-{}: no metrics", frame.as_str()));
+    let mut per_domain = seen
+        .by_k
+        .get(&K)
+        .map(eval::Grouped::summaries)
+        .unwrap_or_default();
+    per_domain.extend(
+        unseen
+            .by_k
+            .get(&K)
+            .map(eval::Grouped::summaries)
+            .unwrap_or_default(),
+    );
+    Ok(TableRow {
+        model: model.to_string(),
+        frame: frame.as_str().to_string(),
+        k: K,
+        seen: seen.all(K).ok_or_else(missing)?,
+        unseen: unseen.all(K).ok_or_else(missing)?,
+        seen_k1: seen.all(1).ok_or_else(missing)?,
+        unseen_k1: unseen.all(1).ok_or_else(missing)?,
+        per_domain,
+        modes_produced: unseen.modes_produced.clone(),
+    })
+}
+
+/// Trains and evaluates one pair unless its `result.json` exists (resume).
+/// Returns its row and, when it ran now, its unseen predictions.
+fn run_pair(
+    bench: &Benchmark,
+    spec: &ExperimentSpec,
+    model: &str,
+    frame: Frame,
+    log: Log<'_>,
+) -> Result<(TableRow, Option<SplitPrediction>)> {
+    let name = pair_name(model, frame);
+    let dir = spec.out.join("runs").join(&name);
+    let done = dir.join("result.json");
+    if let Ok(row) = read_json::<TableRow>(&done, "a Table II row") {
+        log(&format!("{name}: already done"));
+        return Ok((row, None));
+    }
+    let start = Instant::now();
+    train_run(bench, model, frame, &spec.config, &dir, false)?;
+    let predictions_root = spec.out.join("predictions");
+    let evaluate = |subset| -> Result<(SplitPrediction, SplitMetrics)> {
+        let p = predict_split(&dir, bench, subset)?;
+        let m = evaluate_split(&p)?;
+        write_split(&split_dir(&predictions_root, &name, subset), &p, &m)?;
+        Ok((p, m))
+    };
+    let (_, seen) = evaluate(Subset::Val)?;
+    let (unseen_predictions, unseen) = evaluate(Subset::Test)?;
+    let row = row(model, frame, &seen, &unseen)?;
+    write_json(&done, &row)?;
+    log(&format!(
+        "{name}: seen minFDE {:.3} m, unseen minFDE {:.3} m ({:.0} s)",
+        row.seen.min_fde,
+        row.unseen.min_fde,
+        start.elapsed().as_secs_f64()
+    ));
+    Ok((row, Some(unseen_predictions)))
+}
+
+fn points(v: &[[f64; 2]]) -> Vec<Point2> {
+    v.iter().map(|p| Point2::new(p[0], p[1])).collect()
+}
+
+/// Fig. 5 for the first three unseen scenarios: Cartesian vs Frenét+ predictions
+/// of one model, from the predictions in memory (the map and history come from
+/// the scenario file).
+fn fig5(
+    bench: &Benchmark,
+    dir: &Path,
+    model: &str,
+    cartesian: &SplitPrediction,
+    frenet: &SplitPrediction,
+) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    for c in cartesian.scenarios.iter().take(3) {
+        let Some(f) = frenet.scenarios.iter().find(|f| f.id == c.id) else {
+            continue;
+        };
+        let Some(entry) = bench.manifest.scenarios.iter().find(|e| e.id == c.id) else {
+            continue;
+        };
+        let file = PathBuf::from(&entry.file);
+        let kind = DatasetKind::from_path(&file).ok_or_else(|| {
+            ExperimentError::Data(format!("{}: unknown scenario file type", entry.file))
+        })?;
+        let read = ReadOptions::for_dir(file.parent().unwrap_or(Path::new(".")), kind, None)?;
+        let scenarios = scene::dataset::read_file(&file, kind, &read)?;
+        let Some(s) = scenarios.iter().find(|s| s.id == c.id) else {
+            continue;
+        };
+        let focal = s.focal_track();
+        let history: Vec<Point2> = (0..s.obs_steps).filter_map(|t| focal.position(t)).collect();
+        let truth: Vec<Point2> = (s.obs_steps..s.steps())
+            .filter_map(|t| focal.position(t))
+            .collect();
+        let a: Vec<Vec<Point2>> = c.modes.iter().map(|m| points(m)).collect();
+        let b: Vec<Vec<Point2>> = f.modes.iter().map(|m| points(m)).collect();
+        let path = dir.join(format!("fig5_{model}_{}.png", c.id));
+        report::plot_predictions(s.map.as_deref(), &history, &truth, [&a, &b], &path)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// Fig. 6 on a quarter circle of radius 20 m sampled every 3°; returns the largest
+/// |Frenét error − Cartesian error| within ±8 m.
+fn fig6(path_out: &Path) -> Result<f64> {
+    let arc: Vec<Point2> = (0..=30)
+        .map(|k| {
+            let a = (3.0 * f64::from(k)).to_radians();
+            Point2::new(20.0 * a.cos(), 20.0 * a.sin())
+        })
+        .collect();
+    let path = frenet::ReferencePath::new(&arc)?;
+    Ok(report::plot_error_contours(
+        &path,
+        path.length_m() / 2.0,
+        8.0,
+        path_out,
+    )?)
+}
+
+/// Runs every (model, frame) pair (resuming finished ones), writes Table II
+/// (`table2.md`, `table2.csv`), `results.json` and the figures.
+///
+/// # Errors
+/// An unknown model (usage), or any step's failure.
+pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentOutcome> {
+    for m in &spec.models {
+        models::find(m)?;
+    }
+    if spec.models.is_empty() || spec.frames.is_empty() {
+        return Err(ExperimentError::Usage(
+            "at least one model and one frame are needed".into(),
+        ));
+    }
+    let bench = Benchmark::open(&spec.bench)?;
+    create_dir(&spec.out)?;
+    let mut rows = Vec::new();
+    let mut unseen: HashMap<(String, Frame), SplitPrediction> = HashMap::new();
+    for m in &spec.models {
+        for &f in &spec.frames {
+            let (r, p) = run_pair(&bench, spec, m, f, log)?;
+            rows.push(r);
+            if let Some(p) = p {
+                unseen.insert((m.clone(), f), p);
+            }
+        }
+    }
+    let table = report::tables::table2_markdown(&rows);
+    write_file(&spec.out.join("table2.md"), table.as_bytes())?;
+    write_file(
+        &spec.out.join("table2.csv"),
+        report::tables::table2_csv(&rows).as_bytes(),
+    )?;
+    let results = serde_json::json!({
+        "bench": spec.bench.display().to_string(),
+        "train_config": spec.config,
+        "normalizer": prep::NormalizerConfig::default(),
+        "rows": rows,
+    });
+    write_json(&spec.out.join("results.json"), &results)?;
+
+    let dir = spec.out.join("figures");
+    create_dir(&dir)?;
+    let model = spec
+        .models
+        .iter()
+        .find(|m| m.as_str() == "lstm-ed")
+        .unwrap_or(&spec.models[0])
+        .clone();
+    // A pair finished in an earlier run has its predictions on disk only.
+    let mut unseen_of = |frame: Frame| -> Option<SplitPrediction> {
+        unseen.remove(&(model.clone(), frame)).or_else(|| {
+            let name = pair_name(&model, frame);
+            let file = split_dir(&spec.out.join("predictions"), &name, Subset::Test)
+                .join("predictions.json");
+            read_json(&file, "predictions").ok()
+        })
+    };
+    let mut figures = Vec::new();
+    if let (Some(c), Some(f)) = (unseen_of(Frame::Cartesian), unseen_of(Frame::Frenet)) {
+        figures.extend(fig5(&bench, &dir, &model, &c, &f)?);
+    }
+    let fig6_path = dir.join("fig6_error_contours.png");
+    let fig6_max_difference_m = fig6(&fig6_path)?;
+    figures.push(fig6_path);
+    Ok(ExperimentOutcome {
+        rows,
+        figures,
+        fig6_max_difference_m,
+    })
+}
+
+/// Demo sizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Profile {
+    /// 400 scenarios, 2 epochs: seconds; for CI and smoke tests (numbers mean little).
+    Tiny,
+    /// 8,000 scenarios, 10 epochs: a few minutes on 2 cores.
+    Quick,
+    /// 40,000 scenarios, 30 epochs.
+    Full,
+}
+
+impl Profile {
+    /// Scenarios generated and epochs trained.
+    pub fn size(self) -> (usize, usize) {
+        match self {
+            Profile::Tiny => (400, 2),
+            Profile::Quick => (8_000, 10),
+            Profile::Full => (40_000, 30),
+        }
+    }
+}
+
+/// The models and frames of the demo.
+pub const DEMO_MODELS: [&str; 2] = ["nn", "lstm-ed"];
+
+/// The whole pipeline on the built-in synthetic benchmark: generate it (unless
+/// `out/synth` exists), split it into 10 domains (unless `out/bench` exists),
+/// train and evaluate [`DEMO_MODELS`] in every frame into `out/report`.
+///
+/// # Errors
+/// Any step's failure.
+pub fn run_demo(
+    out: &Path,
+    profile: Profile,
+    seed: u64,
+    log: Log<'_>,
+) -> Result<ExperimentOutcome> {
+    let (scenarios, epochs) = profile.size();
+    let synth_dir = out.join("synth");
+    if synth_dir.join("synth.json").is_file() {
+        log(&format!(
+            "[1/4] synthetic benchmark: {} exists, reused",
+            synth_dir.display()
+        ));
+    } else {
+        log(&format!(
+            "[1/4] generating {scenarios} synthetic scenarios -> {}",
+            synth_dir.display()
+        ));
+        let config = synth::SynthConfig {
+            scenarios,
+            seed,
+            ..synth::SynthConfig::default()
+        };
+        synth::write_dataset(&synth_dir, &config, true)?;
+    }
+    let bench = out.join("bench");
+    if bench.join("manifest.json").is_file() {
+        log(&format!(
+            "[2/4] domain split: {} exists, reused",
+            bench.display()
+        ));
+    } else {
+        log(&format!(
+            "[2/4] 21 road features -> PCA -> K-Means (10 domains) -> {}",
+            bench.display()
+        ));
+        let data = synth_dir.join("data");
+        let read = ReadOptions::for_dir(&data, DatasetKind::Av1, None)?;
+        let (records, failures) = crate::dataset::collect_records(&data, DatasetKind::Av1, &read)?;
+        if !failures.is_empty() {
+            return Err(ExperimentError::Data(format!(
+                "{} synthetic files failed to load, first: {} ({})",
+                failures.len(),
+                failures[0].0,
+                failures[0].1
+            )));
+        }
+        let config = shift::SplitConfig {
+            seed,
+            ..shift::SplitConfig::default()
+        };
+        let (manifest, _) = crate::dataset::write_bench(records, &config, &bench)?;
+        log(report::tables::table1_markdown(&manifest).trim_end());
+    }
+    log(&format!(
+        "[3/4] training and evaluating {} in {} frames",
+        DEMO_MODELS.join(", "),
+        Frame::ALL.len()
+    ));
+    let spec = ExperimentSpec {
+        bench,
+        out: out.join("report"),
+        models: DEMO_MODELS.iter().map(|m| (*m).to_string()).collect(),
+        frames: Frame::ALL.to_vec(),
+        config: serde_json::json!({"epochs": epochs, "seed": seed}),
+    };
+    run_experiment(&spec, log)
+}

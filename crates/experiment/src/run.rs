@@ -1,0 +1,245 @@
+//! Run directories: train a registered model in a frame on a benchmark's train
+//! split, predict a split into memory (city frame), evaluate it.
+//!
+//! A run directory holds `run.json` ([`RunInfo`]) and whatever the model writes
+//! (`config.json`, checkpoints, `metrics.jsonl`; see `models::train`).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use frenet::Point2;
+use models::train::EpochMetrics;
+use prep::{Frame, NormalizerConfig, Sample};
+use serde::{Deserialize, Serialize};
+use shift::Subset;
+
+use crate::{Benchmark, ExperimentError, Result, create_dir, read_json, write_json};
+
+/// Modes predicted per scenario (the paper's K = 6).
+pub const K: usize = 6;
+
+/// What a run directory records about itself (`run.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// Registered model name (`models::registry`).
+    pub model: String,
+    /// Sample frame.
+    pub frame: Frame,
+    /// The normalizer of its samples.
+    pub normalizer: NormalizerConfig,
+    /// The benchmark folder it was trained on.
+    pub bench: String,
+}
+
+impl RunInfo {
+    /// Reads `run/run.json`.
+    ///
+    /// # Errors
+    /// A missing or unreadable file.
+    pub fn load(run: &Path) -> Result<Self> {
+        read_json(&run.join("run.json"), "a run (run.json)")
+    }
+}
+
+/// Trains `model` (a registered name) in `frame` on the benchmark's train split
+/// (validation: the val split) into `out`, resuming an unfinished run. `config` is
+/// a training config as JSON (absent fields default; see the model's config).
+///
+/// # Errors
+/// An unknown model or bad config (usage errors), an unreadable benchmark,
+/// normalization failures, or training errors.
+pub fn train_run(
+    bench: &Benchmark,
+    model: &str,
+    frame: Frame,
+    config: &serde_json::Value,
+    out: &Path,
+    progress: bool,
+) -> Result<Vec<EpochMetrics>> {
+    let entry = models::find(model)?;
+    (entry.resolve)(config)?;
+    let normalizer = NormalizerConfig {
+        frame,
+        ..NormalizerConfig::default()
+    };
+    create_dir(out)?;
+    let info = RunInfo {
+        model: entry.name.to_string(),
+        frame,
+        normalizer: normalizer.clone(),
+        bench: bench.dir.display().to_string(),
+    };
+    write_json(&out.join("run.json"), &info)?;
+    let train: Vec<Sample> = bench
+        .samples(&normalizer, &[Subset::Train])?
+        .into_iter()
+        .map(|(s, _)| s)
+        .collect();
+    let val: Vec<Sample> = bench
+        .samples(&normalizer, &[Subset::Val])?
+        .into_iter()
+        .map(|(s, _)| s)
+        .collect();
+    let job = models::TrainJob {
+        run: out,
+        config,
+        train: &train,
+        val: &val,
+        progress,
+    };
+    Ok((entry.train)(&job)?)
+}
+
+/// One scenario's prediction, city frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScenarioPrediction {
+    /// Scenario id.
+    pub id: String,
+    /// Its domain.
+    pub domain: usize,
+    /// `[K][pred][2]`, city frame, metres.
+    pub modes: Vec<Vec<[f64; 2]>>,
+    /// One per mode, or null (deterministic models: the mode order is the ranking).
+    pub probabilities: Option<Vec<f64>>,
+    /// `[pred][2]`, city frame (from the sample, exact to 1e-5 m in the exact frames).
+    pub ground_truth: Vec<[f64; 2]>,
+}
+
+/// The predictions of one run on one split.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SplitPrediction {
+    /// The run directory.
+    pub run: String,
+    /// The split's name.
+    pub split: String,
+    /// Modes asked for.
+    pub k: usize,
+    /// One per scenario with a ground-truth future, in manifest order.
+    pub scenarios: Vec<ScenarioPrediction>,
+}
+
+fn xy(points: &[Point2]) -> Vec<[f64; 2]> {
+    points.iter().map(|p| [p.x, p.y]).collect()
+}
+
+/// Predicts K = [`K`] city-frame trajectories for every scenario of `subset` with
+/// the run in `run` (scenarios without a ground-truth future are left out of
+/// the result, as they cannot be scored).
+///
+/// # Errors
+/// An unreadable run or benchmark, a model that cannot load, or a sample that
+/// cannot be denormalized.
+pub fn predict_split(run: &Path, bench: &Benchmark, subset: Subset) -> Result<SplitPrediction> {
+    let info = RunInfo::load(run)?;
+    let entry = models::find(&info.model)?;
+    let samples = bench.samples(&info.normalizer, &[subset])?;
+    let forecaster = (entry.load)(run)?;
+    let refs: Vec<&Sample> = samples.iter().map(|(s, _)| s).collect();
+    let forecasts = forecaster.predict(&refs, K)?;
+    if forecasts.len() != refs.len() {
+        return Err(ExperimentError::Data(format!(
+            "{}: {} forecasts for {} samples",
+            info.model,
+            forecasts.len(),
+            refs.len()
+        )));
+    }
+    let mut scenarios = Vec::with_capacity(samples.len());
+    for ((sample, domain), forecast) in samples.iter().zip(&forecasts) {
+        let Some(future) = &sample.focal_future else {
+            continue;
+        };
+        let ground_truth = sample.denormalize(std::slice::from_ref(future))?;
+        let modes = forecast.modes_city(sample)?;
+        scenarios.push(ScenarioPrediction {
+            id: sample.scenario_id.clone(),
+            domain: *domain,
+            modes: modes.iter().map(|m| xy(m)).collect(),
+            probabilities: forecast.probabilities.clone(),
+            ground_truth: xy(&ground_truth[0]),
+        });
+    }
+    Ok(SplitPrediction {
+        run: run.display().to_string(),
+        split: subset.as_str().to_string(),
+        k: K,
+        scenarios,
+    })
+}
+
+/// Metrics of one split's predictions.
+#[derive(Clone, Debug, Default)]
+pub struct SplitMetrics {
+    /// Metrics per K (1 and [`K`]), grouped by domain.
+    pub by_k: BTreeMap<usize, eval::Grouped<usize>>,
+    /// Number of modes produced → number of scenarios.
+    pub modes_produced: BTreeMap<usize, usize>,
+}
+
+impl SplitMetrics {
+    /// The summary over every domain at `k`.
+    pub fn all(&self, k: usize) -> Option<eval::Summary> {
+        self.by_k.get(&k).map(|g| g.combined(|_| true))
+    }
+}
+
+fn points(v: &[[f64; 2]]) -> Vec<Point2> {
+    v.iter().map(|p| Point2::new(p[0], p[1])).collect()
+}
+
+/// Scores predictions at K = 1 and K = [`K`], per domain (argoverse-api rules, `eval`).
+///
+/// # Errors
+/// A prediction the metrics reject (no mode, wrong length).
+pub fn evaluate_split(predictions: &SplitPrediction) -> Result<SplitMetrics> {
+    let mut out = SplitMetrics::default();
+    for p in &predictions.scenarios {
+        *out.modes_produced.entry(p.modes.len()).or_insert(0) += 1;
+        let gt = points(&p.ground_truth);
+        let modes: Vec<Vec<Point2>> = p.modes.iter().map(|m| points(m)).collect();
+        for k in [1, predictions.k] {
+            let m = eval::evaluate(
+                &eval::Forecast {
+                    modes: &modes,
+                    probabilities: p.probabilities.as_deref(),
+                },
+                &gt,
+                k,
+            )?;
+            out.by_k.entry(k).or_default().add(p.domain, &m);
+        }
+    }
+    Ok(out)
+}
+
+/// Writes `out/predictions.json` and `out/metrics.json` (atomically).
+///
+/// # Errors
+/// A file cannot be written.
+pub fn write_split(
+    out: &Path,
+    predictions: &SplitPrediction,
+    metrics: &SplitMetrics,
+) -> Result<()> {
+    create_dir(out)?;
+    let path = out.join("predictions.json");
+    let text = serde_json::to_string(predictions).map_err(|e| crate::io_error(&path, e))?;
+    crate::write_file(&path, text.as_bytes())?;
+    let mut doc = serde_json::Map::new();
+    doc.insert(
+        "modes_produced".into(),
+        serde_json::json!(metrics.modes_produced),
+    );
+    for (k, g) in &metrics.by_k {
+        doc.insert(
+            format!("k{k}"),
+            serde_json::json!({"all": g.combined(|_| true), "per_domain": g.summaries()}),
+        );
+    }
+    write_json(&out.join("metrics.json"), &doc)
+}
+
+/// The folder of a run's outputs on one split: `root/<name>-<split>`.
+pub fn split_dir(root: &Path, name: &str, subset: Subset) -> PathBuf {
+    root.join(format!("{name}-{}", subset.as_str()))
+}

@@ -1,0 +1,118 @@
+//! What a burn model provides to the shared training loop ([`crate::train`]) and
+//! to prediction: the counterpart of burn's `TrainStep` / `ValidStep`.
+
+use burn::module::Module;
+use burn::tensor::{Device, Tensor};
+use prep::Sample;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::{ConfigError, Forecast, ModelError};
+
+/// The steps of the samples a model is trained on (all samples of a run share them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DataShape {
+    /// Observed steps.
+    pub obs_steps: usize,
+    /// Future steps to predict.
+    pub pred_steps: usize,
+}
+
+impl DataShape {
+    /// The shape shared by `samples` (those without a future are skipped).
+    ///
+    /// # Errors
+    /// No sample with a future, or samples of different shapes.
+    pub fn of(samples: &[Sample]) -> Result<Self, ModelError> {
+        let mut shape: Option<(Self, &str)> = None;
+        for s in samples.iter().filter(|s| s.focal_future.is_some()) {
+            let this = Self {
+                obs_steps: s.focal_history.len(),
+                pred_steps: s.focal_future.as_ref().map_or(0, Vec::len),
+            };
+            match shape {
+                None => shape = Some((this, &s.scenario_id)),
+                Some((first, id)) if first != this => {
+                    return Err(ModelError::Data(format!(
+                        "sample {} has {} + {} steps, sample {id} {} + {}",
+                        s.scenario_id,
+                        this.obs_steps,
+                        this.pred_steps,
+                        first.obs_steps,
+                        first.pred_steps
+                    )));
+                }
+                Some(_) => {}
+            }
+        }
+        shape
+            .map(|(s, _)| s)
+            .ok_or_else(|| ModelError::Data("no sample with a ground-truth future".into()))
+    }
+}
+
+/// A model's own config: serde with defaults, checked before use, never clamped.
+pub trait ModelConfig:
+    Clone + std::fmt::Debug + PartialEq + Default + Serialize + DeserializeOwned + Send + Sync + 'static
+{
+    /// Rejects values the model cannot run with; the error names the field and why.
+    ///
+    /// # Errors
+    /// The first bad field.
+    fn check(&self) -> Result<(), ConfigError>;
+
+    /// Named configs (`frenetshift models` lists them): name, what it is for, config.
+    fn presets() -> Vec<(&'static str, &'static str, Self)>;
+}
+
+/// Per-sample errors of a validation pass in the sample frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ValidError {
+    /// The validation loss of the sample (the training loss's definition).
+    pub loss: f64,
+    /// Average displacement of the best (or only) mode, metres.
+    pub ade_m: f64,
+    /// Final displacement of that mode, metres.
+    pub fde_m: f64,
+}
+
+/// A burn network the shared loop can train, checkpoint and predict with.
+pub trait Network: Module + 'static {
+    /// Its config.
+    type Config: ModelConfig;
+    /// Training data on the host, built once from the samples.
+    type Data: Send + Sync;
+
+    /// A fresh network (the caller seeds the device first).
+    fn init(config: &Self::Config, shape: DataShape, device: &Device) -> Self;
+
+    /// A forward pass on a minimal input, so burn draws every lazily initialised
+    /// weight now (inside the caller's seeding lock).
+    fn touch(&self, device: &Device);
+
+    /// Builds the training data from the samples that have a future.
+    ///
+    /// # Errors
+    /// Samples the model cannot use.
+    fn prepare(samples: &[Sample], shape: DataShape) -> Result<Self::Data, ModelError>;
+
+    /// Training items in `data`.
+    fn len(data: &Self::Data) -> usize;
+
+    /// Mean training loss of the items `indices` (a scalar with a graph).
+    fn loss(&self, data: &Self::Data, indices: &[usize], device: &Device) -> Tensor<1>;
+
+    /// Validation errors of the items `indices`, in order.
+    fn validate(&self, data: &Self::Data, indices: &[usize], device: &Device) -> Vec<ValidError>;
+
+    /// Predicts up to `k` modes per sample.
+    ///
+    /// # Errors
+    /// A sample the model cannot use.
+    fn forecast(
+        &self,
+        samples: &[&Sample],
+        k: usize,
+        device: &Device,
+    ) -> Result<Vec<Forecast>, ModelError>;
+}

@@ -1,0 +1,169 @@
+//! Model name → config type, presets, parameter counts, training and loading.
+//!
+//! Adding a model: a folder `src/<name>/` with a [`Network`] (or, like NN+map, a
+//! pair of train / load functions), and one line in [`registry`].
+
+use std::path::Path;
+
+use prep::Sample;
+use serde::Serialize;
+
+use crate::network::{DataShape, ModelConfig, Network};
+use crate::train::{EpochMetrics, TrainConfig, Trained, seeded_init, training_device};
+use crate::{ConfigError, Forecaster, ModelError};
+
+/// What training a model needs.
+pub struct TrainJob<'a> {
+    /// The run directory (created; holds config, checkpoints, metrics).
+    pub run: &'a Path,
+    /// The training config as JSON (`{"model": {...}, "epochs": 10, ...}`);
+    /// absent fields take their defaults, unknown ones are rejected.
+    pub config: &'a serde_json::Value,
+    /// Training samples (those with a future are used).
+    pub train: &'a [Sample],
+    /// Validation samples (model selection).
+    pub val: &'a [Sample],
+    /// Show a progress bar.
+    pub progress: bool,
+}
+
+/// A named config of a model.
+#[derive(Clone, Debug, Serialize)]
+pub struct Preset {
+    /// Its name.
+    pub name: &'static str,
+    /// What it is for.
+    pub about: &'static str,
+    /// The model section of a training config.
+    pub config: serde_json::Value,
+    /// Trainable parameters (Argoverse 1 shape: 20 + 30 steps).
+    pub parameters: usize,
+}
+
+/// One registered model.
+pub struct ModelEntry {
+    /// Its name on the command line and in run directories.
+    pub name: &'static str,
+    /// One line about it.
+    pub about: &'static str,
+    /// Its named configs.
+    pub presets: fn() -> Vec<Preset>,
+    /// Parses and checks a training config; returns it with every default filled in.
+    pub resolve: fn(&serde_json::Value) -> Result<serde_json::Value, ModelError>,
+    /// Trains into a run directory; returns the finished epochs (none for models
+    /// without training).
+    pub train: fn(&TrainJob<'_>) -> Result<Vec<EpochMetrics>, ModelError>,
+    /// Loads a trained run for prediction.
+    pub load: fn(&Path) -> Result<Box<dyn Forecaster>, ModelError>,
+}
+
+/// Every registered model, in table order.
+pub fn registry() -> &'static [ModelEntry] {
+    static MODELS: &[ModelEntry] = &[
+        ModelEntry {
+            name: "nn",
+            about: "NN+map: exact nearest neighbours over the training histories in the sample frame",
+            presets: presets_of::<crate::nn::NnConfig>,
+            resolve: resolve::<crate::nn::NnConfig>,
+            train: crate::nn::train,
+            load: crate::nn::load,
+        },
+        neural::<crate::lstm_ed::LstmEd>(
+            "lstm-ed",
+            "LSTM ED+map: the Argoverse LSTM encoder-decoder, one mode per reference path",
+        ),
+    ];
+    MODELS
+}
+
+/// The entry of a burn [`Network`]: training, resume and loading come from [`crate::train`].
+pub const fn neural<N: Network>(name: &'static str, about: &'static str) -> ModelEntry {
+    ModelEntry {
+        name,
+        about,
+        presets: neural_presets::<N>,
+        resolve: resolve::<N::Config>,
+        train: train_neural::<N>,
+        load: load_neural::<N>,
+    }
+}
+
+/// The registered model called `name`.
+///
+/// # Errors
+/// No such model; the message lists the registered ones.
+pub fn find(name: &str) -> Result<&'static ModelEntry, ModelError> {
+    registry()
+        .iter()
+        .find(|m| m.name == name)
+        .ok_or_else(|| ModelError::UnknownModel {
+            name: name.to_string(),
+            known: registry()
+                .iter()
+                .map(|m| m.name)
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
+}
+
+/// Parses a training config of model config `C` (absent fields default) and checks it.
+///
+/// # Errors
+/// Unknown fields, wrong types, or a value the check rejects.
+pub fn parse_config<C: ModelConfig>(
+    value: &serde_json::Value,
+) -> Result<TrainConfig<C>, ModelError> {
+    let config: TrainConfig<C> = serde_json::from_value(value.clone())
+        .map_err(|e| ConfigError::new("(training config)", e.to_string()))?;
+    config.check()?;
+    Ok(config)
+}
+
+fn resolve<C: ModelConfig>(value: &serde_json::Value) -> Result<serde_json::Value, ModelError> {
+    let config = parse_config::<C>(value)?;
+    serde_json::to_value(&config).map_err(|e| ModelError::Data(e.to_string()))
+}
+
+fn to_json<T: Serialize>(value: &T) -> serde_json::Value {
+    serde_json::to_value(value).unwrap_or(serde_json::Value::Null)
+}
+
+fn presets_of<C: ModelConfig>() -> Vec<Preset> {
+    C::presets()
+        .into_iter()
+        .map(|(name, about, config)| Preset {
+            name,
+            about,
+            config: to_json(&config),
+            parameters: 0,
+        })
+        .collect()
+}
+
+/// The shape parameter counts are quoted for (Argoverse 1).
+const COUNT_SHAPE: DataShape = DataShape {
+    obs_steps: 20,
+    pred_steps: 30,
+};
+
+fn neural_presets<N: Network>() -> Vec<Preset> {
+    let device = training_device();
+    N::Config::presets()
+        .into_iter()
+        .map(|(name, about, config)| Preset {
+            name,
+            about,
+            parameters: seeded_init::<N>(&config, COUNT_SHAPE, 0, &device).num_params(),
+            config: to_json(&config),
+        })
+        .collect()
+}
+
+fn train_neural<N: Network>(job: &TrainJob<'_>) -> Result<Vec<EpochMetrics>, ModelError> {
+    let config = parse_config::<N::Config>(job.config)?;
+    crate::train::train::<N>(job.run, &config, job.train, job.val, job.progress)
+}
+
+fn load_neural<N: Network>(run: &Path) -> Result<Box<dyn Forecaster>, ModelError> {
+    Ok(Box::new(Trained::<N>::load(run)?))
+}
