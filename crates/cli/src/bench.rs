@@ -1,13 +1,13 @@
 //! `frenetshift bench ...`: performance figures measured in one run, each against
-//! a baseline measured in the same run.
+//! a baseline measured in the same run (the measurements live in `experiment::perf`).
 
-use std::hint::black_box;
-use std::time::Instant;
+use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use frenet::{FrenetPoint, Point2, Status, workload};
-use serde::Serialize;
+use experiment::perf;
+
+use crate::scan::{FormatArg, read_options};
 
 /// What to benchmark.
 #[derive(Debug, Subcommand)]
@@ -16,11 +16,11 @@ pub enum BenchCommand {
     Frenet(FrenetBenchArgs),
     /// Argoverse 1 CSV reading: generated ~90 KB scenario files, read from disk in
     /// parallel, against plain file reading and single-thread parsing in the same run.
-    Av1(crate::bench_av1::Av1BenchArgs),
+    Av1(Av1BenchArgs),
     /// Frenét+ preprocessing (candidates + selection + normalization) on scenes with maps.
-    Prep(crate::prep_cmd::PrepBenchArgs),
+    Prep(PrepBenchArgs),
     /// Features + PCA + K-Means of the shift split on many scenarios in memory.
-    Split(crate::split_cmd::SplitBenchArgs),
+    Split(SplitBenchArgs),
     /// NN+map exact search: query time against a large training set.
     Nn(NnBenchArgs),
 }
@@ -36,42 +36,33 @@ pub struct NnBenchArgs {
     queries: usize,
 }
 
-fn bench_nn(args: &NnBenchArgs) {
-    use common::SplitMix64;
-    let mut rng = SplitMix64::new(1);
-    let (obs, pred) = (20, 30);
-    let mut set = models::data::TrajectorySet {
-        obs,
-        pred,
-        histories: Vec::with_capacity(args.train * obs * 2),
-        futures: vec![0.0; args.train * pred * 2],
-        ids: (0..args.train).map(|i| i.to_string()).collect(),
-    };
-    for _ in 0..args.train * obs * 2 {
-        set.histories.push(rng.uniform(-30.0, 30.0) as f32);
+/// Runs a benchmark.
+pub fn run(what: BenchCommand) -> Result<()> {
+    match what {
+        BenchCommand::Frenet(args) => {
+            let report = perf::bench_frenet(args.points, args.seed, args.repeats)?;
+            if args.json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                print!("{report}");
+            }
+            Ok(())
+        }
+        BenchCommand::Av1(args) => run_av1(&args),
+        BenchCommand::Prep(args) => run_prep(&args),
+        BenchCommand::Split(args) => run_split(&args),
+        BenchCommand::Nn(args) => {
+            let r = perf::bench_nn(args.train, args.queries);
+            println!(
+                "NN+map exact search over {} training samples: {:.2} ms per query ({:.0} queries/s, {} threads)",
+                r.train,
+                1000.0 * r.seconds_per_query,
+                1.0 / r.seconds_per_query,
+                r.threads
+            );
+            Ok(())
+        }
     }
-    let nn = models::nn::NearestNeighbours::new(set);
-    let queries: Vec<Vec<f32>> = (0..args.queries.max(1))
-        .map(|_| {
-            (0..obs * 2)
-                .map(|_| rng.uniform(-30.0, 30.0) as f32)
-                .collect()
-        })
-        .collect();
-    let t = Instant::now();
-    let mut checksum = 0usize;
-    for q in &queries {
-        checksum += nn.query(q, 6).first().map_or(0, |x| x.0);
-    }
-    let secs = t.elapsed().as_secs_f64();
-    black_box(checksum);
-    println!(
-        "NN+map exact search over {} training samples: {:.2} ms per query ({:.0} queries/s, {} threads)",
-        args.train,
-        1000.0 * secs / queries.len() as f64,
-        queries.len() as f64 / secs,
-        rayon::current_num_threads()
-    );
 }
 
 /// Arguments of `frenetshift bench frenet`.
@@ -91,219 +82,177 @@ pub struct FrenetBenchArgs {
     json: bool,
 }
 
-/// The figures of one `bench frenet` run.
-#[derive(Debug, Serialize)]
-pub struct FrenetBenchReport {
-    /// Trajectory points in the workload.
-    pub points: usize,
-    /// Reference paths in the workload.
-    pub paths: usize,
-    /// Seed of the workload.
-    pub seed: u64,
-    /// City → Frenét with the monotone sweep, points per second, one thread.
-    pub forward_pts_per_s: f64,
-    /// Frenét → city with the walking segment search, points per second.
-    pub inverse_pts_per_s: f64,
-    /// City → Frenét by evaluating every segment (the test oracle), points per second.
-    pub brute_force_pts_per_s: f64,
-    /// `forward_pts_per_s / brute_force_pts_per_s`.
-    pub forward_speedup_vs_brute_force: f64,
-    /// `ReferencePath::new` on the workload's centerlines, paths per second.
-    pub path_construction_per_s: f64,
-    /// Mean city → Frenét → city error over all points, metres.
-    pub roundtrip_mean_m: f64,
-    /// Largest city → Frenét → city error, metres.
-    pub roundtrip_max_m: f64,
-    /// Non-finite values among all outputs (s, d, x, y).
-    pub nan_count: usize,
-    /// Points whose status is `Ambiguous`.
-    pub ambiguous_count: usize,
-    /// Points whose sweep result differed from the brute force (must be 0).
-    pub sweep_mismatch_count: usize,
-    /// Mean |s − s_orthogonal| over interior points, metres: how far the
-    /// interpolated-normal model's s is from plain orthogonal projection.
-    pub s_vs_orthogonal_mean_m: f64,
-    /// Largest |s − s_orthogonal| over interior points, metres.
-    pub s_vs_orthogonal_max_m: f64,
-    /// Largest |d − d_orthogonal| over interior points, metres.
-    pub d_vs_orthogonal_max_m: f64,
+/// Arguments of `frenetshift bench av1`.
+#[derive(Debug, Args)]
+pub struct Av1BenchArgs {
+    /// Number of scenario files to generate and read.
+    #[arg(long, default_value_t = 4000)]
+    scenarios: usize,
+    /// Seed of the file generator.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Timed repetitions; the fastest is reported.
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
+    /// Folder to write the generated files to (default: a temporary folder, removed after).
+    #[arg(long)]
+    dir: Option<PathBuf>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
-/// Runs a benchmark.
-pub fn run(what: BenchCommand) -> Result<()> {
-    match what {
-        BenchCommand::Frenet(args) => {
-            let report = bench_frenet(&args)?;
-            if args.json {
-                println!("{}", serde_json::to_string(&report)?);
-            } else {
-                print_frenet(&report);
-            }
-            Ok(())
+fn run_av1(args: &Av1BenchArgs) -> Result<()> {
+    let tmp;
+    let dir = match &args.dir {
+        Some(d) => {
+            std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+            d.clone()
         }
-        BenchCommand::Av1(args) => crate::bench_av1::run(&args),
-        BenchCommand::Prep(args) => crate::prep_cmd::run_bench(&args),
-        BenchCommand::Split(args) => crate::split_cmd::run_bench(&args),
-        BenchCommand::Nn(args) => {
-            bench_nn(&args);
-            Ok(())
+        None => {
+            tmp =
+                std::env::temp_dir().join(format!("frenetshift-bench-av1-{}", std::process::id()));
+            std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+            tmp
         }
-    }
-}
-
-/// Runs `f` `repeats` times and returns the fastest wall time in seconds.
-pub(crate) fn fastest<F: FnMut()>(repeats: usize, mut f: F) -> f64 {
-    (0..repeats.max(1))
-        .map(|_| {
-            let t = Instant::now();
-            f();
-            t.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min)
-}
-
-fn bench_frenet(args: &FrenetBenchArgs) -> Result<FrenetBenchReport> {
-    let w = workload::generate(args.points, args.seed).context("generating the workload")?;
-    let n = w.point_count();
-    let centerlines: Vec<Vec<Point2>> = w.paths.iter().map(|p| p.vertices().to_vec()).collect();
-    let construct_s = fastest(args.repeats, || {
-        for c in &centerlines {
-            black_box(frenet::ReferencePath::new(black_box(c)).ok());
-        }
-    });
-
-    let mut forward: Vec<Vec<FrenetPoint>> = w
-        .trajectories
-        .iter()
-        .map(|t| Vec::with_capacity(t.points.len()))
-        .collect();
-    let forward_s = fastest(args.repeats, || {
-        for (t, out) in w.trajectories.iter().zip(forward.iter_mut()) {
-            out.clear();
-            // Inputs are finite by construction; an error would leave `out` short,
-            // which the mismatch count below reports.
-            let _ = w.paths[t.path].to_frenet_into(&t.points, out);
-        }
-    });
-
-    let sd: Vec<Vec<(f64, f64)>> = forward
-        .iter()
-        .map(|f| f.iter().map(|p| (p.s, p.d)).collect())
-        .collect();
-    let mut back: Vec<Vec<Point2>> = sd.iter().map(|v| Vec::with_capacity(v.len())).collect();
-    let inverse_s = fastest(args.repeats, || {
-        for ((t, sd), out) in w.trajectories.iter().zip(&sd).zip(back.iter_mut()) {
-            out.clear();
-            let _ = w.paths[t.path].to_cartesian_into(sd, out);
-        }
-    });
-
-    let mut brute: Vec<FrenetPoint> = Vec::with_capacity(n);
-    let brute_s = fastest(args.repeats, || {
-        brute.clear();
-        for t in &w.trajectories {
-            let path = &w.paths[t.path];
-            brute.extend(
-                t.points
-                    .iter()
-                    .filter_map(|&p| path.to_frenet_brute_force(p).ok()),
-            );
-        }
-    });
-
-    let mut report = FrenetBenchReport {
-        points: n,
-        paths: w.paths.len(),
-        seed: args.seed,
-        forward_pts_per_s: n as f64 / forward_s,
-        inverse_pts_per_s: n as f64 / inverse_s,
-        brute_force_pts_per_s: n as f64 / brute_s,
-        forward_speedup_vs_brute_force: brute_s / forward_s,
-        path_construction_per_s: w.paths.len() as f64 / construct_s,
-        roundtrip_mean_m: 0.0,
-        roundtrip_max_m: 0.0,
-        nan_count: 0,
-        ambiguous_count: 0,
-        sweep_mismatch_count: 0,
-        s_vs_orthogonal_mean_m: 0.0,
-        s_vs_orthogonal_max_m: 0.0,
-        d_vs_orthogonal_max_m: 0.0,
     };
-    let (mut err_sum, mut ortho_sum, mut interior) = (0.0, 0.0, 0usize);
-    let mut brute_iter = brute.iter();
-    for ((t, f), b) in w.trajectories.iter().zip(&forward).zip(&back) {
-        let path = &w.paths[t.path];
-        if f.len() != t.points.len() || b.len() != t.points.len() {
-            report.sweep_mismatch_count += t.points.len();
-            continue;
-        }
-        for ((q, fp), bp) in t.points.iter().zip(f).zip(b) {
-            report.nan_count += [fp.s, fp.d, bp.x, bp.y]
-                .iter()
-                .filter(|v| !v.is_finite())
-                .count();
-            if brute_iter.next() != Some(fp) {
-                report.sweep_mismatch_count += 1;
-            }
-            let err = bp.distance(*q);
-            err_sum += err;
-            report.roundtrip_max_m = report.roundtrip_max_m.max(err);
-            match fp.status {
-                Status::Ambiguous => report.ambiguous_count += 1,
-                Status::Interior => {
-                    let (s, d) = path.orthogonal_projection(*q)?;
-                    let ds = (s - fp.s).abs();
-                    ortho_sum += ds;
-                    interior += 1;
-                    report.s_vs_orthogonal_max_m = report.s_vs_orthogonal_max_m.max(ds);
-                    report.d_vs_orthogonal_max_m =
-                        report.d_vs_orthogonal_max_m.max((d - fp.d).abs());
-                }
-                Status::BeforeStart | Status::AfterEnd => {}
-            }
-        }
+    let result = perf::bench_av1(&dir, args.scenarios, args.seed, args.repeats);
+    if args.dir.is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
     }
-    report.roundtrip_mean_m = err_sum / n.max(1) as f64;
-    report.s_vs_orthogonal_mean_m = ortho_sum / interior.max(1) as f64;
-    Ok(report)
+    let report = result?;
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "Argoverse 1 CSV reading: {} files of {:.0} KB on average, {} threads",
+            report.scenarios,
+            report.mean_file_bytes / 1e3,
+            report.threads
+        );
+        println!(
+            "  read (disk -> Scenario, parallel)  {:>9.0} scenarios/s   target >= 2000",
+            report.read_scenarios_per_s
+        );
+        println!(
+            "  parse only (in memory, 1 thread)   {:>9.0} scenarios/s",
+            report.parse_one_thread_scenarios_per_s
+        );
+        println!(
+            "  baseline: fs::read only (parallel) {:>9.0} files/s",
+            report.raw_read_files_per_s
+        );
+        println!("  failures {}", report.failures);
+    }
+    Ok(())
 }
 
-fn print_frenet(r: &FrenetBenchReport) {
-    let m = |x: f64| x / 1e6;
-    println!(
-        "frenet transform benchmark: {} points on {} paths (seed {}), one thread",
-        r.points, r.paths, r.seed
+/// Arguments of `frenetshift bench prep`.
+#[derive(Debug, Args)]
+pub struct PrepBenchArgs {
+    /// Dataset folder with maps (default: the real Argoverse 2 samples in ../shared/data).
+    #[arg(long, default_value = "../shared/data/argoverse2")]
+    data: PathBuf,
+    /// Dataset format.
+    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
+    format: FormatArg,
+    /// Argoverse 1 map folder.
+    #[arg(long)]
+    maps: Option<PathBuf>,
+    /// Scenarios per timed pass (the loaded ones repeated).
+    #[arg(long, default_value_t = 2000)]
+    scenarios: usize,
+    /// Timed repetitions; the fastest is reported.
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn run_prep(args: &PrepBenchArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.data.is_dir(),
+        "{}: not a folder (pass --data)",
+        args.data.display()
     );
-    println!(
-        "  forward (sweep)        {:>9.2} M pts/s   target >= 20",
-        m(r.forward_pts_per_s)
-    );
-    println!(
-        "  inverse (walk)         {:>9.2} M pts/s   target >= 50",
-        m(r.inverse_pts_per_s)
-    );
-    println!(
-        "  brute force (oracle)   {:>9.2} M pts/s",
-        m(r.brute_force_pts_per_s)
-    );
-    println!(
-        "  forward / brute force  {:>9.2} x         target >= 4",
-        r.forward_speedup_vs_brute_force
-    );
-    println!(
-        "  path construction      {:>9.3} M paths/s",
-        m(r.path_construction_per_s)
-    );
-    println!(
-        "  round trip error       mean {:.3e} m, max {:.3e} m   target mean < 1e-6, max < 1e-3",
-        r.roundtrip_mean_m, r.roundtrip_max_m
-    );
-    println!(
-        "  s - s_orthogonal       mean {:.3e} m, max {:.3e} m (interior points); max |d - d_orth| {:.3e} m",
-        r.s_vs_orthogonal_mean_m, r.s_vs_orthogonal_max_m, r.d_vs_orthogonal_max_m
-    );
-    println!(
-        "  NaN/inf outputs {}, ambiguous points {}, sweep != brute force {}",
-        r.nan_count, r.ambiguous_count, r.sweep_mismatch_count
-    );
+    let kind = args.format.resolve(&args.data)?;
+    let read = read_options(&args.data, kind, args.maps.as_ref())?;
+    let report = perf::bench_prep(&args.data, kind, &read, args.scenarios, args.repeats)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "Frenet+ preprocessing: {} distinct scenarios from {} repeated to {}, {} threads",
+            report.distinct_scenarios,
+            args.data.display(),
+            report.scenarios,
+            report.threads
+        );
+        println!(
+            "  Frenet+ (candidates + selection + normalize) {:>8.0} scenarios/s   target >= 2000",
+            report.frenet_scenarios_per_s
+        );
+        println!(
+            "  Frenet+ on one thread                        {:>8.0} scenarios/s",
+            report.frenet_one_thread_scenarios_per_s
+        );
+        println!(
+            "  baseline: Cartesian normalizer               {:>8.0} scenarios/s",
+            report.cartesian_scenarios_per_s
+        );
+        println!(
+            "  candidates per scenario {:.1}; selected = oracle's best in {:.0}% of scenarios with a future",
+            report.mean_candidates,
+            100.0 * report.agreement_with_oracle
+        );
+        println!(
+            "  round trip of the future: mean {:.3e} m, max {:.3e} m",
+            report.roundtrip_mean_m, report.roundtrip_max_m
+        );
+    }
+    Ok(())
+}
+
+/// Arguments of `frenetshift bench split`.
+#[derive(Debug, Args)]
+pub struct SplitBenchArgs {
+    /// Scenarios to split (distinct synthetic scenes, cycled).
+    #[arg(long, default_value_t = 245_000)]
+    scenarios: usize,
+    /// Distinct synthetic scenarios generated in memory.
+    #[arg(long, default_value_t = 3000)]
+    distinct: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `bench split`: features + standardize + PCA + K-Means on `--scenarios`
+/// scenarios held in memory.
+fn run_split(args: &SplitBenchArgs) -> Result<()> {
+    let report = perf::bench_split(args.scenarios, args.distinct, args.seed)?;
+    let n = report.scenarios;
+    let (features_s, fit_s) = (report.features_s, report.pca_kmeans_s);
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "shift split on {n} scenarios ({} distinct synthetic scenes, cycled), {} threads",
+            report.distinct_scenarios, report.threads
+        );
+        println!(
+            "  21 features              {features_s:>7.2} s ({:.0} scenarios/s)",
+            n as f64 / features_s
+        );
+        println!("  standardize + PCA + K-Means (k = 10, 10 restarts) {fit_s:>7.2} s");
+        println!(
+            "  total                    {:>7.2} s   target < 30 s",
+            features_s + fit_s
+        );
+    }
+    Ok(())
 }

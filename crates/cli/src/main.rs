@@ -2,7 +2,6 @@
 //! a library crate.
 
 mod bench;
-mod bench_av1;
 mod experiment_cmd;
 mod frenet_cmd;
 mod io;
@@ -77,21 +76,10 @@ pub fn usage(message: impl Into<String>) -> anyhow::Error {
 /// Exit status 2 for the caller's mistakes (bad arguments or config values),
 /// 1 for everything else (the data or a run failed).
 fn exit_code(err: &anyhow::Error) -> ExitCode {
-    let is_usage = err.chain().any(|e| {
-        e.is::<UsageError>()
-            || e.downcast_ref::<experiment::ExperimentError>()
-                .is_some_and(experiment::ExperimentError::is_usage)
-            || e.is::<models::ConfigError>()
-            || matches!(
-                e.downcast_ref::<models::ModelError>(),
-                Some(models::ModelError::Config(_) | models::ModelError::UnknownModel { .. })
-            )
-            || matches!(
-                e.downcast_ref::<prep::PrepError>(),
-                Some(prep::PrepError::Config { .. })
-            )
-    });
-    ExitCode::from(if is_usage { 2 } else { 1 })
+    let usage = err
+        .chain()
+        .any(|e| e.is::<UsageError>() || experiment::is_usage_error(e));
+    ExitCode::from(if usage { 2 } else { 1 })
 }
 
 fn main() -> ExitCode {

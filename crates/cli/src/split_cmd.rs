@@ -1,12 +1,11 @@
 //! `frenetshift split` (build or apply the domain split) and `frenetshift bench split`.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use rayon::prelude::*;
-use shift::{FEATURES, Manifest, Record, SplitConfig};
+use shift::{FEATURES, Manifest, SplitConfig};
 
 use crate::scan::DatasetArgs;
 use common::write_atomic;
@@ -104,102 +103,5 @@ pub fn run(args: &SplitArgs) -> Result<()> {
         manifest.silhouette
     );
     print!("{}", report::tables::table1_markdown(&manifest));
-    Ok(())
-}
-
-/// Arguments of `frenetshift bench split`.
-#[derive(Debug, Args)]
-pub struct SplitBenchArgs {
-    /// Scenarios to split (distinct synthetic scenes, cycled).
-    #[arg(long, default_value_t = 245_000)]
-    scenarios: usize,
-    /// Distinct synthetic scenarios generated in memory.
-    #[arg(long, default_value_t = 3000)]
-    distinct: usize,
-    /// Seed.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Print one JSON object.
-    #[arg(long)]
-    json: bool,
-}
-
-/// Runs `bench split`: features + standardize + PCA + K-Means on `--scenarios`
-/// scenarios held in memory.
-pub fn run_bench(args: &SplitBenchArgs) -> Result<()> {
-    let config = synth::SynthConfig {
-        seed: args.seed,
-        ..synth::SynthConfig::default()
-    };
-    // Distinct scenes in memory, read back through the Argoverse 1 parsers.
-    let mut scenarios = Vec::new();
-    let mut k = 0;
-    while scenarios.len() < args.distinct.max(1) {
-        let batch: Vec<synth::NetworkOutput> = (k..k + 16)
-            .into_par_iter()
-            .map(|i| synth::network(i, &config))
-            .collect();
-        k += 16;
-        for net in batch {
-            let path = PathBuf::from(&net.map_file);
-            let map = std::sync::Arc::new(scene::av1::parse_map(&path, &net.map_xml, &net.city)?);
-            for (j, csv) in net.scenarios.iter().enumerate() {
-                let mut s = scene::av1::parse_scenario(
-                    Path::new(&format!("{}_{j}.csv", net.city)),
-                    csv.as_bytes(),
-                    None,
-                )?;
-                s.map = Some(map.clone());
-                scenarios.push(s);
-            }
-        }
-    }
-    scenarios.truncate(args.distinct.max(1));
-    let n = args.scenarios.max(10);
-    let t0 = Instant::now();
-    let records: Vec<Record> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            let s = &scenarios[i % scenarios.len()];
-            Record {
-                id: format!("{i:07}"),
-                file: String::new(),
-                city: s.city.clone(),
-                features: shift::features(s),
-            }
-        })
-        .collect();
-    let features_s = t0.elapsed().as_secs_f64();
-    let t1 = Instant::now();
-    let manifest = Manifest::build(records, &SplitConfig::default())?;
-    let fit_s = t1.elapsed().as_secs_f64();
-    let report = serde_json::json!({
-        "scenarios": n,
-        "distinct_scenarios": scenarios.len(),
-        "threads": rayon::current_num_threads(),
-        "features_s": features_s,
-        "pca_kmeans_s": fit_s,
-        "total_s": features_s + fit_s,
-        "features_per_s": n as f64 / features_s,
-        "silhouette": manifest.silhouette,
-    });
-    if args.json {
-        println!("{report}");
-    } else {
-        println!(
-            "shift split on {n} scenarios ({} distinct synthetic scenes, cycled), {} threads",
-            scenarios.len(),
-            rayon::current_num_threads()
-        );
-        println!(
-            "  21 features              {features_s:>7.2} s ({:.0} scenarios/s)",
-            n as f64 / features_s
-        );
-        println!("  standardize + PCA + K-Means (k = 10, 10 restarts) {fit_s:>7.2} s");
-        println!(
-            "  total                    {:>7.2} s   target < 30 s",
-            features_s + fit_s
-        );
-    }
     Ok(())
 }

@@ -3,10 +3,12 @@
 
 use std::path::Path;
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use scene::DatasetKind;
 use scene::dataset::{self, ReadOptions};
+use serde::Serialize;
 use shift::{Manifest, Record, SplitConfig};
 
 use crate::{Result, create_dir, write_file, write_json};
@@ -89,4 +91,126 @@ pub fn write_bench(
         3_000,
     )?;
     Ok((manifest, fit_s))
+}
+
+/// One failed file.
+#[derive(Debug, Serialize)]
+pub struct Failure {
+    /// The file.
+    pub file: String,
+    /// Why it failed.
+    pub error: String,
+}
+
+/// What `scan` found.
+#[derive(Debug, Serialize)]
+pub struct ScanReport {
+    /// Dataset folder.
+    pub dir: String,
+    /// Format read.
+    pub format: &'static str,
+    /// Data files found.
+    pub files: usize,
+    /// Scenarios that loaded.
+    pub scenarios_ok: usize,
+    /// Files that failed (a failed file's scenarios are not counted: for
+    /// Argoverse one file is one scenario).
+    pub scenarios_failed: usize,
+    /// Every failure, sorted by file.
+    pub failures: Vec<Failure>,
+    /// Files that loaded but hold no scenario (CommonRoad scenes shorter than one window).
+    pub files_without_scenarios: Vec<String>,
+    /// Tracks over all loaded scenarios.
+    pub tracks: usize,
+    /// Distinct lane maps loaded.
+    pub maps: usize,
+    /// Lanes in those maps.
+    pub lanes: usize,
+    /// Wall time of reading (maps included), seconds.
+    pub seconds: f64,
+    /// Scenarios loaded per second of wall time.
+    pub scenarios_per_s: f64,
+}
+
+/// Reads every scenario of `dir` (in parallel, a progress bar when `progress`),
+/// never stopping at a bad file: counts, every failure with its file, and
+/// throughput. `start` is when reading began (map loading included).
+///
+/// # Errors
+/// The folder cannot be listed.
+pub fn scan(
+    dir: &Path,
+    kind: DatasetKind,
+    options: &ReadOptions,
+    progress: bool,
+    start: Instant,
+) -> Result<ScanReport> {
+    let files = dataset::list_files(dir, kind)?;
+    let (ok, tracks, lanes, maps) = (
+        AtomicUsize::new(0),
+        AtomicUsize::new(0),
+        AtomicUsize::new(0),
+        AtomicUsize::new(0),
+    );
+    let empty = Mutex::new(Vec::new());
+    let per_file_maps = kind != DatasetKind::Av1;
+    let failures =
+        dataset::for_each_file(&files, kind, options, progress, |file: &Path, scenarios| {
+            if scenarios.is_empty()
+                && let Ok(mut e) = empty.lock()
+            {
+                e.push(file.display().to_string());
+            }
+            ok.fetch_add(scenarios.len(), Ordering::Relaxed);
+            tracks.fetch_add(
+                scenarios.iter().map(|s| s.tracks.len()).sum(),
+                Ordering::Relaxed,
+            );
+            if per_file_maps {
+                // Scenarios cut from one file share its map: count each map once.
+                let mut seen: Vec<&std::sync::Arc<scene::LaneMap>> = Vec::new();
+                for m in scenarios.iter().filter_map(|s| s.map.as_ref()) {
+                    if !seen.iter().any(|x| std::sync::Arc::ptr_eq(x, m)) {
+                        seen.push(m);
+                    }
+                }
+                maps.fetch_add(seen.len(), Ordering::Relaxed);
+                lanes.fetch_add(seen.iter().map(|m| m.len()).sum(), Ordering::Relaxed);
+            }
+        });
+    if let Some(m) = &options.maps {
+        maps.store(m.len(), Ordering::Relaxed);
+        lanes.store(
+            m.cities()
+                .iter()
+                .filter_map(|c| m.get(c))
+                .map(|m| m.len())
+                .sum(),
+            Ordering::Relaxed,
+        );
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let scenarios_ok = ok.into_inner();
+    let mut files_without_scenarios = empty.into_inner().unwrap_or_default();
+    files_without_scenarios.sort();
+    Ok(ScanReport {
+        dir: dir.display().to_string(),
+        format: kind.as_str(),
+        files: files.len(),
+        scenarios_ok,
+        scenarios_failed: failures.len(),
+        failures: failures
+            .iter()
+            .map(|f| Failure {
+                file: f.file.display().to_string(),
+                error: f.error.to_string(),
+            })
+            .collect(),
+        files_without_scenarios,
+        tracks: tracks.into_inner(),
+        maps: maps.into_inner(),
+        lanes: lanes.into_inner(),
+        seconds,
+        scenarios_per_s: scenarios_ok as f64 / seconds.max(1e-9),
+    })
 }

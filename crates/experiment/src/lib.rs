@@ -14,6 +14,7 @@
 //! Rendering (tables, figures) lives in `report`; models in `models`.
 
 pub mod dataset;
+pub mod perf;
 pub mod pipeline;
 pub mod run;
 
@@ -70,14 +71,28 @@ impl ExperimentError {
     /// Whether the error is the caller's (bad arguments or config: exit status 2)
     /// rather than the data's or the run's (exit status 1).
     pub fn is_usage(&self) -> bool {
-        matches!(
-            self,
-            ExperimentError::Usage(_)
-                | ExperimentError::Model(models::ModelError::Config(_))
-                | ExperimentError::Model(models::ModelError::UnknownModel { .. })
-                | ExperimentError::Prep(prep::PrepError::Config { .. })
-        )
+        match self {
+            ExperimentError::Usage(_) => true,
+            ExperimentError::Model(e) => is_usage_error(e),
+            ExperimentError::Prep(e) => is_usage_error(e),
+            _ => false,
+        }
     }
+}
+
+/// Whether an error (of any crate of the pipeline) is a usage error: an
+/// unknown model, or a config value that fails its check.
+pub fn is_usage_error(e: &(dyn std::error::Error + 'static)) -> bool {
+    if let Some(e) = e.downcast_ref::<ExperimentError>() {
+        return e.is_usage();
+    }
+    matches!(
+        e.downcast_ref::<models::ModelError>(),
+        Some(models::ModelError::Config(_) | models::ModelError::UnknownModel { .. })
+    ) || matches!(
+        e.downcast_ref::<prep::PrepError>(),
+        Some(prep::PrepError::Config { .. })
+    ) || e.is::<models::ConfigError>()
 }
 
 /// Shorthand for results of this crate.

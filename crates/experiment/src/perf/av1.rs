@@ -1,37 +1,17 @@
-//! `frenetshift bench av1`: Argoverse 1 CSV reading throughput.
+//! `bench av1`: Argoverse 1 CSV reading throughput on generated files.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use anyhow::{Context, Result};
-use clap::Args;
 use common::SplitMix64;
+use rayon::prelude::*;
 use scene::DatasetKind;
 use scene::dataset::{self, ReadOptions};
 use serde::Serialize;
 
-use crate::bench::fastest;
-
-/// Arguments of `frenetshift bench av1`.
-#[derive(Debug, Args)]
-pub struct Av1BenchArgs {
-    /// Number of scenario files to generate and read.
-    #[arg(long, default_value_t = 4000)]
-    scenarios: usize,
-    /// Seed of the file generator.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Timed repetitions; the fastest is reported.
-    #[arg(long, default_value_t = 3)]
-    repeats: usize,
-    /// Folder to write the generated files to (default: a temporary folder, removed after).
-    #[arg(long)]
-    dir: Option<PathBuf>,
-    /// Print one JSON object instead of text.
-    #[arg(long)]
-    json: bool,
-}
+use super::fastest;
+use crate::{Result, io_error};
 
 /// The figures of one `bench av1` run.
 #[derive(Debug, Serialize)]
@@ -102,70 +82,33 @@ fn write_files(dir: &Path, n: usize, seed: u64) -> Result<Vec<PathBuf>> {
     (0..n)
         .map(|k| {
             let p = dir.join(format!("{k}.csv"));
-            std::fs::write(&p, scenario_csv(&mut rng))
-                .with_context(|| format!("writing {}", p.display()))?;
+            std::fs::write(&p, scenario_csv(&mut rng)).map_err(|e| io_error(&p, e))?;
             Ok(p)
         })
         .collect()
 }
 
-/// Runs the benchmark.
-pub fn run(args: &Av1BenchArgs) -> Result<()> {
-    let tmp;
-    let dir = match &args.dir {
-        Some(d) => {
-            std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
-            d.clone()
-        }
-        None => {
-            tmp =
-                std::env::temp_dir().join(format!("frenetshift-bench-av1-{}", std::process::id()));
-            std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-            tmp
-        }
-    };
-    let result = bench(args, &dir);
-    if args.dir.is_none() {
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-    let report = result?;
-    if args.json {
-        println!("{}", serde_json::to_string(&report)?);
-    } else {
-        println!(
-            "Argoverse 1 CSV reading: {} files of {:.0} KB on average, {} threads",
-            report.scenarios,
-            report.mean_file_bytes / 1e3,
-            report.threads
-        );
-        println!(
-            "  read (disk -> Scenario, parallel)  {:>9.0} scenarios/s   target >= 2000",
-            report.read_scenarios_per_s
-        );
-        println!(
-            "  parse only (in memory, 1 thread)   {:>9.0} scenarios/s",
-            report.parse_one_thread_scenarios_per_s
-        );
-        println!(
-            "  baseline: fs::read only (parallel) {:>9.0} files/s",
-            report.raw_read_files_per_s
-        );
-        println!("  failures {}", report.failures);
-    }
-    Ok(())
-}
-
-fn bench(args: &Av1BenchArgs, dir: &Path) -> Result<Av1BenchReport> {
-    use rayon::prelude::*;
-    let files = write_files(dir, args.scenarios.max(1), args.seed)?;
+/// Writes `scenarios` generated Argoverse 1 files (seed `seed`) into `dir` and
+/// times reading them back (fastest of `repeats`) against plain file reading
+/// and single-thread parsing.
+///
+/// # Errors
+/// A file cannot be written or read.
+pub fn bench_av1(
+    dir: &Path,
+    scenarios: usize,
+    seed: u64,
+    repeats: usize,
+) -> Result<Av1BenchReport> {
+    let files = write_files(dir, scenarios.max(1), seed)?;
     let bytes: Vec<Vec<u8>> = files
         .iter()
-        .map(|f| std::fs::read(f).with_context(|| format!("reading {}", f.display())))
+        .map(|f| std::fs::read(f).map_err(|e| io_error(f, e)))
         .collect::<Result<_>>()?;
     let total_bytes: usize = bytes.iter().map(Vec::len).sum();
     let n = files.len();
 
-    let raw_s = fastest(args.repeats, || {
+    let raw_s = fastest(repeats, || {
         let sum: usize = files
             .par_iter()
             .map(|f| std::fs::read(f).map_or(0, |b| b.len()))
@@ -173,7 +116,7 @@ fn bench(args: &Av1BenchArgs, dir: &Path) -> Result<Av1BenchReport> {
         std::hint::black_box(sum);
     });
     let failures = AtomicUsize::new(0);
-    let read_s = fastest(args.repeats, || {
+    let read_s = fastest(repeats, || {
         failures.store(0, Ordering::Relaxed);
         let f = dataset::for_each_file(
             &files,
@@ -186,7 +129,7 @@ fn bench(args: &Av1BenchArgs, dir: &Path) -> Result<Av1BenchReport> {
         );
         failures.fetch_add(f.len(), Ordering::Relaxed);
     });
-    let parse_s = fastest(args.repeats, || {
+    let parse_s = fastest(repeats, || {
         for (f, b) in files.iter().zip(&bytes) {
             std::hint::black_box(scene::av1::parse_scenario(f, b, None).ok());
         }

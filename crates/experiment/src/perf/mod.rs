@@ -1,0 +1,27 @@
+//! The measurements behind `frenetshift bench`: each returns figures measured
+//! against a baseline in the same run; the CLI prints them.
+
+mod av1;
+mod frenet;
+mod nn;
+mod prep;
+mod split;
+
+pub use av1::{Av1BenchReport, bench_av1};
+pub use frenet::{FrenetBenchReport, bench_frenet};
+pub use nn::{NnBenchReport, bench_nn};
+pub use prep::{PrepBenchReport, bench_prep};
+pub use split::{SplitBenchReport, bench_split};
+
+use std::time::Instant;
+
+/// Runs `f` `repeats` times (at least once) and returns the fastest wall time in seconds.
+pub fn fastest<F: FnMut()>(repeats: usize, mut f: F) -> f64 {
+    (0..repeats.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
+}

@@ -1,0 +1,129 @@
+//! `bench prep`: Frenét+ preprocessing throughput on scenes with maps.
+
+use std::path::Path;
+
+use prep::{Frame, NormalizerConfig, Ranking, SampleTransform, normalize};
+use rayon::prelude::*;
+use scene::dataset::{self, ReadOptions};
+use scene::{DatasetKind, Scenario};
+use serde::Serialize;
+
+use super::fastest;
+use crate::{ExperimentError, Result};
+
+/// Figures of one `bench prep` run.
+#[derive(Debug, Serialize)]
+pub struct PrepBenchReport {
+    /// Distinct scenarios loaded.
+    pub distinct_scenarios: usize,
+    /// Scenarios per timed pass.
+    pub scenarios: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// Frenét+: candidates + selection + normalization, all threads, scenarios/s.
+    pub frenet_scenarios_per_s: f64,
+    /// Baseline: the Cartesian normalizer (no path search), all threads, scenarios/s.
+    pub cartesian_scenarios_per_s: f64,
+    /// Frenét+ on one thread, scenarios/s.
+    pub frenet_one_thread_scenarios_per_s: f64,
+    /// Mean number of candidate paths per scenario.
+    pub mean_candidates: f64,
+    /// Share of scenarios whose selected path (observed only) is also the oracle's
+    /// best path (future included).
+    pub agreement_with_oracle: f64,
+    /// Normalize → denormalize of the focal future, Frenét+, mean error, metres.
+    pub roundtrip_mean_m: f64,
+    /// Same, largest error, metres.
+    pub roundtrip_max_m: f64,
+}
+
+/// Times candidates + selection + normalization on the scenarios of `data`
+/// (repeated to `scenarios` per pass, fastest of `repeats`) against the
+/// Cartesian normalizer, and measures selection agreement with the oracle and
+/// the round trip of the future.
+///
+/// # Errors
+/// An unreadable folder, no scenarios, or a scenario that fails to normalize.
+pub fn bench_prep(
+    data: &Path,
+    kind: DatasetKind,
+    read: &ReadOptions,
+    scenarios: usize,
+    repeats: usize,
+) -> Result<PrepBenchReport> {
+    let files = dataset::list_files(data, kind)?;
+    let mut loaded: Vec<Scenario> = Vec::new();
+    for f in &files {
+        loaded.extend(dataset::read_file(f, kind, read)?);
+    }
+    if loaded.is_empty() {
+        return Err(ExperimentError::Data(format!(
+            "{}: no scenarios",
+            data.display()
+        )));
+    }
+    let work: Vec<&Scenario> = loaded.iter().cycle().take(scenarios.max(1)).collect();
+    let frenet = NormalizerConfig::default();
+    let cartesian = NormalizerConfig {
+        frame: Frame::Cartesian,
+        ..Default::default()
+    };
+    let run_all = |config: &NormalizerConfig| {
+        work.par_iter().for_each(|s| {
+            std::hint::black_box(normalize(s, config).ok());
+        });
+    };
+    let frenet_s = fastest(repeats, || run_all(&frenet));
+    let cartesian_s = fastest(repeats, || run_all(&cartesian));
+    let one_s = fastest(repeats, || {
+        for s in &work {
+            std::hint::black_box(normalize(s, &frenet).ok());
+        }
+    });
+
+    let (mut candidates, mut agree, mut with_future) = (0usize, 0usize, 0usize);
+    let (mut err_sum, mut err_max, mut err_n) = (0.0, 0.0_f64, 0usize);
+    for s in &loaded {
+        let sample = normalize(s, &frenet)?;
+        let focal = s.focal_track();
+        let observed: Vec<frenet::Point2> =
+            (0..s.obs_steps).filter_map(|t| focal.position(t)).collect();
+        let selection = prep::select_reference(s, &observed, Ranking::S1S2, &frenet.candidates);
+        candidates += selection.candidates.paths.len();
+        if s.has_future() && !selection.candidates.paths.is_empty() {
+            with_future += 1;
+            let full: Vec<frenet::Point2> = (0..s.obs_steps + s.pred_steps)
+                .filter_map(|t| focal.position(t))
+                .collect();
+            let oracle = prep::rank_oracle(&selection.candidates.paths, &full)[0].index;
+            agree += usize::from(selection.ranked[0].index == oracle);
+        }
+        if let (Some(future), SampleTransform::Frenet { .. }) =
+            (&sample.focal_future, &sample.transform)
+        {
+            let back = sample.denormalize(std::slice::from_ref(future))?;
+            for (k, p) in back[0].iter().enumerate() {
+                if let Some(truth) = focal.position(s.obs_steps + k) {
+                    let e = p.distance(truth);
+                    err_sum += e;
+                    err_max = err_max.max(e);
+                    err_n += 1;
+                }
+            }
+        }
+    }
+    let n = work.len() as f64;
+    let report = PrepBenchReport {
+        distinct_scenarios: loaded.len(),
+        scenarios: work.len(),
+        threads: rayon::current_num_threads(),
+        frenet_scenarios_per_s: n / frenet_s,
+        cartesian_scenarios_per_s: n / cartesian_s,
+        frenet_one_thread_scenarios_per_s: n / one_s,
+        mean_candidates: candidates as f64 / loaded.len() as f64,
+        agreement_with_oracle: agree as f64 / with_future.max(1) as f64,
+        roundtrip_mean_m: err_sum / err_n.max(1) as f64,
+        roundtrip_max_m: err_max,
+    };
+    Ok(report)
+}
