@@ -37,8 +37,6 @@ pub struct SplitArgs {
     assign: Option<PathBuf>,
 }
 
-/// A file that failed to load: (file, reason).
-
 /// Runs `split`. Exit status 0; failed files are reported and left out.
 pub fn run(args: &SplitArgs) -> Result<()> {
     std::fs::create_dir_all(&args.out)

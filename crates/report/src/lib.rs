@@ -109,7 +109,7 @@ pub fn plot_selection(
 
     draw_png(out, size_px, |root| {
         let draw_err = |e: &dyn std::fmt::Display| e.to_string();
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .margin(10)
             .build_cartesian_2d(x_range, y_range)
             .map_err(|e| draw_err(&e))?;
