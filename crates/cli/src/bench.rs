@@ -171,11 +171,10 @@ pub struct PrepBenchArgs {
 }
 
 fn run_prep(args: &PrepBenchArgs) -> Result<()> {
-    anyhow::ensure!(
-        args.data.is_dir(),
-        "{}: not a folder (pass --data)",
-        args.data.display()
-    );
+    if !args.data.is_dir() {
+        let why = format!("{}: not a folder (pass --data)", args.data.display());
+        return Err(crate::usage(why));
+    }
     let kind = args.format.resolve(&args.data)?;
     let read = read_options(&args.data, kind, args.maps.as_ref())?;
     let report = perf::bench_prep(&args.data, kind, &read, args.scenarios, args.repeats)?;

@@ -92,7 +92,9 @@ pub struct ScanArgs {
 /// Runs the command: exit 0 when everything loaded, 1 when any file failed.
 pub fn run(args: &ScanArgs) -> Result<ExitCode> {
     let dir = &args.dir;
-    anyhow::ensure!(dir.is_dir(), "{}: not a folder", dir.display());
+    if !dir.is_dir() {
+        return Err(crate::usage(format!("{}: not a folder", dir.display())));
+    }
     let kind = args.format.resolve(dir)?;
     let start = Instant::now();
     let options = read_options(dir, kind, args.maps.as_ref())?;

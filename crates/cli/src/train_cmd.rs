@@ -97,6 +97,9 @@ pub fn load_train_config(
 /// Runs `train`.
 pub fn run_train(args: &TrainArgs) -> Result<()> {
     let config = load_train_config(args.config.as_ref(), args.epochs)?;
+    // The model and its config are checked before any data is read.
+    let entry = models::find(&args.model)?;
+    (entry.resolve)(&config)?;
     let bench = Benchmark::open(&args.bench)?;
     let history = train_run(
         &bench,

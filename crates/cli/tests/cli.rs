@@ -578,3 +578,43 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
     let again = String::from_utf8_lossy(&o.stdout).into_owned();
     assert_eq!(again.matches("already done").count(), 6, "{again}");
 }
+
+#[test]
+fn models_lists_the_registry_and_bad_configs_are_usage_errors() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let o = frenetshift(&["models", "--json"], d);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let names: Vec<&str> = v
+        .as_array()
+        .expect("array")
+        .iter()
+        .filter_map(|m| m["name"].as_str())
+        .collect();
+    assert_eq!(names, vec!["nn", "lstm-ed"]);
+    let lstm = &v[1]["presets"][0];
+    // 2→8 embedding, LSTM 8→16, twice, and the 16→2 head.
+    let lstm_params = (2 * 8 + 8) * 2 + 2 * 4 * (8 * 16 + 16 * 16 + 2 * 16) + (16 * 2 + 2);
+    assert_eq!(lstm["parameters"], lstm_params, "{lstm}");
+
+    // A bad config value: exit 2 and the field's name, before any data is read.
+    std::fs::write(d.join("bad.json"), r#"{"model": {"hidden": 0}}"#).expect("write");
+    let o = frenetshift(
+        &[
+            "train", "--bench", "nowhere", "--model", "lstm-ed", "--config", "bad.json", "--out",
+            "run",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("model.hidden"), "{}", stderr(&o));
+    let o = frenetshift(
+        &[
+            "train", "--bench", "nowhere", "--model", "gpt", "--out", "run",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("lstm-ed"), "{}", stderr(&o));
+}

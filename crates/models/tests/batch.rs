@@ -96,7 +96,11 @@ fn futures_cover_every_agent_with_their_masks() {
     let f = batch::futures(&[&a], 16);
     assert_eq!((f.agents, f.steps), (3, 2));
     assert_eq!(f.position(0, 0, 1), Some([4.0, 0.0]));
-    assert_eq!(f.position(0, 1, 1), None, "neighbour 1 lost at the last step");
+    assert_eq!(
+        f.position(0, 1, 1),
+        None,
+        "neighbour 1 lost at the last step"
+    );
     assert_eq!(f.position(0, 2, 1), Some([4.0, 10.0]));
     let mut no_future = sample("b", 0, 0);
     no_future.focal_future = None;
@@ -139,7 +143,11 @@ fn edge_lists_respect_radius_masks_and_samples() {
 fn view_of_first(
     h: &AgentBatch,
     l: &batch::LaneBatch,
-) -> (Vec<Option<[f32; 2]>>, Vec<Option<[f32; 4]>>, Vec<(u32, u32)>) {
+) -> (
+    Vec<Option<[f32; 2]>>,
+    Vec<Option<[f32; 4]>>,
+    Vec<(u32, u32)>,
+) {
     let agents = (0..h.counts[0])
         .flat_map(|a| (0..h.steps).map(move |t| (a, t)))
         .map(|(a, t)| h.position(0, a, t))
@@ -149,7 +157,11 @@ fn view_of_first(
     let edges = edges_of(&batch::agent_agent_edges(h, 2, 50.0))
         .into_iter()
         .filter(|&(s, d)| s < first_nodes && d < first_nodes)
-        .chain(edges_of(&batch::lane_agent_edges(l, h, 2, 50.0)).into_iter().filter(|&(_, d)| d < first_nodes))
+        .chain(
+            edges_of(&batch::lane_agent_edges(l, h, 2, 50.0))
+                .into_iter()
+                .filter(|&(_, d)| d < first_nodes),
+        )
         .collect();
     (agents, lanes, edges)
 }
