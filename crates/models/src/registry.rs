@@ -113,8 +113,15 @@ pub fn find(name: &str) -> Result<&'static ModelEntry, ModelError> {
 pub fn parse_config<C: ModelConfig>(
     value: &serde_json::Value,
 ) -> Result<TrainConfig<C>, ModelError> {
-    let config: TrainConfig<C> = serde_json::from_value(value.clone())
-        .map_err(|e| ConfigError::new("(training config)", e.to_string()))?;
+    let config: TrainConfig<C> = serde_path_to_error::deserialize(value.clone()).map_err(|e| {
+        let path = e.path().to_string();
+        let field = if path == "." {
+            "(training config)".to_string()
+        } else {
+            path
+        };
+        ConfigError::new(field, e.into_inner().to_string())
+    })?;
     config.check()?;
     Ok(config)
 }

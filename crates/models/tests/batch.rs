@@ -2,37 +2,19 @@
 //! invariance (a sample's entries and edges do not depend on its batch mates).
 
 use models::batch::{self, AgentBatch};
-use prep::{Frame, LaneAttributes, Sample, SampleTransform};
+use prep::{LaneAttributes, Sample};
+
+mod support;
+use support::sample;
 
 /// A sample with a focal agent on the x axis, `neighbours` agents at `(0, 5 k)`
 /// (the second one unobserved at the last step), and `lanes` unit vectors.
-fn sample(id: &str, neighbours: usize, lanes: usize) -> Sample {
+fn scene(id: &str, neighbours: usize, lanes: usize) -> Sample {
     let (obs, pred) = (3, 2);
     let line = |y: f32, steps: std::ops::Range<usize>| -> Vec<[f32; 2]> {
         steps.map(|t| [t as f32, y]).collect()
     };
-    let mut s = Sample {
-        scenario_id: id.into(),
-        city: "hand".into(),
-        frame: Frame::Cartesian,
-        obs_steps: obs,
-        pred_steps: pred,
-        focal_history: line(0.0, 0..obs),
-        focal_heading: None,
-        focal_future: Some(line(0.0, obs..obs + pred)),
-        neighbour_ids: Vec::new(),
-        neighbour_history: Vec::new(),
-        neighbour_history_mask: Vec::new(),
-        neighbour_future: Vec::new(),
-        neighbour_future_mask: Vec::new(),
-        lane_vectors: Vec::new(),
-        lane_of_vector: Vec::new(),
-        lane_attributes: Vec::new(),
-        transform: SampleTransform::Cartesian {
-            origin: [0.0, 0.0],
-            heading_rad: 0.0,
-        },
-    };
+    let mut s = sample(id.into(), line(0.0, 0..obs), line(0.0, obs..obs + pred));
     for k in 1..=neighbours {
         let y = 5.0 * k as f32;
         let mut mask = vec![true; obs];
@@ -69,7 +51,7 @@ fn sample(id: &str, neighbours: usize, lanes: usize) -> Sample {
 
 #[test]
 fn histories_have_the_padded_shape_and_masks() {
-    let (a, b) = (sample("a", 2, 3), sample("b", 0, 0));
+    let (a, b) = (scene("a", 2, 3), scene("b", 0, 0));
     let h = batch::histories(&[&a, &b], 16);
     assert_eq!((h.batch, h.agents, h.steps), (2, 3, 3));
     assert_eq!(h.positions.len(), 2 * 3 * 3 * 2);
@@ -92,7 +74,7 @@ fn histories_have_the_padded_shape_and_masks() {
 
 #[test]
 fn futures_cover_every_agent_with_their_masks() {
-    let a = sample("a", 2, 0);
+    let a = scene("a", 2, 0);
     let f = batch::futures(&[&a], 16);
     assert_eq!((f.agents, f.steps), (3, 2));
     assert_eq!(f.position(0, 0, 1), Some([4.0, 0.0]));
@@ -102,7 +84,7 @@ fn futures_cover_every_agent_with_their_masks() {
         "neighbour 1 lost at the last step"
     );
     assert_eq!(f.position(0, 2, 1), Some([4.0, 10.0]));
-    let mut no_future = sample("b", 0, 0);
+    let mut no_future = scene("b", 0, 0);
     no_future.focal_future = None;
     let g = batch::futures(&[&no_future], 16);
     assert!(g.mask.iter().all(|m| !m), "no future: all masked");
@@ -110,7 +92,7 @@ fn futures_cover_every_agent_with_their_masks() {
 
 #[test]
 fn lanes_carry_vectors_attributes_and_masks() {
-    let (a, b) = (sample("a", 0, 3), sample("b", 0, 1));
+    let (a, b) = (scene("a", 0, 3), scene("b", 0, 1));
     let l = batch::lanes(&[&a, &b], 16);
     assert_eq!((l.batch, l.vectors), (2, 3));
     assert_eq!(l.vector(0, 2), Some([2.0, -1.0, 3.0, -1.0]));
@@ -125,7 +107,7 @@ fn edges_of(e: &batch::Edges) -> Vec<(u32, u32)> {
 
 #[test]
 fn edge_lists_respect_radius_masks_and_samples() {
-    let a = sample("a", 2, 3);
+    let a = scene("a", 2, 3);
     let h = batch::histories(&[&a], 16);
     // Last step: focal (2, 0), n1 (2, 5), n2 unobserved. Radius 6 m: focal <-> n1.
     let aa = batch::agent_agent_edges(&h, 2, 6.0);
@@ -139,15 +121,15 @@ fn edge_lists_respect_radius_masks_and_samples() {
     assert_eq!(edges_of(&la), vec![(0, 0), (1, 0), (2, 0)]);
 }
 
-/// `a`'s agents, lanes and edges, read back from a batch with offsets removed.
-fn view_of_first(
-    h: &AgentBatch,
-    l: &batch::LaneBatch,
-) -> (
+/// A sample's agent positions, lane vectors and edges.
+type View = (
     Vec<Option<[f32; 2]>>,
     Vec<Option<[f32; 4]>>,
     Vec<(u32, u32)>,
-) {
+);
+
+/// `a`'s agents, lanes and edges, read back from a batch with offsets removed.
+fn view_of_first(h: &AgentBatch, l: &batch::LaneBatch) -> View {
     let agents = (0..h.counts[0])
         .flat_map(|a| (0..h.steps).map(move |t| (a, t)))
         .map(|(a, t)| h.position(0, a, t))
@@ -168,8 +150,8 @@ fn view_of_first(
 
 #[test]
 fn padding_never_changes_a_sample() {
-    let a = sample("a", 1, 2);
-    let big = sample("big", 5, 9);
+    let a = scene("a", 1, 2);
+    let big = scene("big", 5, 9);
     let alone = view_of_first(&batch::histories(&[&a], 16), &batch::lanes(&[&a], 16));
     let padded = view_of_first(
         &batch::histories(&[&a, &big], 16),

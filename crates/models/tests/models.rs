@@ -6,33 +6,10 @@ use models::lstm_ed::{LstmEd, LstmEdConfig};
 use models::network::{DataShape, Network};
 use models::nn::NearestNeighbours;
 use models::train::{TrainConfig, load_model, save_model, train, training_device};
-use prep::{Frame, Sample, SampleTransform};
+use prep::Sample;
 
-/// A Cartesian sample with only a focal history and future.
-fn sample(id: String, history: Vec<[f32; 2]>, future: Vec<[f32; 2]>) -> Sample {
-    Sample {
-        scenario_id: id,
-        city: "toy".into(),
-        frame: Frame::Cartesian,
-        obs_steps: history.len(),
-        pred_steps: future.len(),
-        focal_history: history,
-        focal_heading: None,
-        focal_future: Some(future),
-        neighbour_ids: Vec::new(),
-        neighbour_history: Vec::new(),
-        neighbour_history_mask: Vec::new(),
-        neighbour_future: Vec::new(),
-        neighbour_future_mask: Vec::new(),
-        lane_vectors: Vec::new(),
-        lane_of_vector: Vec::new(),
-        lane_attributes: Vec::new(),
-        transform: SampleTransform::Cartesian {
-            origin: [0.0, 0.0],
-            heading_rad: 0.0,
-        },
-    }
-}
+mod support;
+use support::sample;
 
 /// `n` synthetic trajectories: constant velocity with a per-sample speed and a
 /// gentle per-sample curvature, 8 observed + 6 future steps.
