@@ -1,6 +1,10 @@
 //! A shift benchmark folder: `manifest.json` and the sample cache `cache/`.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use frenet::Point2;
 
 use prep::cache::{Cache, preprocess};
 use prep::{NormalizerConfig, Sample};
@@ -40,6 +44,68 @@ impl Benchmark {
             .collect()
     }
 
+    /// The data format and reader options of the scenario files of `entries`.
+    fn reader(&self, entries: &[&Entry], subsets: &[Subset]) -> Result<(DatasetKind, ReadOptions)> {
+        let Some(first) = entries.first() else {
+            return Err(ExperimentError::Data(format!(
+                "{}: the manifest has no scenario in {subsets:?}",
+                self.dir.display()
+            )));
+        };
+        let first_file = Path::new(&first.file);
+        let kind = DatasetKind::from_path(first_file).ok_or_else(|| {
+            ExperimentError::Data(format!("{}: unknown scenario file type", first.file))
+        })?;
+        let data_dir = first_file.parent().unwrap_or(Path::new("."));
+        Ok((kind, ReadOptions::for_dir(data_dir, kind, None)?))
+    }
+
+    /// The ground-truth future of the focal agent of every scenario of `subsets`
+    /// that has one (every future step observed), in the city frame, read from
+    /// the scenario files themselves: never through a sample frame, whose
+    /// inverse may not be exact (`argo-nt`).
+    ///
+    /// # Errors
+    /// A scenario file that cannot be read (every failure is listed).
+    pub fn ground_truth(&self, subsets: &[Subset]) -> Result<HashMap<String, Vec<Point2>>> {
+        let entries = self.entries(subsets);
+        let (kind, read) = self.reader(&entries, subsets)?;
+        let wanted: std::collections::HashSet<&str> =
+            entries.iter().map(|e| e.id.as_str()).collect();
+        let mut files: Vec<PathBuf> = entries.iter().map(|e| PathBuf::from(&e.file)).collect();
+        files.sort();
+        files.dedup();
+        let truth = Mutex::new(HashMap::new());
+        let failures = scene::dataset::for_each_file(&files, kind, &read, false, |_, scenarios| {
+            let found: Vec<(String, Vec<Point2>)> = scenarios
+                .iter()
+                .filter(|s| wanted.contains(s.id.as_str()) && s.has_future())
+                .filter_map(|s| {
+                    let focal = s.focal_track();
+                    let future: Option<Vec<Point2>> = (s.obs_steps..s.obs_steps + s.pred_steps)
+                        .map(|t| focal.position(t))
+                        .collect();
+                    Some((s.id.clone(), future?))
+                })
+                .collect();
+            if let Ok(mut t) = truth.lock() {
+                t.extend(found);
+            }
+        });
+        if !failures.is_empty() {
+            let list: Vec<String> = failures
+                .iter()
+                .map(|f| format!("  {}: {}", f.file.display(), f.error))
+                .collect();
+            return Err(ExperimentError::Data(format!(
+                "{} scenario file(s) could not be read for the ground truth:\n{}",
+                failures.len(),
+                list.join("\n")
+            )));
+        }
+        Ok(truth.into_inner().unwrap_or_default())
+    }
+
     /// Normalizes (through the cache in `cache/`, resuming) and loads the samples
     /// of `subsets`, in manifest order, with their domains.
     ///
@@ -52,18 +118,7 @@ impl Benchmark {
         subsets: &[Subset],
     ) -> Result<Vec<(Sample, usize)>> {
         let entries = self.entries(subsets);
-        let Some(first) = entries.first() else {
-            return Err(ExperimentError::Data(format!(
-                "{}: the manifest has no scenario in {subsets:?}",
-                self.dir.display()
-            )));
-        };
-        let first_file = Path::new(&first.file);
-        let kind = DatasetKind::from_path(first_file).ok_or_else(|| {
-            ExperimentError::Data(format!("{}: unknown scenario file type", first.file))
-        })?;
-        let data_dir = first_file.parent().unwrap_or(Path::new("."));
-        let read = ReadOptions::for_dir(data_dir, kind, None)?;
+        let (kind, read) = self.reader(&entries, subsets)?;
         let cache = Cache::open(&self.dir.join("cache"), normalizer)?;
         let mut files: Vec<PathBuf> = entries.iter().map(|e| PathBuf::from(&e.file)).collect();
         files.sort();

@@ -101,7 +101,7 @@ pub struct ScenarioPrediction {
     pub modes: Vec<Vec<[f64; 2]>>,
     /// One per mode, or null (deterministic models: the mode order is the ranking).
     pub probabilities: Option<Vec<f64>>,
-    /// `[pred][2]`, city frame (from the sample, exact to 1e-5 m in the exact frames).
+    /// `[pred][2]`, city frame, read from the scenario file (never through a frame).
     pub ground_truth: Vec<[f64; 2]>,
 }
 
@@ -144,19 +144,25 @@ pub fn predict_split(run: &Path, bench: &Benchmark, subset: Subset) -> Result<Sp
             refs.len()
         )));
     }
+    let truth = bench.ground_truth(&[subset])?;
     let mut scenarios = Vec::with_capacity(samples.len());
     for ((sample, domain), forecast) in samples.iter().zip(&forecasts) {
-        let Some(future) = &sample.focal_future else {
+        let Some(ground_truth) = truth.get(&sample.scenario_id) else {
+            if sample.focal_future.is_some() {
+                return Err(ExperimentError::Data(format!(
+                    "scenario {}: its sample has a future but its file does not",
+                    sample.scenario_id
+                )));
+            }
             continue;
         };
-        let ground_truth = sample.denormalize(std::slice::from_ref(future))?;
         let modes = forecast.modes_city(sample)?;
         scenarios.push(ScenarioPrediction {
             id: sample.scenario_id.clone(),
             domain: *domain,
             modes: modes.iter().map(|m| xy(m)).collect(),
             probabilities: forecast.probabilities.clone(),
-            ground_truth: xy(&ground_truth[0]),
+            ground_truth: xy(ground_truth),
         });
     }
     Ok(SplitPrediction {
