@@ -37,6 +37,9 @@ pub struct ExperimentArgs {
     /// Report folder: `table2.md`, `table2.csv`, `results.json`, `figures/`, `runs/`.
     #[arg(long)]
     out: PathBuf,
+    /// Rebuild pairs whose run folder was made by another config (default: refuse).
+    #[arg(long)]
+    overwrite: bool,
 }
 
 fn print_outcome(outcome: &ExperimentOutcome) {
@@ -44,7 +47,7 @@ fn print_outcome(outcome: &ExperimentOutcome) {
         "Fig. 6: largest |Frenét error − Cartesian error| within ±8 m: {:.3} m",
         outcome.fig6_max_difference_m
     );
-    print!("{}", report::tables::table2_markdown(&outcome.rows));
+    print!("{}", report::tables::table2_document(&outcome.rows));
     let figures: Vec<String> = outcome
         .figures
         .iter()
@@ -65,6 +68,7 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         models: args.models.clone(),
         frames: args.frames.iter().map(|&f| f.into()).collect(),
         config: load_train_config(args.config.as_ref(), args.epochs)?,
+        overwrite: args.overwrite,
     };
     print_outcome(&run_experiment(&spec, &log)?);
     Ok(())
@@ -93,6 +97,9 @@ pub struct DemoArgs {
     /// Seed of the synthetic data, the split and training.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Rebuild steps whose folder was made by another profile or seed (default: refuse).
+    #[arg(long)]
+    overwrite: bool,
 }
 
 /// Runs `demo`: synthetic benchmark → domain split → Frenét+ / Cartesian /
@@ -104,7 +111,7 @@ pub fn run_demo_cmd(args: &DemoArgs) -> Result<()> {
         ProfileArg::Quick => Profile::Quick,
         ProfileArg::Full => Profile::Full,
     };
-    let outcome = run_demo(&args.out, profile, args.seed, &log)?;
+    let outcome = run_demo(&args.out, profile, args.seed, args.overwrite, &log)?;
     print_outcome(&outcome);
     let report = args.out.join("report");
     println!(

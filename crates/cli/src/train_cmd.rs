@@ -62,8 +62,10 @@ pub struct ModelsArgs {
 /// Splits on the command line.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum SplitArg {
-    /// Seen domains, validation.
+    /// Seen domains, the validation half that selects the model (`val_select`).
     Val,
+    /// Seen domains, the validation half that reports (never selects).
+    ValReport,
     /// Unseen domains.
     Test,
 }
@@ -130,6 +132,7 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
 pub fn run_predict(args: &PredictArgs) -> Result<()> {
     let subset = match args.split {
         SplitArg::Val => Subset::Val,
+        SplitArg::ValReport => Subset::ValReport,
         SplitArg::Test => Subset::Test,
     };
     let bench = Benchmark::open(&args.bench)?;

@@ -2,8 +2,22 @@
 //!
 //! * [`write_atomic`] / [`write_atomic_with`]: the one way this project writes a
 //!   result file, so an interrupted run never leaves a half-written file;
+//! * [`fnv1a64`]: the one stable fingerprint;
 //! * [`SplitMix64`]: the one seeded generator (its output sequence never changes
 //!   between versions, unlike `rand`'s `StdRng`).
+
+/// FNV-1a, 64 bits: the project's stable fingerprint of bytes (cache keys,
+/// benchmark identities). Not cryptographic.
+///
+/// ```
+/// assert_eq!(common::fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
+/// assert_eq!(common::fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
+/// ```
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
+    })
+}
 
 mod atomic;
 mod rng;

@@ -297,8 +297,12 @@ pub struct TableRow {
     pub frame: String,
     /// K of the seen/unseen figures.
     pub k: usize,
-    /// Seen domains (the val split), K = `k`.
+    /// Seen domains (the `val_report` half, which chose nothing), K = `k`.
     pub seen: Summary,
+    /// Seen domains on the `val_select` half, which chose the checkpoint: the
+    /// optimistic number the paper reports, kept to show the selection bias.
+    #[serde(default)]
+    pub seen_select: Option<Summary>,
     /// Unseen domains (the test split), K = `k`.
     pub unseen: Summary,
     /// The same at K = 1.

@@ -17,6 +17,7 @@ pub mod dataset;
 pub mod perf;
 pub mod pipeline;
 pub mod run;
+pub mod stamp;
 
 mod benchmark;
 

@@ -16,6 +16,7 @@ use crate::run::{
     K, SplitMetrics, SplitPrediction, evaluate_split, predict_split, split_dir, train_run,
     write_split,
 };
+use crate::stamp::{self, Stamp};
 use crate::{
     Benchmark, ExperimentError, Log, Result, create_dir, read_json, write_file, write_json,
 };
@@ -34,6 +35,8 @@ pub struct ExperimentSpec {
     pub frames: Vec<Frame>,
     /// Training config (JSON) for every model; absent fields default.
     pub config: serde_json::Value,
+    /// Rebuild a pair whose folder was made by another config (else refuse).
+    pub overwrite: bool,
 }
 
 /// What [`run_experiment`] produced.
@@ -52,7 +55,13 @@ pub fn pair_name(model: &str, frame: Frame) -> String {
     format!("{model}-{}", frame.as_str())
 }
 
-fn row(model: &str, frame: Frame, seen: &SplitMetrics, unseen: &SplitMetrics) -> Result<TableRow> {
+fn row(
+    model: &str,
+    frame: Frame,
+    seen: &SplitMetrics,
+    seen_select: &SplitMetrics,
+    unseen: &SplitMetrics,
+) -> Result<TableRow> {
     let missing = || ExperimentError::Data(format!("{model}-{}: no metrics", frame.as_str()));
     let mut per_domain = seen
         .by_k
@@ -71,6 +80,7 @@ fn row(model: &str, frame: Frame, seen: &SplitMetrics, unseen: &SplitMetrics) ->
         frame: frame.as_str().to_string(),
         k: K,
         seen: seen.all(K).ok_or_else(missing)?,
+        seen_select: seen_select.all(K),
         unseen: unseen.all(K).ok_or_else(missing)?,
         seen_k1: seen.all(1).ok_or_else(missing)?,
         unseen_k1: unseen.all(1).ok_or_else(missing)?,
@@ -91,8 +101,22 @@ fn run_pair(
     let name = pair_name(model, frame);
     let dir = spec.out.join("runs").join(&name);
     let done = dir.join("result.json");
+    let resolved = (models::find(model)?.resolve)(&spec.config)?;
+    let manifest =
+        serde_json::to_string(&bench.manifest).map_err(|e| crate::io_error(&bench.dir, e))?;
+    let stamp = Stamp::new(
+        "pair",
+        serde_json::json!({
+            "model": model,
+            "frame": frame.as_str(),
+            "train_config": resolved,
+            "normalizer": prep::NormalizerConfig { frame, ..prep::NormalizerConfig::default() },
+            "bench_manifest_fnv64": format!("{:016x}", common::fnv1a64(manifest.as_bytes())),
+        }),
+    );
+    stamp::prepare(&dir, &stamp, spec.overwrite)?;
     if let Ok(row) = read_json::<TableRow>(&done, "a Table II row") {
-        log(&format!("{name}: already done"));
+        log(&format!("{name}: already done (same config)"));
         return Ok((row, None));
     }
     let start = Instant::now();
@@ -104,9 +128,10 @@ fn run_pair(
         write_split(&split_dir(&predictions_root, &name, subset), &p, &m)?;
         Ok((p, m))
     };
-    let (_, seen) = evaluate(Subset::Val)?;
+    let (_, seen_select) = evaluate(Subset::Val)?;
+    let (_, seen) = evaluate(Subset::ValReport)?;
     let (unseen_predictions, unseen) = evaluate(Subset::Test)?;
-    let row = row(model, frame, &seen, &unseen)?;
+    let row = row(model, frame, &seen, &seen_select, &unseen)?;
     write_json(&done, &row)?;
     log(&format!(
         "{name}: seen minFDE {:.3} m, unseen minFDE {:.3} m ({:.0} s)",
@@ -207,7 +232,7 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
             }
         }
     }
-    let table = report::tables::table2_markdown(&rows);
+    let table = report::tables::table2_document(&rows);
     write_file(&spec.out.join("table2.md"), table.as_bytes())?;
     write_file(
         &spec.out.join("table2.csv"),
@@ -277,23 +302,41 @@ impl Profile {
 /// The models and frames of the demo.
 pub const DEMO_MODELS: [&str; 2] = ["nn", "lstm-ed"];
 
-/// The whole pipeline on the built-in synthetic benchmark: generate it (unless
-/// `out/synth` exists), split it into 10 domains (unless `out/bench` exists),
-/// train and evaluate [`DEMO_MODELS`] in every frame into `out/report`.
+/// The whole pipeline on the built-in synthetic benchmark: generate it into
+/// `out/synth`, split it into 10 domains in `out/bench`, train and evaluate
+/// [`DEMO_MODELS`] in every frame into `out/report`. Each step is reused only
+/// when its folder was made by the same config ([`crate::stamp`]); a different
+/// one is refused, or rebuilt with `overwrite`.
 ///
 /// # Errors
-/// Any step's failure.
+/// A folder made by another config (without `overwrite`), or any step's failure.
 pub fn run_demo(
     out: &Path,
     profile: Profile,
     seed: u64,
+    overwrite: bool,
     log: Log<'_>,
 ) -> Result<ExperimentOutcome> {
     let (scenarios, epochs) = profile.size();
     let synth_dir = out.join("synth");
+    let synth_config = synth::SynthConfig {
+        scenarios,
+        seed,
+        ..synth::SynthConfig::default()
+    };
+    let synth_stamp = Stamp::new(
+        "synth",
+        serde_json::json!({
+            "scenarios": synth_config.scenarios,
+            "seed": synth_config.seed,
+            "families": format!("{:?}", synth_config.families),
+            "scenarios_per_network": synth_config.scenarios_per_network,
+        }),
+    );
+    stamp::prepare(&synth_dir, &synth_stamp, overwrite)?;
     if synth_dir.join("synth.json").is_file() {
         log(&format!(
-            "[1/4] synthetic benchmark: {} exists, reused",
+            "[1/4] synthetic benchmark: {} exists (same config), reused",
             synth_dir.display()
         ));
     } else {
@@ -301,17 +344,21 @@ pub fn run_demo(
             "[1/4] generating {scenarios} synthetic scenarios -> {}",
             synth_dir.display()
         ));
-        let config = synth::SynthConfig {
-            scenarios,
-            seed,
-            ..synth::SynthConfig::default()
-        };
-        synth::write_dataset(&synth_dir, &config, true)?;
+        synth::write_dataset(&synth_dir, &synth_config, true)?;
     }
     let bench = out.join("bench");
+    let split_config = shift::SplitConfig {
+        seed,
+        ..shift::SplitConfig::default()
+    };
+    let split_stamp = Stamp::new(
+        "split",
+        serde_json::json!({"data": synth_stamp.config, "split": split_config}),
+    );
+    stamp::prepare(&bench, &split_stamp, overwrite)?;
     if bench.join("manifest.json").is_file() {
         log(&format!(
-            "[2/4] domain split: {} exists, reused",
+            "[2/4] domain split: {} exists (same config), reused",
             bench.display()
         ));
     } else {
@@ -330,11 +377,7 @@ pub fn run_demo(
                 failures[0].1
             )));
         }
-        let config = shift::SplitConfig {
-            seed,
-            ..shift::SplitConfig::default()
-        };
-        let (manifest, _) = crate::dataset::write_bench(records, &config, &bench)?;
+        let (manifest, _) = crate::dataset::write_bench(records, &split_config, &bench)?;
         log(report::tables::table1_markdown(&manifest).trim_end());
     }
     log(&format!(
@@ -348,6 +391,7 @@ pub fn run_demo(
         models: DEMO_MODELS.iter().map(|m| (*m).to_string()).collect(),
         frames: Frame::ALL.to_vec(),
         config: serde_json::json!({"epochs": epochs, "seed": seed}),
+        overwrite,
     };
     run_experiment(&spec, log)
 }

@@ -13,17 +13,14 @@ use scene::dataset::{self, FileFailure, ReadOptions};
 use crate::PrepError;
 use crate::normalize::{NormalizerConfig, Sample, normalize};
 
-/// FNV-1a, 64 bit: a stable hash (unlike `std`'s, it never changes between releases).
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
-    })
-}
-
 /// The cache key of a config: frame name and the hash of its canonical JSON.
 pub fn config_key(config: &NormalizerConfig) -> String {
     let json = serde_json::to_string(config).unwrap_or_default();
-    format!("{}-{:016x}", config.frame.as_str(), fnv1a(json.as_bytes()))
+    format!(
+        "{}-{:016x}",
+        config.frame.as_str(),
+        common::fnv1a64(json.as_bytes())
+    )
 }
 
 /// A file-name-safe version of an id.
@@ -96,7 +93,7 @@ impl Cache {
         let stem = source
             .file_stem()
             .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
-        let hash = fnv1a(source.to_string_lossy().as_bytes());
+        let hash = common::fnv1a64(source.to_string_lossy().as_bytes());
         self.dir
             .join("done")
             .join(format!("{}-{hash:016x}", safe(&stem)))

@@ -92,3 +92,34 @@ pub fn table2_csv(rows: &[TableRow]) -> String {
     }
     s
 }
+
+/// The selection bias of the seen columns: K = 6 minADE / minFDE on the
+/// validation half that chose the checkpoint (`val_select`) against the half that
+/// did not (`val_report`, Table II's seen columns). Empty when no row has both.
+pub fn selection_bias_markdown(rows: &[TableRow]) -> String {
+    let mut s = String::new();
+    for r in rows {
+        let Some(sel) = &r.seen_select else {
+            continue;
+        };
+        if s.is_empty() {
+            s += "| model | frame | val_select minADE | val_report minADE | val_select minFDE | val_report minFDE |\n|---|---|---|---|---|---|\n";
+        }
+        s += &format!(
+            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
+            r.model, r.frame, sel.min_ade, r.seen.min_ade, sel.min_fde, r.seen.min_fde
+        );
+    }
+    s
+}
+
+/// `table2.md`: Table II, then the selection-bias table when there is one.
+pub fn table2_document(rows: &[TableRow]) -> String {
+    let mut table = table2_markdown(rows);
+    let bias = selection_bias_markdown(rows);
+    if !bias.is_empty() {
+        table += "\nSeen domains, K = 6: the validation half that chose the checkpoint (val_select) against the half that reports (val_report, the seen columns above).\n\n";
+        table += &bias;
+    }
+    table
+}

@@ -46,12 +46,16 @@ impl Default for SplitConfig {
 
 /// Which subset a scenario belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "snake_case")]
 pub enum Subset {
     /// Seen domains, training.
     Train,
-    /// Seen domains, validation.
+    /// Seen domains, validation for model selection (`val_select`: best checkpoint,
+    /// early stopping).
     Val,
+    /// Seen domains, validation for reporting: the seen columns of Table II, never
+    /// used to choose a model.
+    ValReport,
     /// Unseen domains.
     Test,
 }
@@ -62,6 +66,7 @@ impl Subset {
         match self {
             Subset::Train => "train",
             Subset::Val => "val",
+            Subset::ValReport => "val_report",
             Subset::Test => "test",
         }
     }
@@ -197,11 +202,16 @@ impl Manifest {
                 members.swap(i, rng.range(0, i));
             }
             let train = (members.len() as f64 * config.train_share).round() as usize;
+            // The validation part, in the same shuffled order, is halved: the
+            // first half chooses the model, the second half reports it.
+            let select = train + (members.len() - train).div_ceil(2);
             for (k, &i) in members.iter().enumerate() {
                 split[i] = if k < train {
                     Subset::Train
-                } else {
+                } else if k < select {
                     Subset::Val
+                } else {
+                    Subset::ValReport
                 };
             }
         }
@@ -264,7 +274,7 @@ impl Manifest {
     /// Table I rows: (subset, domain ids, count, share of all scenarios in %).
     pub fn table1(&self) -> Vec<(Subset, Vec<usize>, usize, f64)> {
         let total = self.scenarios.len().max(1) as f64;
-        [Subset::Train, Subset::Val, Subset::Test]
+        [Subset::Train, Subset::Val, Subset::ValReport, Subset::Test]
             .into_iter()
             .map(|s| {
                 let members: Vec<&Entry> = self.scenarios.iter().filter(|e| e.split == s).collect();

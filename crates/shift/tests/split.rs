@@ -73,11 +73,20 @@ fn same_seed_same_manifest_and_ratios_hold() {
         let members: Vec<_> = a.scenarios.iter().filter(|e| e.domain == d).collect();
         let train = members.iter().filter(|e| e.split == Subset::Train).count();
         let val = members.iter().filter(|e| e.split == Subset::Val).count();
+        let report = members
+            .iter()
+            .filter(|e| e.split == Subset::ValReport)
+            .count();
         let test = members.iter().filter(|e| e.split == Subset::Test).count();
         if config.unseen.contains(&d) {
-            assert_eq!((train, val, test), (0, 0, n));
+            assert_eq!((train, val, report, test), (0, 0, 0, n));
         } else {
             assert_eq!(test, 0);
+            // The validation part is halved: select gets the larger half.
+            assert!(
+                val == report || val == report + 1,
+                "domain {d}: {val} / {report}"
+            );
             assert!(
                 (train as f64 - 0.8 * n as f64).abs() <= 1.0,
                 "domain {d}: {train} of {n} in train"
