@@ -572,11 +572,158 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
                 .is_ok_and(|e| e.file_name().to_string_lossy().starts_with("fig5_"))
         });
     assert!(fig5.count() >= 1, "at least one Fig. 5 panel");
+    recompute_table2(d);
     // A second run reuses everything: no pair is trained again.
     let o = frenetshift(&["demo", "--out", "demo", "--profile", "tiny"], d);
     assert!(o.status.success(), "{}", stderr(&o));
     let again = String::from_utf8_lossy(&o.stdout).into_owned();
     assert_eq!(again.matches("already done").count(), 6, "{again}");
+    // Another seed into the same folder is refused, naming the difference.
+    let o = frenetshift(
+        &["demo", "--out", "demo", "--profile", "tiny", "--seed", "2"],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("seed: 1 → 2"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--overwrite"), "{}", stderr(&o));
+}
+
+/// The focal (AGENT) track of an Argoverse 1 CSV, in timestamp order: parsed here
+/// by hand, sharing no code with the readers.
+fn agent_track(file: &Path) -> Vec<[f64; 2]> {
+    let text = std::fs::read_to_string(file).expect("csv");
+    let mut rows: Vec<(f64, [f64; 2])> = text
+        .lines()
+        .skip(1)
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f.get(2) == Some(&"AGENT")).then(|| {
+                let v = |i: usize| f[i].parse::<f64>().expect("number");
+                (v(0), [v(3), v(4)])
+            })
+        })
+        .collect();
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+    rows.into_iter().map(|r| r.1).collect()
+}
+
+/// Recomputes every seen / unseen figure of the demo's Table II from its
+/// `predictions.json` files and the source CSVs, with metrics written out here
+/// (Argoverse: minADE is the ADE of the first min-FDE mode; a miss is minFDE > 2 m).
+fn recompute_table2(d: &Path) {
+    let manifest: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(d.join("demo/bench/manifest.json")).expect("manifest"),
+    )
+    .expect("json");
+    let files: std::collections::HashMap<String, String> = manifest["scenarios"]
+        .as_array()
+        .expect("scenarios")
+        .iter()
+        .map(|e| {
+            (
+                e["id"].as_str().expect("id").to_string(),
+                e["file"].as_str().expect("file").to_string(),
+            )
+        })
+        .collect();
+    let r = d.join("demo/report");
+    let results: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(r.join("results.json")).expect("results"))
+            .expect("json");
+    let csv = std::fs::read_to_string(r.join("table2.csv")).expect("table2.csv");
+    for row in results["rows"].as_array().expect("rows") {
+        let pair = format!(
+            "{}-{}",
+            row["model"].as_str().expect("model"),
+            row["frame"].as_str().expect("frame")
+        );
+        let line = csv
+            .lines()
+            .find(|l| {
+                l.starts_with(&format!(
+                    "{},{},",
+                    row["model"].as_str().unwrap_or(""),
+                    row["frame"].as_str().unwrap_or("")
+                ))
+            })
+            .expect("csv row");
+        let cells: Vec<f64> = line
+            .split(',')
+            .skip(3)
+            .take(6)
+            .map(|c| c.parse().expect("number"))
+            .collect();
+        for (k, (part, split)) in [("seen", "val_report"), ("unseen", "test")]
+            .into_iter()
+            .enumerate()
+        {
+            let file = r
+                .join("predictions")
+                .join(format!("{pair}-{split}"))
+                .join("predictions.json");
+            let p: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(&file).expect("predictions")).expect("json");
+            let (mut ade, mut fde, mut misses, mut n) = (0.0, 0.0, 0usize, 0usize);
+            for sc in p["scenarios"].as_array().expect("scenarios") {
+                let id = sc["id"].as_str().expect("id");
+                let track = agent_track(&d.join(&files[id]));
+                let truth = &track[20..50];
+                let xy =
+                    |v: &serde_json::Value| [v[0].as_f64().expect("x"), v[1].as_f64().expect("y")];
+                let gt: Vec<[f64; 2]> = sc["ground_truth"]
+                    .as_array()
+                    .expect("gt")
+                    .iter()
+                    .map(xy)
+                    .collect();
+                assert_eq!(gt.len(), truth.len(), "{pair} {id}");
+                for (a, b) in gt.iter().zip(truth) {
+                    assert!(
+                        (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
+                        "{pair} {id}: ground truth {a:?} vs the CSV's {b:?}"
+                    );
+                }
+                let dist =
+                    |m: &[[f64; 2]], t: usize| (m[t][0] - truth[t][0]).hypot(m[t][1] - truth[t][1]);
+                let modes: Vec<Vec<[f64; 2]>> = sc["modes"]
+                    .as_array()
+                    .expect("modes")
+                    .iter()
+                    .take(6)
+                    .map(|m| m.as_array().expect("mode").iter().map(xy).collect())
+                    .collect();
+                let mut best = 0;
+                for (j, m) in modes.iter().enumerate() {
+                    if dist(m, 29) < dist(&modes[best], 29) {
+                        best = j;
+                    }
+                }
+                let min_fde = dist(&modes[best], 29);
+                ade += (0..30).map(|t| dist(&modes[best], t)).sum::<f64>() / 30.0;
+                fde += min_fde;
+                misses += usize::from(min_fde > 2.0);
+                n += 1;
+            }
+            let nf = n as f64;
+            let ours = [ade / nf, fde / nf, misses as f64 / nf];
+            let theirs = &row[part];
+            assert_eq!(theirs["count"].as_u64(), Some(n as u64), "{pair} {part}");
+            for (i, key) in ["min_ade", "min_fde", "mr"].into_iter().enumerate() {
+                let v = theirs[key].as_f64().expect("metric");
+                assert!(
+                    (v - ours[i]).abs() < 1e-9,
+                    "{pair} {part} {key}: {v} vs recomputed {}",
+                    ours[i]
+                );
+                assert!(
+                    (cells[3 * k + i] - ours[i]).abs() <= 5e-5,
+                    "{pair} {part} {key}: table2.csv {} vs {}",
+                    cells[3 * k + i],
+                    ours[i]
+                );
+            }
+        }
+    }
 }
 
 #[test]
