@@ -42,6 +42,10 @@ pub struct PrepBenchReport {
 /// Cartesian normalizer, and measures selection agreement with the oracle and
 /// the round trip of the future.
 ///
+/// The timed passes cycle the distinct scenarios of `data` (for the shared
+/// Argoverse 2 samples: 3 scenes); every one is normalized once before timing
+/// and any failure is an error listing each.
+///
 /// # Errors
 /// An unreadable folder, no scenarios, or a scenario that fails to normalize.
 pub fn bench_prep(
@@ -68,6 +72,24 @@ pub fn bench_prep(
         frame: Frame::Cartesian,
         ..Default::default()
     };
+    // Every distinct scenario must normalize in both frames before anything is
+    // timed: a timed pass never hides a failure.
+    let mut failed = Vec::new();
+    for s in &loaded {
+        for config in [&frenet, &cartesian] {
+            if let Err(e) = normalize(s, config) {
+                failed.push(format!("  {} ({}): {e}", s.id, config.frame.as_str()));
+            }
+        }
+    }
+    if !failed.is_empty() {
+        return Err(ExperimentError::Data(format!(
+            "{} normalization(s) of {} distinct scenarios failed:\n{}",
+            failed.len(),
+            loaded.len(),
+            failed.join("\n")
+        )));
+    }
     let run_all = |config: &NormalizerConfig| {
         work.par_iter().for_each(|s| {
             std::hint::black_box(normalize(s, config).ok());
