@@ -42,9 +42,9 @@ pub fn run(what: BenchCommand) -> Result<()> {
         BenchCommand::Frenet(args) => {
             let report = perf::bench_frenet(args.points, args.seed, args.repeats)?;
             if args.json {
-                println!("{}", serde_json::to_string(&report)?);
+                outln!("{}", serde_json::to_string(&report)?);
             } else {
-                print!("{report}");
+                out!("{report}");
             }
             Ok(())
         }
@@ -53,7 +53,7 @@ pub fn run(what: BenchCommand) -> Result<()> {
         BenchCommand::Split(args) => run_split(&args),
         BenchCommand::Nn(args) => {
             let r = perf::bench_nn(args.train, args.queries);
-            println!(
+            outln!(
                 "NN+map exact search over {} training samples: {:.2} ms per query ({:.0} queries/s, {} threads)",
                 r.train,
                 1000.0 * r.seconds_per_query,
@@ -122,27 +122,27 @@ fn run_av1(args: &Av1BenchArgs) -> Result<()> {
     }
     let report = result?;
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
+        outln!(
             "Argoverse 1 CSV reading: {} files of {:.0} KB on average, {} threads",
             report.scenarios,
             report.mean_file_bytes / 1e3,
             report.threads
         );
-        println!(
+        outln!(
             "  read (disk -> Scenario, parallel)  {:>9.0} scenarios/s   target >= 2000",
             report.read_scenarios_per_s
         );
-        println!(
+        outln!(
             "  parse only (in memory, 1 thread)   {:>9.0} scenarios/s",
             report.parse_one_thread_scenarios_per_s
         );
-        println!(
+        outln!(
             "  baseline: fs::read only (parallel) {:>9.0} files/s",
             report.raw_read_files_per_s
         );
-        println!("  failures {}", report.failures);
+        outln!("  failures {}", report.failures);
     }
     Ok(())
 }
@@ -179,35 +179,36 @@ fn run_prep(args: &PrepBenchArgs) -> Result<()> {
     let read = read_options(&args.data, kind, args.maps.as_ref())?;
     let report = perf::bench_prep(&args.data, kind, &read, args.scenarios, args.repeats)?;
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
+        outln!(
             "Frenet+ preprocessing: {} distinct scenarios from {} repeated to {}, {} threads",
             report.distinct_scenarios,
             args.data.display(),
             report.scenarios,
             report.threads
         );
-        println!(
+        outln!(
             "  Frenet+ (candidates + selection + normalize) {:>8.0} scenarios/s   target >= 2000",
             report.frenet_scenarios_per_s
         );
-        println!(
+        outln!(
             "  Frenet+ on one thread                        {:>8.0} scenarios/s",
             report.frenet_one_thread_scenarios_per_s
         );
-        println!(
+        outln!(
             "  baseline: Cartesian normalizer               {:>8.0} scenarios/s",
             report.cartesian_scenarios_per_s
         );
-        println!(
+        outln!(
             "  candidates per scenario {:.1}; selected = oracle's best in {:.0}% of scenarios with a future",
             report.mean_candidates,
             100.0 * report.agreement_with_oracle
         );
-        println!(
+        outln!(
             "  round trip of the future: mean {:.3e} m, max {:.3e} m",
-            report.roundtrip_mean_m, report.roundtrip_max_m
+            report.roundtrip_mean_m,
+            report.roundtrip_max_m
         );
     }
     Ok(())
@@ -237,18 +238,19 @@ fn run_split(args: &SplitBenchArgs) -> Result<()> {
     let n = report.scenarios;
     let (features_s, fit_s) = (report.features_s, report.pca_kmeans_s);
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
+        outln!(
             "shift split on {n} scenarios ({} distinct synthetic scenes, cycled), {} threads",
-            report.distinct_scenarios, report.threads
+            report.distinct_scenarios,
+            report.threads
         );
-        println!(
+        outln!(
             "  21 features              {features_s:>7.2} s ({:.0} scenarios/s)",
             n as f64 / features_s
         );
-        println!("  standardize + PCA + K-Means (k = 10, 10 restarts) {fit_s:>7.2} s");
-        println!(
+        outln!("  standardize + PCA + K-Means (k = 10, 10 restarts) {fit_s:>7.2} s");
+        outln!(
             "  total                    {:>7.2} s   target < 30 s",
             features_s + fit_s
         );

@@ -42,22 +42,25 @@ pub struct ExperimentArgs {
     overwrite: bool,
 }
 
-fn print_outcome(outcome: &ExperimentOutcome) {
-    println!(
+fn print_outcome(outcome: &ExperimentOutcome) -> Result<()> {
+    outln!(
         "Fig. 6: largest |Frenét error − Cartesian error| within ±8 m: {:.3} m",
         outcome.fig6_max_difference_m
     );
-    print!("{}", report::tables::table2_document(&outcome.rows));
+    out!("{}", report::tables::table2_document(&outcome.rows));
     let figures: Vec<String> = outcome
         .figures
         .iter()
         .map(|p| p.display().to_string())
         .collect();
-    println!("figures: {}", figures.join(", "));
+    outln!("figures: {}", figures.join(", "));
+    Ok(())
 }
 
+/// Progress lines; a closed stdout drops them (the final output reports it).
 fn log(line: &str) {
-    println!("{line}");
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stdout().lock(), "{line}");
 }
 
 /// Runs `experiment`.
@@ -70,7 +73,7 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         config: load_train_config(args.config.as_ref(), args.epochs)?,
         overwrite: args.overwrite,
     };
-    print_outcome(&run_experiment(&spec, &log)?);
+    print_outcome(&run_experiment(&spec, &log)?)?;
     Ok(())
 }
 
@@ -112,9 +115,9 @@ pub fn run_demo_cmd(args: &DemoArgs) -> Result<()> {
         ProfileArg::Full => Profile::Full,
     };
     let outcome = run_demo(&args.out, profile, args.seed, args.overwrite, &log)?;
-    print_outcome(&outcome);
+    print_outcome(&outcome)?;
     let report = args.out.join("report");
-    println!(
+    outln!(
         "[4/4] done in {:.0} s: {}/table2.md, {}/results.json, {}/figures/",
         start.elapsed().as_secs_f64(),
         report.display(),

@@ -64,7 +64,7 @@ pub fn run(args: &FrenetArgs) -> Result<()> {
     match &args.out {
         Some(out) => Ok(write_atomic(out, text.as_bytes())?),
         None => {
-            print!("{text}");
+            out!("{text}");
             Ok(())
         }
     }

@@ -72,7 +72,7 @@ pub fn run_preprocess(args: &PreprocessArgs) -> Result<ExitCode> {
     let files = dataset::list_files(&args.dataset.data, kind)?;
     let start = Instant::now();
     let report = preprocess(&files, kind, &read, &config, &cache, true);
-    println!(
+    outln!(
         "{}: {} samples written, {} files already done, {} failures, in {:.2} s -> {}",
         args.dataset.data.display(),
         report.written,
@@ -82,7 +82,7 @@ pub fn run_preprocess(args: &PreprocessArgs) -> Result<ExitCode> {
         cache.dir().display()
     );
     for (file, why) in &report.failures {
-        println!("  {}: {why}", file.display());
+        outln!("  {}: {why}", file.display());
     }
     Ok(if report.failures.is_empty() {
         ExitCode::SUCCESS
@@ -142,7 +142,7 @@ pub fn run_plot_selection(args: &PlotSelectionArgs) -> Result<()> {
         .filter(|&(w, h): &(u32, u32)| (64..=8192).contains(&w) && (64..=8192).contains(&h))
         .with_context(|| format!("--size {}: expected WIDTHxHEIGHT, 64..8192 each", args.size))?;
     let fig = report::plot_selection(scenario, &NormalizerConfig::default(), &args.out, (w, h))?;
-    println!(
+    outln!(
         "{}: scenario {}, {} candidates, selected #{} (S1 + S2 = {:.3}) -> {}",
         args.file.display(),
         scenario.id,
@@ -151,7 +151,7 @@ pub fn run_plot_selection(args: &PlotSelectionArgs) -> Result<()> {
         fig.score,
         args.out.display()
     );
-    println!(
+    outln!(
         "  colours: red selected path, grey candidates, light grey lanes, blue observed, black projections, green future"
     );
     Ok(())

@@ -100,9 +100,9 @@ pub fn run(args: &ScanArgs) -> Result<ExitCode> {
     let options = read_options(dir, kind, args.maps.as_ref())?;
     let report = experiment::dataset::scan(dir, kind, &options, !args.json, start)?;
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
-        print_report(&report);
+        print_report(&report)?;
     }
     Ok(if report.failures.is_empty() {
         ExitCode::SUCCESS
@@ -111,25 +111,32 @@ pub fn run(args: &ScanArgs) -> Result<ExitCode> {
     })
 }
 
-fn print_report(r: &experiment::dataset::ScanReport) {
-    println!(
+fn print_report(r: &experiment::dataset::ScanReport) -> Result<()> {
+    outln!(
         "{} ({}): {} files, {} scenarios loaded, {} files failed, in {:.3} s ({:.0} scenarios/s)",
-        r.dir, r.format, r.files, r.scenarios_ok, r.scenarios_failed, r.seconds, r.scenarios_per_s
+        r.dir,
+        r.format,
+        r.files,
+        r.scenarios_ok,
+        r.scenarios_failed,
+        r.seconds,
+        r.scenarios_per_s
     );
-    println!("  tracks {}, maps {}, lanes {}", r.tracks, r.maps, r.lanes);
+    outln!("  tracks {}, maps {}, lanes {}", r.tracks, r.maps, r.lanes);
     if !r.files_without_scenarios.is_empty() {
-        println!(
+        outln!(
             "  {} file(s) hold no scenario (scene shorter than one window):",
             r.files_without_scenarios.len()
         );
         for f in &r.files_without_scenarios {
-            println!("    {f}");
+            outln!("    {f}");
         }
     }
     if !r.failures.is_empty() {
-        println!("  failures:");
+        outln!("  failures:");
         for f in &r.failures {
-            println!("    {}: {}", f.file, f.error);
+            outln!("    {}: {}", f.file, f.error);
         }
     }
+    Ok(())
 }

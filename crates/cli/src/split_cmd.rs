@@ -69,7 +69,7 @@ pub fn run(args: &SplitArgs) -> Result<()> {
         assigned.sort_by(|a, b| a["id"].as_str().cmp(&b["id"].as_str()));
         let out = args.out.join("assigned.json");
         write_atomic(&out, serde_json::to_string_pretty(&serde_json::json!({"manifest": manifest_path.display().to_string(), "scenarios": assigned}))?.as_bytes())?;
-        println!(
+        outln!(
             "{} scenarios assigned to the domains of {} -> {}",
             records.len(),
             manifest_path.display(),
@@ -85,7 +85,7 @@ pub fn run(args: &SplitArgs) -> Result<()> {
         ..SplitConfig::default()
     };
     let (manifest, fit_s) = write_bench(records, &config, &args.out)?;
-    println!(
+    outln!(
         "{} scenarios from {} -> {} ({:.2} s reading + {} features, {:.2} s standardize + PCA + K-Means)",
         manifest.scenarios.len(),
         args.dataset.data.display(),
@@ -94,12 +94,12 @@ pub fn run(args: &SplitArgs) -> Result<()> {
         FEATURES.len(),
         fit_s
     );
-    println!(
+    outln!(
         "PCA explained variance: {:.1}% + {:.1}%; silhouette {:.3}",
         100.0 * manifest.pca.explained_ratio.first().copied().unwrap_or(0.0),
         100.0 * manifest.pca.explained_ratio.get(1).copied().unwrap_or(0.0),
         manifest.silhouette
     );
-    print!("{}", report::tables::table1_markdown(&manifest));
+    out!("{}", report::tables::table1_markdown(&manifest));
     Ok(())
 }

@@ -48,7 +48,7 @@ pub fn run_synth(args: &SynthArgs) -> Result<()> {
     let report = synth::write_dataset(&args.out, &config, true)
         .with_context(|| format!("writing {}", args.out.display()))?;
     let secs = start.elapsed().as_secs_f64();
-    println!(
+    outln!(
         "{}: {} scenarios from {} networks in {:.2} s ({:.0} scenarios/s)",
         args.out.display(),
         report.scenarios,
@@ -57,9 +57,10 @@ pub fn run_synth(args: &SynthArgs) -> Result<()> {
         report.scenarios as f64 / secs
     );
     for (name, c) in &report.families {
-        println!(
+        outln!(
             "  {name:<13} {:>4} networks {:>6} scenarios",
-            c.networks, c.scenarios
+            c.networks,
+            c.scenarios
         );
     }
     Ok(())
@@ -78,10 +79,10 @@ pub struct MotionStatsArgs {
 
 /// Runs `motion-stats`: medians and 95th percentiles of the focal tracks' motion.
 pub fn run_motion_stats(args: &MotionStatsArgs) -> Result<()> {
-    println!(
+    outln!(
         "| data | scenarios | speed m/s median | p95 | accel m/s² median | p95 | heading rate °/s median | p95 |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    outln!("|---|---|---|---|---|---|---|---|");
     for dir in &args.dirs {
         let kind = args.format.resolve(dir)?;
         let files = dataset::list_files(dir, kind)?;
@@ -90,7 +91,7 @@ pub fn run_motion_stats(args: &MotionStatsArgs) -> Result<()> {
             scenarios.extend(dataset::read_file(f, kind, &ReadOptions::default())?);
         }
         let m = synth::stats::motion_stats(&scenarios);
-        println!(
+        outln!(
             "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} |",
             dir.display(),
             scenarios.len(),

@@ -112,7 +112,7 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
         true,
     )?;
     if history.is_empty() {
-        println!(
+        outln!(
             "{} in {}: trained (no epochs) -> {}",
             args.model,
             prep::Frame::from(args.frame).as_str(),
@@ -120,9 +120,14 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
         );
     }
     for m in &history {
-        println!(
+        outln!(
             "epoch {:>3}: train loss {:.4}, val ADE {:.3} m, FDE {:.3} m, lr {:.2e}, {:.0} samples/s",
-            m.epoch, m.train_loss, m.val_ade_m, m.val_fde_m, m.learning_rate, m.samples_per_s
+            m.epoch,
+            m.train_loss,
+            m.val_ade_m,
+            m.val_fde_m,
+            m.learning_rate,
+            m.samples_per_s
         );
     }
     Ok(())
@@ -139,15 +144,18 @@ pub fn run_predict(args: &PredictArgs) -> Result<()> {
     let predictions = predict_split(&args.run, &bench, subset)?;
     let metrics = evaluate_split(&predictions)?;
     write_split(&args.out, &predictions, &metrics)?;
-    println!(
+    outln!(
         "modes produced per scenario (count: scenarios): {:?}",
         metrics.modes_produced
     );
     for (k, g) in &metrics.by_k {
         let all = g.combined(|_| true);
-        println!(
+        outln!(
             "K={k}: minADE {:.3} m, minFDE {:.3} m, MR {:.3} over {} scenarios",
-            all.min_ade, all.min_fde, all.mr, all.count
+            all.min_ade,
+            all.min_fde,
+            all.mr,
+            all.count
         );
     }
     Ok(())
@@ -160,18 +168,21 @@ pub fn run_models(args: &ModelsArgs) -> Result<()> {
         .map(|m| serde_json::json!({"name": m.name, "about": m.about, "presets": (m.presets)()}))
         .collect();
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&list).context("encoding")?
         );
         return Ok(());
     }
     for m in models::registry() {
-        println!("{}: {}", m.name, m.about);
+        outln!("{}: {}", m.name, m.about);
         for p in (m.presets)() {
-            println!(
+            outln!(
                 "  preset {:<12} {:>10} parameters  {}  {}",
-                p.name, p.parameters, p.about, p.config
+                p.name,
+                p.parameters,
+                p.about,
+                p.config
             );
         }
     }

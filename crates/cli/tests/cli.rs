@@ -765,3 +765,90 @@ fn models_lists_the_registry_and_bad_configs_are_usage_errors() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("lstm-ed"), "{}", stderr(&o));
 }
+
+/// Runs the command with its stdout already closed by the reader (as `| head -0`).
+fn with_closed_stdout(args: &[&str], dir: &Path) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_frenetshift"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    drop(child.stdout.take());
+    child.wait_with_output().expect("wait")
+}
+
+#[test]
+fn a_closed_stdout_never_panics() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    write(d, "lane.csv", "x,y\n0,0\n10,0\n20,5\n");
+    let points: String = std::iter::once("x,y\n".to_string())
+        .chain((0..5000).map(|i| format!("{},{}\n", i % 20, 1)))
+        .collect();
+    write(d, "points.csv", &points);
+    let shared = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/argoverse1");
+    let mut cases: Vec<Vec<String>> = vec![
+        vec!["models".into()],
+        vec!["models".into(), "--json".into()],
+        vec![
+            "frenet".into(),
+            "--path".into(),
+            "lane.csv".into(),
+            "--points".into(),
+            "points.csv".into(),
+        ],
+        vec![
+            "synth".into(),
+            "--out".into(),
+            "syn".into(),
+            "--scenarios".into(),
+            "30".into(),
+        ],
+        vec!["motion-stats".into(), "syn".into()],
+        vec!["scan".into(), "syn".into()],
+        vec![
+            "bench".into(),
+            "nn".into(),
+            "--train".into(),
+            "500".into(),
+            "--queries".into(),
+            "5".into(),
+        ],
+        vec!["--help".into()],
+    ];
+    if shared.is_dir() {
+        cases.push(vec![
+            "scan".into(),
+            shared.display().to_string(),
+            "--json".into(),
+        ]);
+    }
+    for args in &cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = with_closed_stdout(&args, d);
+        let err = stderr(&o);
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        assert!(
+            matches!(o.status.code(), Some(0..=2)),
+            "{args:?}: exit {:?}, {err}",
+            o.status.code()
+        );
+        assert!(
+            !err.contains("Broken pipe"),
+            "{args:?} complains about the pipe: {err}"
+        );
+    }
+    // A device is not an input file: refused at once, naming it.
+    let o = frenetshift(
+        &["frenet", "--path", "/dev/zero", "--points", "points.csv"],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("/dev/zero") && stderr(&o).contains("not a regular file"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -158,11 +158,41 @@ impl ReadOptions {
     }
 }
 
+/// Largest scenario or map file read, bytes (2 GiB): memory stays proportional
+/// to real inputs, and a device or a runaway file is refused before reading.
+pub const MAX_FILE_BYTES: u64 = 2 << 30;
+
+/// Refuses what is not a regular file of at most [`MAX_FILE_BYTES`] (devices such
+/// as `/dev/zero`, FIFOs, folders), naming the file.
+///
+/// # Errors
+/// Missing, not a regular file, or too large.
+pub fn check_input_file(path: &Path) -> Result<()> {
+    let meta = std::fs::metadata(path).map_err(|e| SceneError::io(path, &e))?;
+    if !meta.is_file() {
+        return Err(SceneError::in_file(
+            path,
+            ErrorKind::Io("not a regular file".into()),
+        ));
+    }
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(SceneError::in_file(
+            path,
+            ErrorKind::Io(format!(
+                "{} bytes, more than the limit of {MAX_FILE_BYTES}",
+                meta.len()
+            )),
+        ));
+    }
+    Ok(())
+}
+
 /// Reads one data file into its scenarios (one for Argoverse, zero or more for CommonRoad).
 ///
 /// # Errors
 /// The reader's error for that file.
 pub fn read_file(path: &Path, kind: DatasetKind, options: &ReadOptions) -> Result<Vec<Scenario>> {
+    check_input_file(path)?;
     match kind {
         DatasetKind::Av1 => Ok(vec![av1::read_scenario(path, options.maps.as_ref())?]),
         DatasetKind::Av2 => Ok(vec![av2::read_scenario(path)?]),
