@@ -26,6 +26,10 @@ pub struct SynthArgs {
     /// s-bend, roundabout, four-way, t-junction, on-ramp, hairpin.
     #[arg(long, value_delimiter = ',')]
     families: Option<Vec<String>>,
+    /// Replace an earlier synthetic benchmark in OUT made with another config
+    /// (default: refuse; only `data/`, `map_files/` and `synth.json` are removed).
+    #[arg(long)]
+    overwrite: bool,
 }
 
 /// Runs `synth`.
@@ -37,13 +41,22 @@ pub fn run_synth(args: &SynthArgs) -> Result<()> {
             .map(|f| f.trim().parse::<Family>().map_err(anyhow::Error::msg))
             .collect::<Result<_>>()?,
     };
-    anyhow::ensure!(args.scenarios > 0, "--scenarios must be at least 1");
+    if args.scenarios == 0 {
+        return Err(crate::usage("--scenarios must be at least 1"));
+    }
     let config = SynthConfig {
         scenarios: args.scenarios,
         seed: args.seed,
         families,
         ..SynthConfig::default()
     };
+    // The folder then holds exactly what synth.json describes, never a mix.
+    experiment::stamp::prepare_entries(
+        &args.out,
+        &experiment::stamp::synth_stamp(&config),
+        args.overwrite,
+        Some(&experiment::stamp::SYNTH_ENTRIES),
+    )?;
     let start = Instant::now();
     let report = synth::write_dataset(&args.out, &config, true)
         .with_context(|| format!("writing {}", args.out.display()))?;

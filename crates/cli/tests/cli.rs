@@ -852,3 +852,142 @@ fn a_closed_stdout_never_panics() {
         stderr(&o)
     );
 }
+
+#[test]
+fn silent_wrong_results_are_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let run = |args: &[&str]| frenetshift(args, d);
+    // A folder with nothing of the asked format: an error saying what was looked for.
+    std::fs::create_dir(d.join("empty")).expect("mkdir");
+    let o = run(&["scan", "empty", "--format", "av2"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("no av2 data files") && stderr(&o).contains("scenario_*.parquet"),
+        "{}",
+        stderr(&o)
+    );
+
+    assert!(
+        run(&["synth", "--out", "syn", "--scenarios", "120", "--seed", "3"])
+            .status
+            .success()
+    );
+    // The same synth again is fine (deterministic); another seed over it is refused...
+    assert!(
+        run(&["synth", "--out", "syn", "--scenarios", "120", "--seed", "3"])
+            .status
+            .success()
+    );
+    let o = run(&["synth", "--out", "syn", "--scenarios", "120", "--seed", "4"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("seed: 3 → 4"), "{}", stderr(&o));
+    // ... unless asked, and then the folder holds exactly the new data.
+    std::fs::write(d.join("syn/notes.txt"), "mine").expect("write");
+    let o = run(&[
+        "synth",
+        "--out",
+        "syn",
+        "--scenarios",
+        "60",
+        "--seed",
+        "4",
+        "--overwrite",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csvs = std::fs::read_dir(d.join("syn/data")).expect("data").count();
+    let described: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("syn/synth.json")).expect("synth.json"))
+            .expect("json");
+    assert_eq!(
+        Some(csvs as u64),
+        described["scenarios"].as_u64(),
+        "{described}"
+    );
+    assert!(
+        d.join("syn/notes.txt").is_file(),
+        "only synth's own files are replaced"
+    );
+
+    // Unseen domains covering every domain leave nothing to train on.
+    let o = run(&[
+        "split",
+        "--data",
+        "syn/data",
+        "--out",
+        "b0",
+        "--domains",
+        "3",
+        "--unseen",
+        "0,1,2",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("nothing to train on"), "{}", stderr(&o));
+    // Scenarios without maps have no road features: refused, each file named.
+    std::fs::create_dir(d.join("nomap")).expect("mkdir");
+    for entry in std::fs::read_dir(d.join("syn/data"))
+        .expect("data")
+        .take(12)
+    {
+        let p = entry.expect("entry").path();
+        std::fs::copy(&p, d.join("nomap").join(p.file_name().expect("name"))).expect("copy");
+    }
+    let o = run(&[
+        "split",
+        "--data",
+        "nomap",
+        "--out",
+        "b1",
+        "--domains",
+        "2",
+        "--unseen",
+        "1",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no lane map"), "{}", stderr(&o));
+
+    // A run folder of another frame is not resumed.
+    assert!(
+        run(&[
+            "split",
+            "--data",
+            "syn/data",
+            "--out",
+            "bench",
+            "--domains",
+            "3",
+            "--unseen",
+            "2"
+        ])
+        .status
+        .success()
+    );
+    assert!(
+        run(&[
+            "train",
+            "--bench",
+            "bench",
+            "--model",
+            "nn",
+            "--frame",
+            "cartesian",
+            "--out",
+            "r"
+        ])
+        .status
+        .success()
+    );
+    let o = run(&[
+        "train", "--bench", "bench", "--model", "nn", "--frame", "frenet", "--out", "r",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("frame cartesian → frenet"),
+        "{}",
+        stderr(&o)
+    );
+    // A figure must be a PNG.
+    let o = run(&["plot-selection", "syn/data/0.csv", "--out", "sel.jpg"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains(".png"), "{}", stderr(&o));
+}

@@ -71,6 +71,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), AtomicWriteError> {
 /// and no temporary file.
 ///
 /// # Errors
+/// The target exists and is not a regular file (a link, a device, a folder),
 /// `write` fails, or a file-system step does; the error names the step and the file.
 pub fn write_atomic_with(
     path: &Path,
@@ -92,6 +93,19 @@ pub fn write_atomic_with(
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
+    // A result only ever replaces a regular file: never a link, a device or a folder.
+    if let Ok(meta) = std::fs::symlink_metadata(path)
+        && !meta.file_type().is_file()
+    {
+        return Err(fail(
+            "refusing to replace a non-regular file",
+            path,
+            std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                "the target is a link, a device or a folder",
+            ),
+        ));
+    }
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let ext = path
         .extension()
@@ -168,9 +182,28 @@ mod tests {
         std::fs::create_dir(&target).expect("mkdir");
         std::fs::write(target.join("keep"), b"x").expect("write");
         let err = write_atomic(&target, b"data").expect_err("must fail");
-        assert_eq!(err.action, "renaming into place");
+        assert_eq!(err.action, "refusing to replace a non-regular file");
         assert_eq!(entries(dir.path()), vec!["occupied".to_string()]);
         assert_eq!(entries(&target), vec!["keep".to_string()]);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_link_is_never_replaced() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let real = dir.path().join("real.txt");
+        std::fs::write(&real, b"keep").expect("write");
+        let link = dir.path().join("link.txt");
+        std::os::unix::fs::symlink(&real, &link).expect("symlink");
+        let err = write_atomic(&link, b"new").expect_err("must refuse");
+        assert!(err.to_string().contains("link.txt"), "{err}");
+        assert_eq!(std::fs::read(&real).expect("read"), b"keep");
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .expect("meta")
+                .file_type()
+                .is_symlink()
+        );
     }
 
     #[test]

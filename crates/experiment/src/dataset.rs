@@ -11,13 +11,14 @@ use scene::dataset::{self, ReadOptions};
 use serde::Serialize;
 use shift::{Manifest, Record, SplitConfig};
 
-use crate::{Result, create_dir, write_file, write_json};
+use crate::{ExperimentError, Result, create_dir, write_file, write_json};
 
 /// A file that failed to load, and why.
 pub type Failed = (String, String);
 
 /// The shift record (21 features) of every scenario in `dir`, read in parallel
-/// with a progress bar, and every file that failed (never a silent drop).
+/// with a progress bar, and every file that failed (never a silent drop). A
+/// scenario without a lane map has no road features: its file is a failure.
 ///
 /// # Errors
 /// The folder cannot be listed.
@@ -28,7 +29,17 @@ pub fn collect_records(
 ) -> Result<(Vec<Record>, Vec<Failed>)> {
     let files = dataset::list_files(dir, kind)?;
     let records = Mutex::new(Vec::new());
+    let unmapped = Mutex::new(Vec::new());
     let failures = dataset::for_each_file(&files, kind, read, true, |file, scenarios| {
+        if scenarios.iter().any(|s| s.map.is_none())
+            && let Ok(mut u) = unmapped.lock()
+        {
+            u.push((
+                file.display().to_string(),
+                "no lane map: the road features need one (Argoverse 1: pass --maps or keep map_files beside the data)".to_string(),
+            ));
+            return;
+        }
         let mut out: Vec<Record> = scenarios
             .iter()
             .map(|s| Record {
@@ -42,10 +53,12 @@ pub fn collect_records(
             r.append(&mut out);
         }
     });
-    let failures = failures
+    let mut failures: Vec<Failed> = failures
         .into_iter()
         .map(|f| (f.file.display().to_string(), f.error.to_string()))
         .collect();
+    failures.extend(unmapped.into_inner().unwrap_or_default());
+    failures.sort();
     Ok((records.into_inner().unwrap_or_default(), failures))
 }
 
@@ -146,6 +159,18 @@ pub fn scan(
     start: Instant,
 ) -> Result<ScanReport> {
     let files = dataset::list_files(dir, kind)?;
+    if files.is_empty() {
+        return Err(ExperimentError::Data(format!(
+            "{}: no {} data files found ({})",
+            dir.display(),
+            kind.as_str(),
+            match kind {
+                DatasetKind::Av1 => "looked for *.csv and data/*.csv",
+                DatasetKind::Av2 => "looked for */scenario_*.parquet and scenario_*.parquet",
+                DatasetKind::CommonRoad => "looked for *.xml",
+            }
+        )));
+    }
     let (ok, tracks, lanes, maps) = (
         AtomicUsize::new(0),
         AtomicUsize::new(0),

@@ -324,15 +324,7 @@ pub fn run_demo(
         seed,
         ..synth::SynthConfig::default()
     };
-    let synth_stamp = Stamp::new(
-        "synth",
-        serde_json::json!({
-            "scenarios": synth_config.scenarios,
-            "seed": synth_config.seed,
-            "families": format!("{:?}", synth_config.families),
-            "scenarios_per_network": synth_config.scenarios_per_network,
-        }),
-    );
+    let synth_stamp = stamp::synth_stamp(&synth_config);
     stamp::prepare(&synth_dir, &synth_stamp, overwrite)?;
     if synth_dir.join("synth.json").is_file() {
         log(&format!(

@@ -69,6 +69,33 @@ pub fn train_run(
         normalizer: normalizer.clone(),
         bench: bench.dir.display().to_string(),
     };
+    // Resume only a run of the same model, frame, normalizer and benchmark.
+    if let Ok(old) = RunInfo::load(out)
+        && old != info
+    {
+        let mut diff = Vec::new();
+        if old.model != info.model {
+            diff.push(format!("model {} → {}", old.model, info.model));
+        }
+        if old.frame != info.frame {
+            diff.push(format!(
+                "frame {} → {}",
+                old.frame.as_str(),
+                info.frame.as_str()
+            ));
+        }
+        if old.normalizer != info.normalizer {
+            diff.push("normalizer config".to_string());
+        }
+        if old.bench != info.bench {
+            diff.push(format!("benchmark {} → {}", old.bench, info.bench));
+        }
+        return Err(ExperimentError::Usage(format!(
+            "{}: holds a run of another setup ({}); use another --out",
+            out.display(),
+            diff.join(", ")
+        )));
+    }
     write_json(&out.join("run.json"), &info)?;
     let train: Vec<Sample> = bench
         .samples(&normalizer, &[Subset::Train])?

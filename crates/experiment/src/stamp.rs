@@ -71,11 +71,26 @@ fn differences(old: &Stamp, new: &Stamp) -> Vec<String> {
 /// * it holds another stamp, or output without one: with `overwrite`, removed and
 ///   rebuilt (stamped); without, a usage error naming the differences.
 ///
-/// `dir` must be a folder the step owns (never a user's output root).
+/// `dir` must be a folder the step owns (never a user's output root): on
+/// overwrite it is removed whole. For a user-named folder use [`prepare_entries`].
 ///
 /// # Errors
 /// A mismatch without `overwrite`, or a file-system failure.
 pub fn prepare(dir: &Path, stamp: &Stamp, overwrite: bool) -> Result<()> {
+    prepare_entries(dir, stamp, overwrite, None)
+}
+
+/// As [`prepare`], but on overwrite removes only `owned` (the step's own files and
+/// folders inside `dir`), when given, and keeps everything else the user put there.
+///
+/// # Errors
+/// A mismatch without `overwrite`, or a file-system failure.
+pub fn prepare_entries(
+    dir: &Path,
+    stamp: &Stamp,
+    overwrite: bool,
+    owned: Option<&[&str]>,
+) -> Result<()> {
     let path = dir.join(STAMP_FILE);
     let why = if path.is_file() {
         let old: Stamp = read_json(&path, "a step stamp")?;
@@ -98,10 +113,42 @@ pub fn prepare(dir: &Path, stamp: &Stamp, overwrite: bool) -> Result<()> {
             stamp.step
         )));
     }
-    std::fs::remove_dir_all(dir).map_err(|e| io_error(dir, format!("cannot remove: {e}")))?;
+    match owned {
+        None => {
+            std::fs::remove_dir_all(dir)
+                .map_err(|e| io_error(dir, format!("cannot remove: {e}")))?;
+        }
+        Some(entries) => {
+            for name in entries.iter().copied().chain([STAMP_FILE]) {
+                let p = dir.join(name);
+                let gone = match std::fs::symlink_metadata(&p) {
+                    Err(_) => Ok(()),
+                    Ok(m) if m.is_dir() => std::fs::remove_dir_all(&p),
+                    Ok(_) => std::fs::remove_file(&p),
+                };
+                gone.map_err(|e| io_error(&p, format!("cannot remove: {e}")))?;
+            }
+        }
+    }
     create_dir(dir)?;
     write_json(&path, stamp)
 }
+
+/// The stamp of a synthetic benchmark made with `config`.
+pub fn synth_stamp(config: &synth::SynthConfig) -> Stamp {
+    Stamp::new(
+        "synth",
+        serde_json::json!({
+            "scenarios": config.scenarios,
+            "seed": config.seed,
+            "families": format!("{:?}", config.families),
+            "scenarios_per_network": config.scenarios_per_network,
+        }),
+    )
+}
+
+/// What `synth::write_dataset` writes into its folder.
+pub const SYNTH_ENTRIES: [&str; 3] = ["data", "map_files", "synth.json"];
 
 #[cfg(test)]
 mod tests {

@@ -68,6 +68,8 @@ impl<C: ModelConfig> TrainConfig<C> {
     /// The first bad field, named as in the JSON (`model.hidden`, `batch_size`).
     pub fn check(&self) -> Result<(), ConfigError> {
         self.model.check().map_err(|e| e.within("model"))?;
+        // A run that exits 0 leaves a usable model: at least one epoch.
+        ConfigError::positive("epochs", self.epochs)?;
         ConfigError::positive("batch_size", self.batch_size)?;
         ConfigError::finite_positive("learning_rate", self.learning_rate)?;
         if !(self.lr_decay.is_finite() && self.lr_decay > 0.0 && self.lr_decay <= 1.0) {
@@ -354,13 +356,17 @@ pub fn train<N: Network>(
         let lr = config.learning_rate * config.lr_decay.powi(epoch as i32);
         bar.set_message(format!("{}", epoch + 1));
         let (mut loss_sum, mut count) = (0.0, 0usize);
-        for indices in epoch_batches(n_train, config.batch_size, config.seed, epoch) {
+        for (step, indices) in epoch_batches(n_train, config.batch_size, config.seed, epoch)
+            .into_iter()
+            .enumerate()
+        {
             let loss = model.loss(&train_data, &indices, &device);
             let value = scalar(loss.clone());
             if !value.is_finite() {
                 return Err(ModelError::Data(format!(
-                    "epoch {}: the training loss is {value}; lower learning_rate or check the data",
-                    epoch + 1
+                    "epoch {}, step {}: the training loss is {value}; lower learning_rate or check the data",
+                    epoch + 1,
+                    step + 1
                 )));
             }
             loss_sum += value * indices.len() as f64;

@@ -208,6 +208,7 @@ fn config_checks_name_the_field() {
         (r#"{"model": {"hidden": 0}}"#, "model.hidden"),
         (r#"{"model": {"embedding": 0}}"#, "model.embedding"),
         (r#"{"batch_size": 0}"#, "batch_size"),
+        (r#"{"epochs": 0}"#, "epochs"),
         (r#"{"learning_rate": 0.0}"#, "learning_rate"),
         (r#"{"learning_rate": -1e-3}"#, "learning_rate"),
         (r#"{"lr_decay": 1.5}"#, "lr_decay"),
@@ -276,4 +277,22 @@ fn every_registered_model_trains_predicts_and_reloads() {
         let presets = (entry.presets)();
         assert!(!presets.is_empty(), "{} has no preset", entry.name);
     }
+}
+
+#[test]
+fn a_non_finite_loss_stops_training_naming_epoch_and_step() {
+    let mut bad = toy_set(16, 0);
+    bad[3].focal_future.as_mut().expect("future")[2] = [f32::NAN, 0.0];
+    let dir = tempfile::tempdir().expect("tempdir");
+    let err = train::<LstmEd>(dir.path(), &tiny(2), &bad, &bad, false)
+        .expect_err("NaN loss")
+        .to_string();
+    assert!(
+        err.contains("epoch 1, step") && err.contains("NaN"),
+        "{err}"
+    );
+    assert!(
+        !dir.path().join("best.model").exists(),
+        "no model from a failed run"
+    );
 }

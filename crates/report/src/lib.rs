@@ -212,6 +212,15 @@ fn draw_png(
     size: (u32, u32),
     draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String>,
 ) -> Result<(), ReportError> {
+    let png = out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if !png {
+        return Err(ReportError::Draw {
+            path: out.display().to_string(),
+            message: "figures are PNG: the output must end in .png".into(),
+        });
+    }
     // Drawn into a temporary PNG beside the output, then renamed: never a half-written figure.
     common::write_atomic_with(out, |tmp| {
         let root = BitMapBackend::new(tmp, size).into_drawing_area();

@@ -148,6 +148,19 @@ pub enum SplitError {
     /// An unseen domain id is out of range.
     #[error("unseen domain {0} is not below the number of domains")]
     BadUnseen(usize),
+    /// The unseen domains leave no seen domain to train on.
+    #[error(
+        "unseen domains {unseen:?} leave none of the {domains} domains seen: nothing to train on"
+    )]
+    NoSeenDomain {
+        /// The unseen domains asked for.
+        unseen: Vec<usize>,
+        /// Domains asked for.
+        domains: usize,
+    },
+    /// The share of seen scenarios used for training is not in (0, 1).
+    #[error("train_share {0} must be above 0 and below 1 (the rest validates)")]
+    BadTrainShare(f64),
 }
 
 impl Manifest {
@@ -155,7 +168,8 @@ impl Manifest {
     /// on the set of records and the config).
     ///
     /// # Errors
-    /// Fewer scenarios than domains, or an unseen domain out of range.
+    /// Fewer scenarios than domains, an unseen domain out of range, unseen domains
+    /// that leave no seen one, or a train share outside (0, 1).
     pub fn build(mut records: Vec<Record>, config: &SplitConfig) -> Result<Self, SplitError> {
         if records.len() < config.domains.max(1) {
             return Err(SplitError::TooFew {
@@ -165,6 +179,18 @@ impl Manifest {
         }
         if let Some(&u) = config.unseen.iter().find(|&&u| u >= config.domains) {
             return Err(SplitError::BadUnseen(u));
+        }
+        let mut unseen = config.unseen.clone();
+        unseen.sort_unstable();
+        unseen.dedup();
+        if unseen.len() >= config.domains {
+            return Err(SplitError::NoSeenDomain {
+                unseen,
+                domains: config.domains,
+            });
+        }
+        if !(config.train_share > 0.0 && config.train_share < 1.0) {
+            return Err(SplitError::BadTrainShare(config.train_share));
         }
         records.sort_by(|a, b| a.id.cmp(&b.id).then(a.file.cmp(&b.file)));
         let raw: Vec<Vec<f64>> = records.iter().map(|r| r.features.to_vec()).collect();
