@@ -28,6 +28,7 @@ pub mod av2;
 pub mod commonroad;
 pub mod dataset;
 mod error;
+pub mod fuzz;
 mod geom;
 mod map;
 mod xml;

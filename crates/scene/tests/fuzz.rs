@@ -1,0 +1,26 @@
+//! The fixed-seed fuzzing budget CI runs: mutations of every shared real file,
+//! read by every reader. No panic, no hang, every error names its file.
+
+use std::path::Path;
+
+#[test]
+fn mutated_real_files_fail_cleanly() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    if !data.is_dir() {
+        eprintln!("skipped: {} is absent", data.display());
+        return;
+    }
+    let seeds = scene::fuzz::seeds(&data);
+    assert!(seeds.len() >= 30, "seed files found: {}", seeds.len());
+    let work = tempfile::tempdir().expect("tempdir");
+    let r = scene::fuzz::run(&seeds, 5_000, 1, work.path());
+    assert_eq!(r.cases, 5_000);
+    assert!(
+        r.clean(),
+        "panics {:#?}\nunnamed {:#?}\nslow {:#?}",
+        r.panics,
+        r.unnamed,
+        r.slow
+    );
+    assert!(r.rejected > 1_000, "most mutations are rejected: {r:?}");
+}
