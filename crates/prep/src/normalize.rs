@@ -107,6 +107,11 @@ impl Default for NormalizerConfig {
     }
 }
 
+/// Largest accepted `candidates.max_per_seed`: forward branches per seed lane.
+pub const MAX_BRANCHES_PER_SEED: usize = 256;
+/// Largest accepted `candidates.max_depth`: lanes followed from a seed.
+pub const MAX_SEARCH_DEPTH: usize = 200;
+
 impl NormalizerConfig {
     /// Rejects values normalization cannot use; nothing is clamped.
     ///
@@ -119,6 +124,34 @@ impl NormalizerConfig {
                 "top_k",
                 "must be at least 1 (the selected path), got 0".into(),
             );
+        }
+        let c = &self.candidates;
+        // Hard bounds of the candidate search: the work per scenario stays bounded
+        // whatever the lane graph (a depth-first search over successors).
+        if !(1..=MAX_BRANCHES_PER_SEED).contains(&c.max_per_seed) {
+            return bad(
+                "candidates.max_per_seed",
+                format!(
+                    "must be in 1..={MAX_BRANCHES_PER_SEED}, got {}",
+                    c.max_per_seed
+                ),
+            );
+        }
+        if !(1..=MAX_SEARCH_DEPTH).contains(&c.max_depth) {
+            return bad(
+                "candidates.max_depth",
+                format!("must be in 1..={MAX_SEARCH_DEPTH}, got {}", c.max_depth),
+            );
+        }
+        for (field, v) in [
+            ("candidates.seed_radius_m", c.seed_radius_m),
+            ("candidates.max_seed_radius_m", c.max_seed_radius_m),
+            ("candidates.min_forward_m", c.min_forward_m),
+            ("candidates.horizon_factor", c.horizon_factor),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 10_000.0) {
+                return bad(field, format!("must be in (0, 10000], got {v}"));
+            }
         }
         for (field, v) in [
             ("neighbour_radius_m", self.neighbour_radius_m),

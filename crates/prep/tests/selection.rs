@@ -330,3 +330,66 @@ fn no_map_falls_back_to_a_straight_path_along_the_heading() {
     );
     assert!((f[29][0] - 10.0 * 0.1 * 49.0).abs() < 1e-3, "{:?}", f[29]);
 }
+
+#[test]
+fn normalizer_configs_are_checked_with_hard_search_bounds() {
+    let base = prep::NormalizerConfig::default();
+    assert!(base.check().is_ok());
+    let cases: Vec<(prep::NormalizerConfig, &str)> = vec![
+        (
+            prep::NormalizerConfig {
+                top_k: 0,
+                ..base.clone()
+            },
+            "top_k",
+        ),
+        (
+            prep::NormalizerConfig {
+                lane_radius_m: f64::NAN,
+                ..base.clone()
+            },
+            "lane_radius_m",
+        ),
+        (
+            prep::NormalizerConfig {
+                neighbour_radius_m: -1.0,
+                ..base.clone()
+            },
+            "neighbour_radius_m",
+        ),
+        (
+            prep::NormalizerConfig {
+                candidates: prep::CandidateConfig {
+                    max_per_seed: 1_000_000,
+                    ..base.candidates.clone()
+                },
+                ..base.clone()
+            },
+            "candidates.max_per_seed",
+        ),
+        (
+            prep::NormalizerConfig {
+                candidates: prep::CandidateConfig {
+                    max_depth: 0,
+                    ..base.candidates.clone()
+                },
+                ..base.clone()
+            },
+            "candidates.max_depth",
+        ),
+        (
+            prep::NormalizerConfig {
+                candidates: prep::CandidateConfig {
+                    seed_radius_m: f64::INFINITY,
+                    ..base.candidates.clone()
+                },
+                ..base.clone()
+            },
+            "candidates.seed_radius_m",
+        ),
+    ];
+    for (config, field) in cases {
+        let err = config.check().expect_err(field).to_string();
+        assert!(err.contains(field), "{err} does not name {field}");
+    }
+}
