@@ -8,8 +8,8 @@ use anyhow::{Context, Result, bail};
 /// must be a finite number within ±[`frenet::MAX_ABS_COORD_M`]; errors name the
 /// file, the line and the column.
 pub fn read_columns(path: &Path, a: &str, b: &str) -> Result<Vec<(f64, f64)>> {
-    scene::dataset::check_input_file(path)?;
     let file = path.display();
+    scene::dataset::check_input_file(path).with_context(|| format!("cannot open {file}"))?;
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .from_path(path)
