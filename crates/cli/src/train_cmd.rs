@@ -32,6 +32,9 @@ pub struct TrainArgs {
     /// Run directory (resumes when it holds a run of the same config).
     #[arg(long)]
     out: PathBuf,
+    /// Replace a run of another setup in OUT (default: refuse).
+    #[arg(long)]
+    overwrite: bool,
 }
 
 /// Arguments of `frenetshift predict`.
@@ -110,6 +113,7 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
         &config,
         &args.out,
         true,
+        args.overwrite,
     )?;
     if history.is_empty() {
         outln!(

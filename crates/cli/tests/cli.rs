@@ -982,10 +982,23 @@ fn silent_wrong_results_are_refused() {
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("frame cartesian → frenet"),
+        stderr(&o).contains(r#"normalizer.frame: "cartesian" → "frenet""#),
         "{}",
         stderr(&o)
     );
+    let o = run(&[
+        "train",
+        "--bench",
+        "bench",
+        "--model",
+        "nn",
+        "--frame",
+        "frenet",
+        "--out",
+        "r",
+        "--overwrite",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
     // A figure must be a PNG.
     let o = run(&["plot-selection", "syn/data/0.csv", "--out", "sel.jpg"]);
     assert!(!o.status.success());

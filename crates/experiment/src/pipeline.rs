@@ -120,7 +120,7 @@ fn run_pair(
         return Ok((row, None));
     }
     let start = Instant::now();
-    train_run(bench, model, frame, &spec.config, &dir, false)?;
+    train_run(bench, model, frame, &spec.config, &dir, false, false)?;
     let predictions_root = spec.out.join("predictions");
     let evaluate = |subset| -> Result<(SplitPrediction, SplitMetrics)> {
         let p = predict_split(&dir, bench, subset)?;

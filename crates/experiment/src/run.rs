@@ -13,6 +13,7 @@ use prep::{Frame, NormalizerConfig, Sample};
 use serde::{Deserialize, Serialize};
 use shift::Subset;
 
+use crate::stamp::{self, Stamp};
 use crate::{Benchmark, ExperimentError, Result, create_dir, read_json, write_json};
 
 /// Modes predicted per scenario (the paper's K = 6).
@@ -41,9 +42,24 @@ impl RunInfo {
     }
 }
 
+/// What a run directory holds besides its stamp (removed by an overwrite).
+pub const RUN_ENTRIES: [&str; 9] = [
+    "run.json",
+    "config.json",
+    "data.json",
+    "state.json",
+    "metrics.jsonl",
+    "last.model",
+    "last.optim",
+    "best.model",
+    "nn.index",
+];
+
 /// Trains `model` (a registered name) in `frame` on the benchmark's train split
 /// (validation: the val split) into `out`, resuming an unfinished run. `config` is
 /// a training config as JSON (absent fields default; see the model's config).
+/// A folder holding a run of another setup is refused, or with `overwrite` its
+/// run files are replaced.
 ///
 /// # Errors
 /// An unknown model or bad config (usage errors), an unreadable benchmark,
@@ -55,9 +71,9 @@ pub fn train_run(
     config: &serde_json::Value,
     out: &Path,
     progress: bool,
+    overwrite: bool,
 ) -> Result<Vec<EpochMetrics>> {
     let entry = models::find(model)?;
-    (entry.resolve)(config)?;
     let normalizer = NormalizerConfig {
         frame,
         ..NormalizerConfig::default()
@@ -69,33 +85,23 @@ pub fn train_run(
         normalizer: normalizer.clone(),
         bench: bench.dir.display().to_string(),
     };
-    // Resume only a run of the same model, frame, normalizer and benchmark.
-    if let Ok(old) = RunInfo::load(out)
-        && old != info
-    {
-        let mut diff = Vec::new();
-        if old.model != info.model {
-            diff.push(format!("model {} → {}", old.model, info.model));
-        }
-        if old.frame != info.frame {
-            diff.push(format!(
-                "frame {} → {}",
-                old.frame.as_str(),
-                info.frame.as_str()
-            ));
-        }
-        if old.normalizer != info.normalizer {
-            diff.push("normalizer config".to_string());
-        }
-        if old.bench != info.bench {
-            diff.push(format!("benchmark {} → {}", old.bench, info.bench));
-        }
-        return Err(ExperimentError::Usage(format!(
-            "{}: holds a run of another setup ({}); use another --out",
-            out.display(),
-            diff.join(", ")
-        )));
+    // Resume only a run of the same model, frame, normalizer, benchmark and
+    // training config (the epoch count may grow: asking for more continues it).
+    let mut resolved = (entry.resolve)(config)?;
+    if let Some(o) = resolved.as_object_mut() {
+        o.remove("epochs");
     }
+    let run_stamp = Stamp::new(
+        "run",
+        serde_json::json!({
+            "model": info.model,
+            "frame": frame.as_str(),
+            "normalizer": info.normalizer,
+            "bench": info.bench,
+            "train_config_except_epochs": resolved,
+        }),
+    );
+    stamp::prepare_entries(out, &run_stamp, overwrite, Some(&RUN_ENTRIES))?;
     write_json(&out.join("run.json"), &info)?;
     let train: Vec<Sample> = bench
         .samples(&normalizer, &[Subset::Train])?

@@ -9,8 +9,17 @@ use serde::{Deserialize, Serialize};
 
 use crate::{ExperimentError, Result, create_dir, io_error, read_json, write_json};
 
-/// The file a step's folder records its origin in.
-pub const STAMP_FILE: &str = "frenetshift-step.json";
+/// The file a step's folder records its origin in: `frenetshift-<step>.json`
+/// (several steps may share a folder: an experiment pair holds its training run).
+pub fn stamp_file(step: &str) -> String {
+    format!("frenetshift-{step}.json")
+}
+
+/// Whether a folder entry is some step's stamp.
+fn is_stamp(name: &std::ffi::OsStr) -> bool {
+    let n = name.to_string_lossy();
+    n.starts_with("frenetshift-") && n.ends_with(".json")
+}
 
 /// What made a step's output.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -34,7 +43,35 @@ impl Stamp {
     }
 }
 
-/// The differences between two stamps, as `key: old → new` (top-level config keys).
+/// Appends `path: old → new` for every leaf where two JSON values differ
+/// (objects are compared key by key, with dotted paths).
+fn diff_values(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
+    use serde_json::Value;
+    if let (Value::Object(x), Value::Object(y)) = (a, b) {
+        let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+        keys.sort();
+        keys.dedup();
+        for k in keys {
+            let p = if path.is_empty() {
+                k.clone()
+            } else {
+                format!("{path}.{k}")
+            };
+            match (x.get(k), y.get(k)) {
+                (Some(u), Some(v)) => diff_values(&p, u, v, out),
+                (u, v) => out.push(format!(
+                    "{p}: {} → {}",
+                    u.map_or("(absent)".into(), Value::to_string),
+                    v.map_or("(absent)".into(), Value::to_string)
+                )),
+            }
+        }
+    } else if a != b {
+        out.push(format!("{path}: {a} → {b}"));
+    }
+}
+
+/// The differences between two stamps, as `key.path: old → new`.
 fn differences(old: &Stamp, new: &Stamp) -> Vec<String> {
     let mut out = Vec::new();
     if old.step != new.step {
@@ -43,22 +80,7 @@ fn differences(old: &Stamp, new: &Stamp) -> Vec<String> {
     if old.tool != new.tool {
         out.push(format!("tool: {} → {}", old.tool, new.tool));
     }
-    let empty = serde_json::Map::new();
-    let (a, b) = (
-        old.config.as_object().unwrap_or(&empty),
-        new.config.as_object().unwrap_or(&empty),
-    );
-    let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
-    keys.sort();
-    keys.dedup();
-    for k in keys {
-        let (x, y) = (a.get(k), b.get(k));
-        if x != y {
-            let show =
-                |v: Option<&serde_json::Value>| v.map_or("(absent)".to_string(), |v| v.to_string());
-            out.push(format!("{k}: {} → {}", show(x), show(y)));
-        }
-    }
+    diff_values("", &old.config, &new.config, &mut out);
     if out.is_empty() && old.config != new.config {
         out.push("config differs".into());
     }
@@ -91,7 +113,8 @@ pub fn prepare_entries(
     overwrite: bool,
     owned: Option<&[&str]>,
 ) -> Result<()> {
-    let path = dir.join(STAMP_FILE);
+    let stamp_name = stamp_file(&stamp.step);
+    let path = dir.join(&stamp_name);
     let why = if path.is_file() {
         let old: Stamp = read_json(&path, "a step stamp")?;
         if &old == stamp {
@@ -99,7 +122,10 @@ pub fn prepare_entries(
         }
         differences(&old, stamp).join(", ")
     } else {
-        let empty = std::fs::read_dir(dir).map_or(true, |mut d| d.next().is_none());
+        // Empty but for other steps' stamps.
+        let empty = std::fs::read_dir(dir).map_or(true, |d| {
+            d.filter_map(|e| e.ok()).all(|e| is_stamp(&e.file_name()))
+        });
         if empty {
             create_dir(dir)?;
             return write_json(&path, stamp);
@@ -119,7 +145,7 @@ pub fn prepare_entries(
                 .map_err(|e| io_error(dir, format!("cannot remove: {e}")))?;
         }
         Some(entries) => {
-            for name in entries.iter().copied().chain([STAMP_FILE]) {
+            for name in entries.iter().copied().chain([stamp_name.as_str()]) {
                 let p = dir.join(name);
                 let gone = match std::fs::symlink_metadata(&p) {
                     Err(_) => Ok(()),
@@ -186,5 +212,17 @@ mod tests {
             .expect_err("unknown origin")
             .to_string();
         assert!(err.contains("without a record"), "{err}");
+
+        // Two steps share a folder: each checks its own stamp.
+        let shared = root.path().join("pair");
+        let pair = Stamp::new("pair", serde_json::json!({"model": "nn"}));
+        let run = Stamp::new("run", serde_json::json!({"frame": "frenet"}));
+        prepare(&shared, &pair, false).expect("pair");
+        prepare(&shared, &run, false).expect("run beside it");
+        let other = Stamp::new("run", serde_json::json!({"frame": "cartesian"}));
+        let err = prepare(&shared, &other, false)
+            .expect_err("other run")
+            .to_string();
+        assert!(err.contains(r#"frame: "frenet" → "cartesian""#), "{err}");
     }
 }
