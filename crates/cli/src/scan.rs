@@ -97,8 +97,18 @@ pub fn run(args: &ScanArgs) -> Result<ExitCode> {
     }
     let kind = args.format.resolve(dir)?;
     let start = Instant::now();
-    let options = read_options(dir, kind, args.maps.as_ref())?;
-    let report = experiment::dataset::scan(dir, kind, &options, !args.json, start)?;
+    // A bad map file is one more failure in the report, not the end of the scan.
+    let (options, map_failures) =
+        ReadOptions::for_dir_lenient(dir, kind, args.maps.as_ref().map(PathBuf::as_path))
+            .with_context(|| format!("loading the maps for {}", dir.display()))?;
+    let mut report = experiment::dataset::scan(dir, kind, &options, !args.json, start)?;
+    report
+        .failures
+        .extend(map_failures.iter().map(|e| experiment::dataset::Failure {
+            file: e.file.display().to_string(),
+            error: e.to_string(),
+        }));
+    report.failures.sort_by(|a, b| a.file.cmp(&b.file));
     if args.json {
         outln!("{}", serde_json::to_string(&report)?);
     } else {

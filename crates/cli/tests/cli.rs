@@ -264,6 +264,22 @@ fn scan_reports_failures_and_exit_codes() {
             .contains("unknown city 'PIT'"),
         "{v}"
     );
+    // A bad map file is a data error listed with the others (exit 1, JSON printed).
+    write(
+        &d.join("maps"),
+        "MIA_1_vector_map.xml",
+        "<ArgoverseVectorMap><node id=",
+    );
+    let o = frenetshift(&["scan", "data", "--maps", "maps", "--json"], d);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let failures = v["failures"].as_array().expect("failures");
+    assert!(
+        failures.iter().any(|f| f["file"]
+            .as_str()
+            .is_some_and(|p| p.ends_with("MIA_1_vector_map.xml"))),
+        "{v}"
+    );
 }
 
 #[test]

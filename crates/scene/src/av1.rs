@@ -55,21 +55,36 @@ impl MapSet {
     /// # Errors
     /// The folder cannot be listed, or a map file fails to load.
     pub fn load_dir(dir: &Path) -> Result<Self> {
+        let (maps, mut failures) = Self::load_dir_lenient(dir)?;
+        match failures.is_empty() {
+            true => Ok(maps),
+            false => Err(failures.swap_remove(0)),
+        }
+    }
+
+    /// Like [`MapSet::load_dir`], but a bad map file does not stop the others:
+    /// returns the maps that loaded and one error per file that did not (the
+    /// scenarios of those cities then fail with "unknown city").
+    ///
+    /// # Errors
+    /// The folder cannot be listed.
+    pub fn load_dir_lenient(dir: &Path) -> Result<(Self, Vec<SceneError>)> {
         let entries = std::fs::read_dir(dir).map_err(|e| SceneError::io(dir, &e))?;
         let mut files: Vec<PathBuf> = entries
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.to_string_lossy().ends_with("_vector_map.xml"))
             .collect();
         files.sort();
-        let maps: Vec<LaneMap> = files
-            .par_iter()
-            .map(|f| read_map(f))
-            .collect::<Result<_>>()?;
+        let maps: Vec<Result<LaneMap>> = files.par_iter().map(|f| read_map(f)).collect();
         let mut out = Self::default();
+        let mut failures = Vec::new();
         for m in maps {
-            out.insert(m);
+            match m {
+                Ok(m) => out.insert(m),
+                Err(e) => failures.push(e),
+            }
         }
-        Ok(out)
+        Ok((out, failures))
     }
 
     /// Adds a map under its city name (replacing any earlier one).

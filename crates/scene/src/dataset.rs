@@ -148,13 +148,33 @@ impl ReadOptions {
     /// # Errors
     /// A map folder that fails to load.
     pub fn for_dir(dir: &Path, kind: DatasetKind, maps: Option<&Path>) -> Result<Self> {
+        let (options, mut failures) = Self::for_dir_lenient(dir, kind, maps)?;
+        match failures.is_empty() {
+            true => Ok(options),
+            false => Err(failures.swap_remove(0)),
+        }
+    }
+
+    /// Like [`ReadOptions::for_dir`], but a bad map file is returned as a failure
+    /// beside the maps that loaded, for a batch job to list.
+    ///
+    /// # Errors
+    /// A map folder that cannot be listed.
+    pub fn for_dir_lenient(
+        dir: &Path,
+        kind: DatasetKind,
+        maps: Option<&Path>,
+    ) -> Result<(Self, Vec<SceneError>)> {
         let mut options = ReadOptions::default();
+        let mut failures = Vec::new();
         if kind == DatasetKind::Av1
             && let Some(m) = maps.map(Path::to_path_buf).or_else(|| find_map_dir(dir))
         {
-            options.maps = Some(MapSet::load_dir(&m)?);
+            let (set, bad) = MapSet::load_dir_lenient(&m)?;
+            options.maps = Some(set);
+            failures = bad;
         }
-        Ok(options)
+        Ok((options, failures))
     }
 }
 
