@@ -136,9 +136,41 @@ impl Benchmark {
                 list.join("\n")
             )));
         }
+        // Verify what is read; recompute the files of samples that fail (deleted,
+        // truncated or corrupt since their file was marked done), once.
+        let mut out = Vec::with_capacity(entries.len());
+        let mut stale: Vec<PathBuf> = Vec::new();
+        for e in &entries {
+            match cache.read(&e.id) {
+                Ok(s) => out.push(Some((s, e.domain))),
+                Err(_) => {
+                    out.push(None);
+                    stale.push(PathBuf::from(&e.file));
+                }
+            }
+        }
+        if !stale.is_empty() {
+            stale.sort();
+            stale.dedup();
+            for f in &stale {
+                cache.forget(f)?;
+            }
+            let again = preprocess(&stale, kind, &read, normalizer, &cache, false);
+            if let Some((f, why)) = again.failures.first() {
+                return Err(ExperimentError::Data(format!(
+                    "recomputing stale samples: {} file(s) failed, first {}: {why}",
+                    again.failures.len(),
+                    f.display()
+                )));
+            }
+        }
         entries
             .iter()
-            .map(|e| Ok((cache.read(&e.id)?, e.domain)))
+            .zip(out)
+            .map(|(e, s)| match s {
+                Some(s) => Ok(s),
+                None => Ok((cache.read(&e.id)?, e.domain)),
+            })
             .collect()
     }
 }

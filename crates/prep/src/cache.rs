@@ -99,35 +99,77 @@ impl Cache {
             .join(format!("{}-{hash:016x}", safe(&stem)))
     }
 
-    /// Whether every sample of input file `source` is already stored.
+    /// Whether every sample of input file `source` is already stored: its marker
+    /// lists each sample with its length, and every sample file is still there
+    /// with that length (a deleted or truncated sample makes the file undone).
     pub fn is_done(&self, source: &Path) -> bool {
-        self.marker(source).exists()
+        let Ok(text) = std::fs::read_to_string(self.marker(source)) else {
+            return false;
+        };
+        text.lines().all(|line| {
+            let Some((id, len)) = line.split_once('\t') else {
+                return false;
+            };
+            let size = std::fs::metadata(self.sample_path(id)).map(|m| m.len());
+            len.parse::<u64>().is_ok_and(|l| size.is_ok_and(|s| s == l))
+        })
     }
 
-    /// Stores a sample atomically.
+    /// Forgets that `source` is done, so the next [`preprocess`] recomputes it.
+    ///
+    /// # Errors
+    /// The marker exists but cannot be removed.
+    pub fn forget(&self, source: &Path) -> Result<(), PrepError> {
+        let marker = self.marker(source);
+        match std::fs::remove_file(&marker) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                Err(cache_err(&marker, format!("cannot remove: {e}")))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// Stores a sample atomically: postcard bytes, then their FNV-1a 64 checksum
+    /// (8 bytes, little-endian). Returns the file's length.
     ///
     /// # Errors
     /// Encoding or writing fails.
-    pub fn write(&self, sample: &Sample) -> Result<(), PrepError> {
+    pub fn write(&self, sample: &Sample) -> Result<u64, PrepError> {
         let path = self.sample_path(&sample.scenario_id);
-        let bytes = postcard::to_stdvec(sample)
+        let mut bytes = postcard::to_stdvec(sample)
             .map_err(|e| cache_err(&path, format!("cannot encode: {e}")))?;
-        write_atomic(&path, &bytes)
+        let sum = common::fnv1a64(&bytes);
+        bytes.extend_from_slice(&sum.to_le_bytes());
+        write_atomic(&path, &bytes)?;
+        Ok(bytes.len() as u64)
     }
 
-    /// Reads the sample of scenario `id`.
+    /// Reads the sample of scenario `id`, verifying its checksum.
     ///
     /// # Errors
-    /// The file is missing or does not decode.
+    /// The file is missing, truncated, fails its checksum, or does not decode.
     pub fn read(&self, id: &str) -> Result<Sample, PrepError> {
         let path = self.sample_path(id);
         let bytes =
             std::fs::read(&path).map_err(|e| cache_err(&path, format!("cannot read: {e}")))?;
-        postcard::from_bytes(&bytes).map_err(|e| cache_err(&path, format!("cannot decode: {e}")))
+        let Some(split) = bytes.len().checked_sub(8) else {
+            return Err(cache_err(&path, "truncated sample"));
+        };
+        let (body, sum) = bytes.split_at(split);
+        let mut stored = [0u8; 8];
+        stored.copy_from_slice(sum);
+        if common::fnv1a64(body) != u64::from_le_bytes(stored) {
+            return Err(cache_err(&path, "corrupt sample (checksum mismatch)"));
+        }
+        postcard::from_bytes(body).map_err(|e| cache_err(&path, format!("cannot decode: {e}")))
     }
 
-    fn mark_done(&self, source: &Path, ids: &[String]) -> Result<(), PrepError> {
-        write_atomic(&self.marker(source), ids.join("\n").as_bytes())
+    fn mark_done(&self, source: &Path, samples: &[(String, u64)]) -> Result<(), PrepError> {
+        let lines: Vec<String> = samples
+            .iter()
+            .map(|(id, len)| format!("{id}\t{len}"))
+            .collect();
+        write_atomic(&self.marker(source), lines.join("\n").as_bytes())
     }
 }
 
@@ -168,9 +210,9 @@ pub fn preprocess(
         let mut ids = Vec::with_capacity(scenarios.len());
         for s in &scenarios {
             match normalize(s, config).and_then(|sample| cache.write(&sample)) {
-                Ok(()) => {
+                Ok(len) => {
                     written.fetch_add(1, Ordering::Relaxed);
-                    ids.push(s.id.clone());
+                    ids.push((s.id.clone(), len));
                 }
                 Err(e) => fail(file, format!("scenario {}: {e}", s.id)),
             }

@@ -121,6 +121,29 @@ fn cache_writes_reads_and_resumes() {
     let s = dataset::read_file(&files[0], DatasetKind::Av2, &ReadOptions::default()).expect("read");
     let stored = cache.read(&s[0].id).expect("read back");
     assert_eq!(stored, normalize(&s[0], &config).expect("normalize"));
+    // A corrupted sample (same length) fails its checksum, naming the file.
+    let path = cache.sample_path(&s[0].id);
+    let mut bytes = std::fs::read(&path).expect("sample");
+    bytes[10] ^= 0x40;
+    std::fs::write(&path, &bytes).expect("corrupt");
+    let err = cache.read(&s[0].id).expect_err("corrupt").to_string();
+    assert!(err.contains("checksum") && err.contains(".sample"), "{err}");
+    // A truncated sample makes its file undone: the next run recomputes it.
+    std::fs::write(&path, &bytes[..bytes.len() / 2]).expect("truncate");
+    let fixed = preprocess(
+        &files,
+        DatasetKind::Av2,
+        &ReadOptions::default(),
+        &config,
+        &cache,
+        false,
+    );
+    assert_eq!(
+        (fixed.written, fixed.files_skipped),
+        (1, 2),
+        "only the stale file"
+    );
+    assert_eq!(cache.read(&s[0].id).expect("recomputed"), stored);
     // A different config gets its own folder.
     let other = NormalizerConfig {
         frame: Frame::Cartesian,
