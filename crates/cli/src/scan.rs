@@ -98,9 +98,8 @@ pub fn run(args: &ScanArgs) -> Result<ExitCode> {
     let kind = args.format.resolve(dir)?;
     let start = Instant::now();
     // A bad map file is one more failure in the report, not the end of the scan.
-    let (options, map_failures) =
-        ReadOptions::for_dir_lenient(dir, kind, args.maps.as_ref().map(PathBuf::as_path))
-            .with_context(|| format!("loading the maps for {}", dir.display()))?;
+    let (options, map_failures) = ReadOptions::for_dir_lenient(dir, kind, args.maps.as_deref())
+        .with_context(|| format!("loading the maps for {}", dir.display()))?;
     let mut report = experiment::dataset::scan(dir, kind, &options, !args.json, start)?;
     report
         .failures
