@@ -834,11 +834,69 @@ fn a_closed_stdout_never_panics() {
         ],
         vec!["--help".into()],
     ];
+    let more: &[&[&str]] = &[
+        &[
+            "split",
+            "--data",
+            "syn/data",
+            "--out",
+            "b",
+            "--domains",
+            "3",
+            "--unseen",
+            "2",
+        ],
+        &["preprocess", "--data", "syn/data", "--out", "cache"],
+        &[
+            "train",
+            "--bench",
+            "b",
+            "--model",
+            "nn",
+            "--frame",
+            "cartesian",
+            "--out",
+            "r",
+        ],
+        &[
+            "predict", "--run", "r", "--bench", "b", "--split", "test", "--out", "p",
+        ],
+        &[
+            "experiment",
+            "--bench",
+            "b",
+            "--models",
+            "nn",
+            "--frames",
+            "cartesian",
+            "--out",
+            "e",
+        ],
+        &["plot-selection", "syn/data/0.csv", "--out", "sel.png"],
+        &["bench", "frenet", "--points", "2000", "--repeats", "1"],
+        &["bench", "av1", "--scenarios", "10", "--repeats", "1"],
+        &["bench", "split", "--scenarios", "200", "--distinct", "20"],
+    ];
+    cases.extend(
+        more.iter()
+            .map(|c| c.iter().map(|a| (*a).to_string()).collect()),
+    );
     if shared.is_dir() {
         cases.push(vec![
             "scan".into(),
             shared.display().to_string(),
             "--json".into(),
+        ]);
+        let av2 = shared.join("../argoverse2").display().to_string();
+        cases.push(vec![
+            "bench".into(),
+            "prep".into(),
+            "--data".into(),
+            av2,
+            "--scenarios".into(),
+            "10".into(),
+            "--repeats".into(),
+            "1".into(),
         ]);
     }
     for args in &cases {
