@@ -29,9 +29,34 @@ impl Benchmark {
     /// # Errors
     /// A missing or unreadable manifest.
     pub fn open(dir: &Path) -> Result<Self> {
+        let path = dir.join("manifest.json");
+        let manifest: Manifest = read_json(&path, "a shift manifest")?;
+        // A manifest is trusted only once checked: this tool's, domains in range,
+        // finite positions.
+        let k = manifest.centers.len();
+        let why = if !manifest.tool.starts_with("frenetshift ") {
+            Some(format!("made by '{}', not frenetshift", manifest.tool))
+        } else if let Some(e) = manifest
+            .scenarios
+            .iter()
+            .find(|e| e.domain >= k || !e.pc.iter().all(|v| v.is_finite()))
+        {
+            Some(format!(
+                "scenario {} has domain {} of {k} or a non-finite position",
+                e.id, e.domain
+            ))
+        } else {
+            None
+        };
+        if let Some(why) = why {
+            return Err(crate::io_error(
+                &path,
+                format!("not a usable shift manifest: {why}"),
+            ));
+        }
         Ok(Self {
             dir: dir.to_path_buf(),
-            manifest: read_json(&dir.join("manifest.json"), "a shift manifest")?,
+            manifest,
         })
     }
 

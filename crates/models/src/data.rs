@@ -85,4 +85,35 @@ impl TrajectorySet {
     pub fn future(&self, i: usize) -> &[f32] {
         &self.futures[i * self.pred * 2..(i + 1) * self.pred * 2]
     }
+
+    /// Checks a set read from disk: shapes consistent with `obs`, `pred` and the
+    /// ids, every value finite.
+    ///
+    /// # Errors
+    /// The first inconsistency, as a message.
+    pub fn check(&self) -> Result<(), String> {
+        let n = self.ids.len();
+        if self.obs == 0 || self.pred == 0 {
+            return Err(format!(
+                "{} observed and {} future steps",
+                self.obs, self.pred
+            ));
+        }
+        if self.histories.len() != n * self.obs * 2 || self.futures.len() != n * self.pred * 2 {
+            return Err(format!(
+                "{n} samples but {} history and {} future values",
+                self.histories.len(),
+                self.futures.len()
+            ));
+        }
+        if let Some(i) = self
+            .histories
+            .iter()
+            .chain(&self.futures)
+            .position(|v| !v.is_finite())
+        {
+            return Err(format!("value {i} is not finite"));
+        }
+        Ok(())
+    }
 }

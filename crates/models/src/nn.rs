@@ -160,5 +160,7 @@ pub fn load(run: &Path) -> Result<Box<dyn Forecaster>, ModelError> {
     let bytes = std::fs::read(&path).map_err(|e| io_error(&path, e))?;
     let set: TrajectorySet = postcard::from_bytes(&bytes)
         .map_err(|e| io_error(&path, format!("not an NN+map index: {e}")))?;
+    set.check()
+        .map_err(|why| io_error(&path, format!("a corrupt NN+map index: {why}")))?;
     Ok(Box::new(NearestNeighbours::new(set)))
 }

@@ -194,10 +194,25 @@ pub fn save_model<N: Network>(model: &N, path: &Path) -> Result<(), ModelError> 
     write_file(path, &bytes)
 }
 
+/// Counts non-finite values over every float parameter of a module.
+struct NonFinite(usize);
+
+impl burn::module::ModuleVisitor for NonFinite {
+    fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+        let values = param
+            .val()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap_or_default();
+        self.0 += values.iter().filter(|v| !v.is_finite()).count();
+    }
+}
+
 /// Loads weights saved by [`save_model`] into a network of the given config and shape.
 ///
 /// # Errors
-/// Reading or decoding fails, or the weights do not fit the config.
+/// Reading or decoding fails, the weights do not fit the config, or some are
+/// not finite.
 pub fn load_model<N: Network>(
     config: &N::Config,
     shape: DataShape,
@@ -208,9 +223,16 @@ pub fn load_model<N: Network>(
     let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes))
         .map_err(|e| io_error(path, format!("not a weights file: {e:?}")))?;
     // Initialising draws from burn's global generator too: go through the lock.
-    seeded_init::<N>(config, shape, 0, device)
+    let network = seeded_init::<N>(config, shape, 0, device)
         .try_load_record(record)
-        .map_err(|e| io_error(path, format!("the weights do not fit the config: {e:?}")))
+        .map_err(|e| io_error(path, format!("the weights do not fit the config: {e:?}")))?;
+    // Loaded weights are trusted only when finite.
+    let mut bad = NonFinite(0);
+    network.visit(&mut bad);
+    if bad.0 > 0 {
+        return Err(io_error(path, format!("{} weights are not finite", bad.0)));
+    }
+    Ok(network)
 }
 
 /// Reads and parses a JSON file of the run directory.

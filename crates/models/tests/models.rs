@@ -296,3 +296,42 @@ fn a_non_finite_loss_stops_training_naming_epoch_and_step() {
         "no model from a failed run"
     );
 }
+
+#[test]
+fn a_corrupt_nn_index_is_refused_naming_the_file() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bad = TrajectorySet {
+        obs: 2,
+        pred: 1,
+        histories: vec![0.0, 0.0, f32::NAN, 1.0],
+        futures: vec![1.0, 1.0],
+        ids: vec!["a".into()],
+    };
+    std::fs::write(
+        dir.path().join("nn.index"),
+        postcard::to_stdvec(&bad).expect("encode"),
+    )
+    .expect("write");
+    let err = (models::find("nn").expect("nn").load)(dir.path())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        err.contains("nn.index") && err.contains("not finite"),
+        "{err}"
+    );
+    let short = TrajectorySet {
+        histories: vec![0.0; 3],
+        ..bad
+    };
+    std::fs::write(
+        dir.path().join("nn.index"),
+        postcard::to_stdvec(&short).expect("encode"),
+    )
+    .expect("write");
+    let err = (models::find("nn").expect("nn").load)(dir.path())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(err.contains("history"), "{err}");
+}

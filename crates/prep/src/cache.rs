@@ -161,7 +161,12 @@ impl Cache {
         if common::fnv1a64(body) != u64::from_le_bytes(stored) {
             return Err(cache_err(&path, "corrupt sample (checksum mismatch)"));
         }
-        postcard::from_bytes(body).map_err(|e| cache_err(&path, format!("cannot decode: {e}")))
+        let sample: Sample = postcard::from_bytes(body)
+            .map_err(|e| cache_err(&path, format!("cannot decode: {e}")))?;
+        sample
+            .check()
+            .map_err(|why| cache_err(&path, format!("an inconsistent sample: {why}")))?;
+        Ok(sample)
     }
 
     fn mark_done(&self, source: &Path, samples: &[(String, u64)]) -> Result<(), PrepError> {

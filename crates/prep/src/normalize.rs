@@ -416,6 +416,57 @@ impl SampleTransform {
 }
 
 impl Sample {
+    /// Checks a sample read back from storage: array lengths agree with
+    /// `obs_steps`, `pred_steps` and each other, and every coordinate is finite.
+    ///
+    /// # Errors
+    /// The first inconsistency, as a message.
+    pub fn check(&self) -> Result<(), String> {
+        let finite = |v: &[[f32; 2]]| v.iter().flatten().all(|x| x.is_finite());
+        if self.focal_history.len() != self.obs_steps || !finite(&self.focal_history) {
+            return Err(format!(
+                "focal history of {} steps (obs_steps {}) or not finite",
+                self.focal_history.len(),
+                self.obs_steps
+            ));
+        }
+        if let Some(f) = &self.focal_future
+            && (f.len() != self.pred_steps || !finite(f))
+        {
+            return Err(format!(
+                "focal future of {} steps (pred_steps {}) or not finite",
+                f.len(),
+                self.pred_steps
+            ));
+        }
+        let n = self.neighbour_ids.len();
+        if [
+            self.neighbour_history.len(),
+            self.neighbour_history_mask.len(),
+            self.neighbour_future.len(),
+            self.neighbour_future_mask.len(),
+        ]
+        .iter()
+        .any(|&l| l != n)
+            || self
+                .neighbour_history
+                .iter()
+                .any(|h| h.len() != self.obs_steps || !finite(h))
+        {
+            return Err("neighbour arrays of inconsistent length or not finite".into());
+        }
+        if self.lane_of_vector.len() != self.lane_vectors.len()
+            || self
+                .lane_of_vector
+                .iter()
+                .any(|&l| l as usize >= self.lane_attributes.len())
+            || self.lane_vectors.iter().flatten().any(|x| !x.is_finite())
+        {
+            return Err("lane vectors inconsistent with their lanes or not finite".into());
+        }
+        Ok(())
+    }
+
     /// Predictions in the sample frame (one trajectory per mode) → city frame.
     ///
     /// # Errors
