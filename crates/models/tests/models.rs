@@ -335,3 +335,42 @@ fn a_corrupt_nn_index_is_refused_naming_the_file() {
         .to_string();
     assert!(err.contains("history"), "{err}");
 }
+
+/// Replaces every float weight by NaN.
+struct Poison;
+
+impl burn::module::ModuleMapper for Poison {
+    fn map_float<const D: usize>(
+        &mut self,
+        param: burn::module::Param<burn::tensor::Tensor<D>>,
+    ) -> burn::module::Param<burn::tensor::Tensor<D>> {
+        param.map(|t| t.zeros_like() / 0.0)
+    }
+}
+
+#[test]
+fn a_checkpoint_with_non_finite_weights_is_refused() {
+    use burn::module::Module;
+    let set = toy_set(16, 0);
+    let dir = tempfile::tempdir().expect("tempdir");
+    train::<LstmEd>(dir.path(), &tiny(1), &set, &set, false).expect("train");
+    let device = training_device();
+    let good: LstmEd = load_model(
+        &tiny(1).model,
+        SHAPE,
+        &dir.path().join("best.model"),
+        &device,
+    )
+    .expect("load");
+    let poisoned = good.map(&mut Poison);
+    let path = dir.path().join("nan.model");
+    save_model(&poisoned, &path).expect("save");
+    let err = load_model::<LstmEd>(&tiny(1).model, SHAPE, &path, &device)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        err.contains("not finite") && err.contains("nan.model"),
+        "{err}"
+    );
+}
