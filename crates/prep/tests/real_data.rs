@@ -95,24 +95,20 @@ fn cache_writes_reads_and_resumes() {
     let config = NormalizerConfig::default();
     let cache = Cache::open(tmp.path(), &config).expect("open");
     assert!(cache.dir().ends_with(config_key(&config)));
-    let first = preprocess(
-        &files,
-        DatasetKind::Av2,
-        &ReadOptions::default(),
-        &config,
-        &cache,
-        false,
-    );
+    let run = || {
+        preprocess(
+            &files,
+            DatasetKind::Av2,
+            &ReadOptions::default(),
+            &config,
+            &cache,
+            false,
+        )
+    };
+    let first = run();
     assert_eq!((first.written, first.files_skipped), (3, 0));
     assert!(first.failures.is_empty(), "{:?}", first.failures);
-    let again = preprocess(
-        &files,
-        DatasetKind::Av2,
-        &ReadOptions::default(),
-        &config,
-        &cache,
-        false,
-    );
+    let again = run();
     assert_eq!(
         (again.written, again.files_skipped),
         (0, 3),
@@ -130,14 +126,7 @@ fn cache_writes_reads_and_resumes() {
     assert!(err.contains("checksum") && err.contains(".sample"), "{err}");
     // A truncated sample makes its file undone: the next run recomputes it.
     std::fs::write(&path, &bytes[..bytes.len() / 2]).expect("truncate");
-    let fixed = preprocess(
-        &files,
-        DatasetKind::Av2,
-        &ReadOptions::default(),
-        &config,
-        &cache,
-        false,
-    );
+    let fixed = run();
     assert_eq!(
         (fixed.written, fixed.files_skipped),
         (1, 2),
