@@ -34,19 +34,19 @@ impl Benchmark {
         // A manifest is trusted only once checked: this tool's, domains in range,
         // finite positions.
         let k = manifest.centers.len();
-        let why = if !manifest.tool.starts_with("frenetshift ") {
-            Some(format!("made by '{}', not frenetshift", manifest.tool))
-        } else if let Some(e) = manifest
+        let bad_entry = manifest
             .scenarios
             .iter()
-            .find(|e| e.domain >= k || !e.pc.iter().all(|v| v.is_finite()))
-        {
-            Some(format!(
-                "scenario {} has domain {} of {k} or a non-finite position",
-                e.id, e.domain
-            ))
+            .find(|e| e.domain >= k || !e.pc.iter().all(|v| v.is_finite()));
+        let why = if !manifest.tool.starts_with("frenetshift ") {
+            Some(format!("made by '{}', not frenetshift", manifest.tool))
         } else {
-            None
+            bad_entry.map(|e| {
+                format!(
+                    "scenario {} has domain {} of {k} or a non-finite position",
+                    e.id, e.domain
+                )
+            })
         };
         if let Some(why) = why {
             return Err(crate::io_error(

@@ -366,8 +366,7 @@ fn a_checkpoint_with_non_finite_weights_is_refused() {
     let path = dir.path().join("nan.model");
     save_model(&poisoned, &path).expect("save");
     let err = load_model::<LstmEd>(&tiny(1).model, SHAPE, &path, &device)
-        .err()
-        .expect("refused")
+        .expect_err("refused")
         .to_string();
     assert!(
         err.contains("not finite") && err.contains("nan.model"),
