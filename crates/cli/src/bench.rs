@@ -201,8 +201,9 @@ fn run_prep(args: &PrepBenchArgs) -> Result<()> {
             report.cartesian_scenarios_per_s
         );
         outln!(
-            "  candidates per scenario {:.1}; selected = oracle's best in {:.0}% of scenarios with a future",
+            "  candidates per scenario {:.1} ({} scenarios hit the search bound); selected = oracle's best in {:.0}% of scenarios with a future",
             report.mean_candidates,
+            report.capped_scenarios,
             100.0 * report.agreement_with_oracle
         );
         outln!(

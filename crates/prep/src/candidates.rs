@@ -67,6 +67,9 @@ pub struct Candidates {
     pub paths: Vec<CandidatePath>,
     /// Lane sequences dropped because their polyline is degenerate (e.g. turns back on itself).
     pub rejected: usize,
+    /// Seed lanes whose forward search stopped at `max_per_seed` branches: the
+    /// hard bound was hit, so some branches may be missing.
+    pub capped_seeds: usize,
 }
 
 /// Heading of the observed motion (radians) if the agent moved at least `min_m` metres.
@@ -160,6 +163,7 @@ pub fn candidate_paths(
     };
 
     let mut sequences: Vec<Vec<usize>> = Vec::new();
+    let mut capped_seeds = 0;
     for &seed in &seeds {
         let lane = map.lane(seed);
         let (s_on_seed, _) = nearest_on(&lane.centerline, last);
@@ -187,6 +191,7 @@ pub fn candidate_paths(
         let remaining = forward_m - (lane.length_m - s_on_seed);
         let mut found = Vec::new();
         extend_forward(map, &mut back, remaining, config, &mut found);
+        capped_seeds += usize::from(found.len() >= config.max_per_seed);
         sequences.extend(found);
     }
 
@@ -199,7 +204,10 @@ pub fn candidate_paths(
             })
         })
         .collect();
-    let mut out = Candidates::default();
+    let mut out = Candidates {
+        capped_seeds,
+        ..Candidates::default()
+    };
     for (seq, keep) in sequences.into_iter().zip(keep) {
         if !keep {
             continue;

@@ -393,3 +393,27 @@ fn normalizer_configs_are_checked_with_hard_search_bounds() {
         assert!(err.contains(field), "{err} does not name {field}");
     }
 }
+
+#[test]
+fn a_search_that_hits_its_bound_says_so() {
+    // Approach lane 1, then a fork into 2 and 3: two forward branches.
+    let map = fork();
+    let observed: Vec<Point2> = drive(0.1, -40.0, 8.0).into_iter().take(20).collect();
+    let wide = prep::CandidateConfig::default();
+    let c = prep::candidate_paths(&map, &observed, 0.1, 3.0, &wide);
+    assert_eq!(
+        (c.paths.len(), c.capped_seeds),
+        (2, 0),
+        "both branches, no cap"
+    );
+    let narrow = prep::CandidateConfig {
+        max_per_seed: 1,
+        ..wide
+    };
+    let c = prep::candidate_paths(&map, &observed, 0.1, 3.0, &narrow);
+    assert_eq!(
+        (c.paths.len(), c.capped_seeds),
+        (1, 1),
+        "one branch kept, the cap reported"
+    );
+}

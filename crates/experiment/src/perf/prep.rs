@@ -28,6 +28,8 @@ pub struct PrepBenchReport {
     pub frenet_one_thread_scenarios_per_s: f64,
     /// Mean number of candidate paths per scenario.
     pub mean_candidates: f64,
+    /// Scenarios whose candidate search hit its `max_per_seed` bound.
+    pub capped_scenarios: usize,
     /// Share of scenarios whose selected path (observed only) is also the oracle's
     /// best path (future included).
     pub agreement_with_oracle: f64,
@@ -103,7 +105,7 @@ pub fn bench_prep(
         }
     });
 
-    let (mut candidates, mut agree, mut with_future) = (0usize, 0usize, 0usize);
+    let (mut candidates, mut agree, mut with_future, mut capped) = (0usize, 0usize, 0usize, 0usize);
     let (mut err_sum, mut err_max, mut err_n) = (0.0, 0.0_f64, 0usize);
     for s in &loaded {
         let sample = normalize(s, &frenet)?;
@@ -112,6 +114,7 @@ pub fn bench_prep(
             (0..s.obs_steps).filter_map(|t| focal.position(t)).collect();
         let selection = prep::select_reference(s, &observed, Ranking::S1S2, &frenet.candidates);
         candidates += selection.candidates.paths.len();
+        capped += usize::from(selection.candidates.capped_seeds > 0);
         if s.has_future() && !selection.candidates.paths.is_empty() {
             with_future += 1;
             let full: Vec<frenet::Point2> = (0..s.obs_steps + s.pred_steps)
@@ -143,6 +146,7 @@ pub fn bench_prep(
         cartesian_scenarios_per_s: n / cartesian_s,
         frenet_one_thread_scenarios_per_s: n / one_s,
         mean_candidates: candidates as f64 / loaded.len() as f64,
+        capped_scenarios: capped,
         agreement_with_oracle: agree as f64 / with_future.max(1) as f64,
         roundtrip_mean_m: err_sum / err_n.max(1) as f64,
         roundtrip_max_m: err_max,
