@@ -180,8 +180,56 @@ fn fig5(
             .collect();
         let a: Vec<Vec<Point2>> = c.modes.iter().map(|m| points(m)).collect();
         let b: Vec<Vec<Point2>> = f.modes.iter().map(|m| points(m)).collect();
+        let gt = points(&c.ground_truth);
+        let min_fde = |modes: &[Vec<Point2>], probabilities: Option<&[f64]>| {
+            eval::evaluate(
+                &eval::Forecast {
+                    modes,
+                    probabilities,
+                },
+                &gt,
+                K,
+            )
+            .map(|m| m.min_fde)
+        };
+        let modes = |n: usize| {
+            if n == 1 {
+                "1 mode".to_string()
+            } else {
+                format!("{n} modes")
+            }
+        };
+        let name_a = format!(
+            "Cartesian: {}, minFDE {:.2} m",
+            modes(a.len()),
+            min_fde(&a, c.probabilities.as_deref())?
+        );
+        let name_b = format!(
+            "Frenét+: {}, minFDE {:.2} m",
+            modes(b.len()),
+            min_fde(&b, f.probabilities.as_deref())?
+        );
+        let title = format!("{model}, unseen domain {}, scenario {}", c.domain, c.id);
         let path = dir.join(format!("fig5_{model}_{}.png", c.id));
-        report::plot_predictions(s.map.as_deref(), &history, &truth, [&a, &b], &path)?;
+        report::plot_predictions(
+            s.map.as_deref(),
+            &history,
+            &truth,
+            [
+                report::Variant {
+                    name: &name_a,
+                    modes: &a,
+                    probabilities: c.probabilities.as_deref(),
+                },
+                report::Variant {
+                    name: &name_b,
+                    modes: &b,
+                    probabilities: f.probabilities.as_deref(),
+                },
+            ],
+            &title,
+            &path,
+        )?;
         written.push(path);
     }
     Ok(written)

@@ -120,7 +120,10 @@ pub fn prepare_entries(
         if &old == stamp {
             return Ok(());
         }
-        differences(&old, stamp).join(", ")
+        format!(
+            "made by another config: {}",
+            differences(&old, stamp).join(", ")
+        )
     } else {
         // Empty but for other steps' stamps.
         let empty = std::fs::read_dir(dir).map_or(true, |d| {
@@ -134,7 +137,7 @@ pub fn prepare_entries(
     };
     if !overwrite {
         return Err(ExperimentError::Usage(format!(
-            "{}: made by a different {} config ({why}); use another output folder, or pass --overwrite to rebuild it",
+            "{}: not reused for this {} step ({why}); use another output folder, or pass --overwrite to rebuild it",
             dir.display(),
             stamp.step
         )));

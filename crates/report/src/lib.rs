@@ -221,6 +221,7 @@ fn draw_png(
             message: "figures are PNG: the output must end in .png".into(),
         });
     }
+    register_fonts();
     // Drawn into a temporary PNG beside the output, then renamed: never a half-written figure.
     common::write_atomic_with(out, |tmp| {
         let root = BitMapBackend::new(tmp, size).into_drawing_area();
@@ -330,13 +331,45 @@ pub fn plot_overlap(
     })
 }
 
-/// Red: the first variant's predicted modes (e.g. Cartesian) in [`plot_predictions`].
-pub const VARIANT_A_COLOUR: RGBColor = RGBColor(220, 40, 40);
-/// Purple: the second variant's predicted modes (e.g. Frenét+).
-pub const VARIANT_B_COLOUR: RGBColor = RGBColor(130, 50, 200);
+/// Okabe–Ito vermilion: the first variant's predicted modes (e.g. Cartesian).
+pub const VARIANT_A_COLOUR: RGBColor = RGBColor(213, 94, 0);
+/// Okabe–Ito reddish purple: the second variant's predicted modes (e.g. Frenét+).
+pub const VARIANT_B_COLOUR: RGBColor = RGBColor(204, 121, 167);
+/// Okabe–Ito blue: the observed history in Fig. 5.
+pub const HISTORY_COLOUR: RGBColor = RGBColor(0, 114, 178);
+/// Okabe–Ito bluish green: the ground truth in Fig. 5.
+pub const TRUTH_COLOUR: RGBColor = RGBColor(0, 158, 115);
 
-/// The paper's Fig. 5: lanes (light grey), history (blue), ground truth (green)
-/// and the modes of two model variants (red, purple) around the agent.
+/// Registers the embedded DejaVu Sans as plotters' `sans-serif`, once: figures
+/// carry text without any system font.
+fn register_fonts() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Bold, dejavu::sans::bold());
+    });
+}
+
+/// One variant of Fig. 5: its name (in the legend) and modes, city frame.
+#[derive(Clone, Copy, Debug)]
+pub struct Variant<'a> {
+    /// Legend name, e.g. "Cartesian, minFDE 2.31 m".
+    pub name: &'a str,
+    /// Modes, `[K][pred]`, city frame.
+    pub modes: &'a [Vec<Point2>],
+    /// One probability per mode (opacity), if the model gives them.
+    pub probabilities: Option<&'a [f64]>,
+}
+
+/// The paper's Fig. 5 with its own key: lanes (grey), observed history (blue
+/// dots), ground truth (green), and every mode of two model variants (vermilion,
+/// reddish purple; opacity by probability when there are probabilities), in
+/// metres relative to the view centre at equal aspect. Returns the legend
+/// entries drawn, in order.
 ///
 /// # Errors
 /// The file cannot be written.
@@ -344,55 +377,117 @@ pub fn plot_predictions(
     map: Option<&scene::LaneMap>,
     history: &[Point2],
     truth: &[Point2],
-    variants: [&[Vec<Point2>]; 2],
+    variants: [Variant<'_>; 2],
+    title: &str,
     out: &Path,
-) -> Result<(), ReportError> {
+) -> Result<Vec<String>, ReportError> {
     let mut all: Vec<([f64; 2], usize)> = history
         .iter()
         .chain(truth)
         .map(|p| ([p.x, p.y], 0))
         .collect();
-    for v in variants {
-        all.extend(v.iter().flatten().map(|p| ([p.x, p.y], 0)));
+    for v in &variants {
+        all.extend(v.modes.iter().flatten().map(|p| ([p.x, p.y], 0)));
     }
     let (xr, yr) = bounds(&all);
     let half = ((xr.end - xr.start).max(yr.end - yr.start) / 2.0 + 15.0).max(20.0);
     let (cx, cy) = ((xr.start + xr.end) / 2.0, (yr.start + yr.end) / 2.0);
-    draw_png(out, (900, 900), |root| {
+    let rel = |p: &Point2| (p.x - cx, p.y - cy);
+    let mut legend = vec![
+        "lanes".to_string(),
+        "observed history".to_string(),
+        "ground truth".to_string(),
+    ];
+    legend.extend(variants.iter().map(|v| v.name.to_string()));
+    let entries = legend.clone();
+    draw_png(out, (1000, 1060), |root| {
         let mut chart = ChartBuilder::on(root)
-            .margin(10)
-            .build_cartesian_2d((cx - half)..(cx + half), (cy - half)..(cy + half))
+            .margin(16)
+            .caption(title, ("sans-serif", 22))
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(-half..half, -half..half)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("x (m, from the view centre; equal aspect)")
+            .y_desc("y (m)")
+            .label_style(("sans-serif", 15))
+            .axis_desc_style(("sans-serif", 17))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
             .map_err(|e| e.to_string())?;
         if let Some(map) = map {
+            let mut first = true;
             for (i, _) in map.lanes_within(Point2::new(cx, cy), half * 1.5) {
-                let line: Vec<(f64, f64)> =
-                    map.lane(i).centerline.iter().map(|p| (p.x, p.y)).collect();
-                chart
+                let line: Vec<(f64, f64)> = map.lane(i).centerline.iter().map(rel).collect();
+                let series = chart
                     .draw_series(LineSeries::new(line, LANE_COLOUR.stroke_width(2)))
                     .map_err(|e| e.to_string())?;
+                if std::mem::take(&mut first) {
+                    series.label(entries[0].as_str()).legend(|(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], LANE_COLOUR.stroke_width(3))
+                    });
+                }
             }
         }
-        for (modes, colour) in variants.iter().zip([VARIANT_A_COLOUR, VARIANT_B_COLOUR]) {
-            for m in modes.iter() {
-                let line: Vec<(f64, f64)> = m.iter().map(|p| (p.x, p.y)).collect();
-                chart
-                    .draw_series(LineSeries::new(line, colour.stroke_width(2)))
+        for (k, (v, colour)) in variants
+            .iter()
+            .zip([VARIANT_A_COLOUR, VARIANT_B_COLOUR])
+            .enumerate()
+        {
+            let top = v.probabilities.and_then(|p| {
+                p.iter()
+                    .copied()
+                    .fold(None, |m: Option<f64>, x| Some(m.map_or(x, |m| m.max(x))))
+            });
+            for (j, m) in v.modes.iter().enumerate() {
+                let alpha = match (v.probabilities, top) {
+                    (Some(p), Some(t)) if t > 0.0 => {
+                        (0.25 + 0.75 * p.get(j).copied().unwrap_or(0.0) / t).min(1.0)
+                    }
+                    _ => 0.9,
+                };
+                let line: Vec<(f64, f64)> = m.iter().map(rel).collect();
+                let style = colour.mix(alpha).stroke_width(3);
+                let series = chart
+                    .draw_series(LineSeries::new(line, style))
                     .map_err(|e| e.to_string())?;
+                if j == 0 {
+                    series.label(entries[3 + k].as_str()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+                    });
+                }
             }
         }
-        let line = |v: &[Point2]| v.iter().map(|p| (p.x, p.y)).collect::<Vec<_>>();
+        let line: Vec<(f64, f64)> = truth.iter().map(rel).collect();
         chart
-            .draw_series(LineSeries::new(line(truth), FUTURE_COLOUR.stroke_width(4)))
-            .map_err(|e| e.to_string())?;
+            .draw_series(LineSeries::new(line, TRUTH_COLOUR.stroke_width(4)))
+            .map_err(|e| e.to_string())?
+            .label(entries[2].as_str())
+            .legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], TRUTH_COLOUR.stroke_width(4))
+            });
         chart
             .draw_series(
                 history
                     .iter()
-                    .map(|p| Circle::new((p.x, p.y), 3, OBSERVED_COLOUR.filled())),
+                    .map(|p| Circle::new(rel(p), 4, HISTORY_COLOUR.filled())),
             )
+            .map_err(|e| e.to_string())?
+            .label(entries[1].as_str())
+            .legend(|(x, y)| Circle::new((x + 10, y), 4, HISTORY_COLOUR.filled()));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.4))
+            .label_font(("sans-serif", 16))
+            .draw()
             .map_err(|e| e.to_string())?;
         Ok(())
-    })
+    })?;
+    Ok(legend)
 }
 
 /// A blue → white → red colour for `v` in [−1, 1].
