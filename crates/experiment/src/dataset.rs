@@ -96,7 +96,21 @@ pub fn write_bench(
         .iter()
         .map(|e| (e.pc, e.domain))
         .collect();
-    report::plot_domains(&points, &manifest.centers, &out.join("domains.png"), 50_000)?;
+    let explained = [
+        manifest.pca.explained_ratio.first().copied().unwrap_or(0.0),
+        manifest.pca.explained_ratio.get(1).copied().unwrap_or(0.0),
+    ];
+    let labels = report::DomainLabels {
+        explained,
+        unseen: &manifest.config.unseen,
+    };
+    report::plot_domains(
+        &points,
+        &manifest.centers,
+        &labels,
+        &out.join("domains.png"),
+        50_000,
+    )?;
     report::plot_overlap(
         &points,
         manifest.centers.len(),

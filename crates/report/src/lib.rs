@@ -237,14 +237,26 @@ fn draw_png(
     })
 }
 
-/// The 2-D PCA scatter coloured by domain ([`DOMAIN_COLOURS`]), with the domain
-/// centres as black circles. At most `max_points` points are drawn (every n-th).
+/// How the domain scatter is labelled.
+#[derive(Clone, Debug, Default)]
+pub struct DomainLabels<'a> {
+    /// Share of the variance along PC1 and PC2 (0–1), for the axis titles.
+    pub explained: [f64; 2],
+    /// The unseen (held-out) domains: their centres are drawn as squares.
+    pub unseen: &'a [usize],
+}
+
+/// The 2-D PCA scatter coloured by domain ([`DOMAIN_COLOURS`]), each domain's
+/// number at its centre (circle: seen, square: unseen), axes titled with the
+/// explained variance, and a legend of the two markers. At most `max_points`
+/// points are drawn (every n-th).
 ///
 /// # Errors
 /// The file cannot be written.
 pub fn plot_domains(
     points: &[([f64; 2], usize)],
     centers: &[[f64; 2]],
+    labels: &DomainLabels<'_>,
     out: &Path,
     max_points: usize,
 ) -> Result<(), ReportError> {
@@ -253,8 +265,32 @@ pub fn plot_domains(
     let (xr, yr) = bounds(&shown);
     draw_png(out, (1000, 1000), |root| {
         let mut chart = ChartBuilder::on(root)
-            .margin(10)
+            .margin(16)
+            .caption(
+                format!(
+                    "Road-geometry domains: {} scenarios in the PCA plane of 21 features",
+                    points.len()
+                ),
+                ("sans-serif", 22),
+            )
+            .x_label_area_size(45)
+            .y_label_area_size(55)
             .build_cartesian_2d(xr, yr)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(format!(
+                "PC1 ({:.1}% of the variance)",
+                100.0 * labels.explained[0]
+            ))
+            .y_desc(format!(
+                "PC2 ({:.1}% of the variance)",
+                100.0 * labels.explained[1]
+            ))
+            .label_style(("sans-serif", 15))
+            .axis_desc_style(("sans-serif", 17))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
             .map_err(|e| e.to_string())?;
         chart
             .draw_series(
@@ -263,12 +299,54 @@ pub fn plot_domains(
                     .map(|(p, d)| Circle::new((p[0], p[1]), 2, colour(*d).filled())),
             )
             .map_err(|e| e.to_string())?;
+        let (seen, unseen): (Vec<(usize, &[f64; 2])>, Vec<(usize, &[f64; 2])>) = centers
+            .iter()
+            .enumerate()
+            .partition(|(d, _)| !labels.unseen.contains(d));
         chart
             .draw_series(
-                centers
-                    .iter()
-                    .map(|c| Circle::new((c[0], c[1]), 7, BLACK.stroke_width(3))),
+                seen.iter()
+                    .map(|(_, c)| Circle::new((c[0], c[1]), 14, WHITE.filled())),
             )
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(
+                seen.iter()
+                    .map(|(_, c)| Circle::new((c[0], c[1]), 14, BLACK.stroke_width(2))),
+            )
+            .map_err(|e| e.to_string())?
+            .label("seen domain (train / val)")
+            .legend(|(x, y)| Circle::new((x + 10, y), 7, BLACK.stroke_width(2)));
+        let sq = |c: &[f64; 2], style: ShapeStyle| {
+            EmptyElement::at((c[0], c[1])) + Rectangle::new([(-14, -14), (14, 14)], style)
+        };
+        chart
+            .draw_series(unseen.iter().map(|(_, c)| sq(c, WHITE.filled())))
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(unseen.iter().map(|(_, c)| sq(c, BLACK.stroke_width(3))))
+            .map_err(|e| e.to_string())?
+            .label("unseen domain (test)")
+            .legend(|(x, y)| {
+                Rectangle::new([(x + 3, y - 7), (x + 17, y + 7)], BLACK.stroke_width(2))
+            });
+        chart
+            .draw_series(centers.iter().enumerate().map(|(d, c)| {
+                EmptyElement::at((c[0], c[1]))
+                    + Text::new(
+                        d.to_string(),
+                        (-5, -7),
+                        ("sans-serif", 18).into_font().style(FontStyle::Bold),
+                    )
+            }))
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.4))
+            .label_font(("sans-serif", 16))
+            .draw()
             .map_err(|e| e.to_string())?;
         Ok(())
     })

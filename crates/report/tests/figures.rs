@@ -71,3 +71,34 @@ fn fig5_has_its_legend_and_size() {
     );
     assert!(bad.is_err());
 }
+
+#[test]
+fn the_domain_scatter_is_drawn() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("domains.png");
+    let points: Vec<([f64; 2], usize)> = (0..300)
+        .map(|i| {
+            (
+                [
+                    (i % 3) as f64 * 5.0 + (i as f64 * 0.01),
+                    (i % 7) as f64 * 0.1,
+                ],
+                i % 3,
+            )
+        })
+        .collect();
+    let centers = [[0.0, 0.3], [5.0, 0.3], [10.0, 0.3]];
+    let labels = report::DomainLabels {
+        explained: [0.6, 0.2],
+        unseen: &[2],
+    };
+    report::plot_domains(&points, &centers, &labels, &out, 1_000).expect("draw");
+    let bytes = std::fs::read(&out).expect("png");
+    let w = u32::from_be_bytes([bytes[16], bytes[17], bytes[18], bytes[19]]);
+    assert_eq!(w, 1000);
+    assert!(
+        bytes.len() > 10_000,
+        "a real picture: {} bytes",
+        bytes.len()
+    );
+}
