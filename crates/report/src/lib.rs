@@ -299,7 +299,8 @@ pub fn plot_domains(
                     .map(|(p, d)| Circle::new((p[0], p[1]), 2, colour(*d).filled())),
             )
             .map_err(|e| e.to_string())?;
-        let (seen, unseen): (Vec<(usize, &[f64; 2])>, Vec<(usize, &[f64; 2])>) = centers
+        type Centre<'c> = (usize, &'c [f64; 2]);
+        let (seen, unseen): (Vec<Centre<'_>>, Vec<Centre<'_>>) = centers
             .iter()
             .enumerate()
             .partition(|(d, _)| !labels.unseen.contains(d));
