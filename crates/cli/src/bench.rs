@@ -124,25 +124,7 @@ fn run_av1(args: &Av1BenchArgs) -> Result<()> {
     if args.json {
         outln!("{}", serde_json::to_string(&report)?);
     } else {
-        outln!(
-            "Argoverse 1 CSV reading: {} files of {:.0} KB on average, {} threads",
-            report.scenarios,
-            report.mean_file_bytes / 1e3,
-            report.threads
-        );
-        outln!(
-            "  read (disk -> Scenario, parallel)  {:>9.0} scenarios/s   target >= 2000",
-            report.read_scenarios_per_s
-        );
-        outln!(
-            "  parse only (in memory, 1 thread)   {:>9.0} scenarios/s",
-            report.parse_one_thread_scenarios_per_s
-        );
-        outln!(
-            "  baseline: fs::read only (parallel) {:>9.0} files/s",
-            report.raw_read_files_per_s
-        );
-        outln!("  failures {}", report.failures);
+        out!("{report}");
     }
     Ok(())
 }
@@ -181,36 +163,7 @@ fn run_prep(args: &PrepBenchArgs) -> Result<()> {
     if args.json {
         outln!("{}", serde_json::to_string(&report)?);
     } else {
-        outln!(
-            "Frenet+ preprocessing: {} distinct scenarios from {} repeated to {}, {} threads",
-            report.distinct_scenarios,
-            args.data.display(),
-            report.scenarios,
-            report.threads
-        );
-        outln!(
-            "  Frenet+ (candidates + selection + normalize) {:>8.0} scenarios/s   target >= 2000",
-            report.frenet_scenarios_per_s
-        );
-        outln!(
-            "  Frenet+ on one thread                        {:>8.0} scenarios/s",
-            report.frenet_one_thread_scenarios_per_s
-        );
-        outln!(
-            "  baseline: Cartesian normalizer               {:>8.0} scenarios/s",
-            report.cartesian_scenarios_per_s
-        );
-        outln!(
-            "  candidates per scenario {:.1} ({} scenarios hit the search bound); selected = oracle's best in {:.0}% of scenarios with a future",
-            report.mean_candidates,
-            report.capped_scenarios,
-            100.0 * report.agreement_with_oracle
-        );
-        outln!(
-            "  round trip of the future: mean {:.3e} m, max {:.3e} m",
-            report.roundtrip_mean_m,
-            report.roundtrip_max_m
-        );
+        out!("{report}");
     }
     Ok(())
 }
@@ -236,25 +189,10 @@ pub struct SplitBenchArgs {
 /// scenarios held in memory.
 fn run_split(args: &SplitBenchArgs) -> Result<()> {
     let report = perf::bench_split(args.scenarios, args.distinct, args.seed)?;
-    let n = report.scenarios;
-    let (features_s, fit_s) = (report.features_s, report.pca_kmeans_s);
     if args.json {
         outln!("{}", serde_json::to_string(&report)?);
     } else {
-        outln!(
-            "shift split on {n} scenarios ({} distinct synthetic scenes, cycled), {} threads",
-            report.distinct_scenarios,
-            report.threads
-        );
-        outln!(
-            "  21 features              {features_s:>7.2} s ({:.0} scenarios/s)",
-            n as f64 / features_s
-        );
-        outln!("  standardize + PCA + K-Means (k = 10, 10 restarts) {fit_s:>7.2} s");
-        outln!(
-            "  total                    {:>7.2} s   target < 30 s",
-            features_s + fit_s
-        );
+        out!("{report}");
     }
     Ok(())
 }

@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 use experiment::pipeline::{ExperimentOutcome, ExperimentSpec, Profile, run_demo, run_experiment};
 
 use crate::prep_cmd::FrameArg;
-use crate::train_cmd::load_train_config;
+use experiment::run::load_train_config;
 
 /// Arguments of `frenetshift experiment`.
 #[derive(Debug, Args)]
@@ -70,7 +70,7 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         out: args.out.clone(),
         models: args.models.clone(),
         frames: args.frames.iter().map(|&f| f.into()).collect(),
-        config: load_train_config(args.config.as_ref(), args.epochs)?,
+        config: load_train_config(args.config.as_deref(), args.epochs)?,
         overwrite: args.overwrite,
     };
     print_outcome(&run_experiment(&spec, &log)?)?;

@@ -5,11 +5,10 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use experiment::Benchmark;
-use experiment::run::{evaluate_split, predict_split, train_run, write_split};
+use experiment::run::{evaluate_split, load_train_config, predict_split, train_run, write_split};
 use shift::Subset;
 
 use crate::prep_cmd::FrameArg;
-use crate::usage;
 
 /// Arguments of `frenetshift train`.
 #[derive(Debug, Args)]
@@ -73,35 +72,9 @@ pub enum SplitArg {
     Test,
 }
 
-/// Reads a training config (JSON object), with `epochs` overridden when given.
-///
-/// # Errors
-/// The file cannot be read or is not a JSON object (a usage error).
-pub fn load_train_config(
-    path: Option<&PathBuf>,
-    epochs: Option<usize>,
-) -> Result<serde_json::Value> {
-    let mut value = match path {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| usage(format!("reading {}: {e}", p.display())))?;
-            serde_json::from_str(&text)
-                .map_err(|e| usage(format!("{}: not JSON: {e}", p.display())))?
-        }
-        None => serde_json::json!({}),
-    };
-    let object = value
-        .as_object_mut()
-        .ok_or_else(|| usage("a training config must be a JSON object"))?;
-    if let Some(e) = epochs {
-        object.insert("epochs".into(), e.into());
-    }
-    Ok(value)
-}
-
 /// Runs `train`.
 pub fn run_train(args: &TrainArgs) -> Result<()> {
-    let config = load_train_config(args.config.as_ref(), args.epochs)?;
+    let config = load_train_config(args.config.as_deref(), args.epochs)?;
     // The model and its config are checked before any data is read.
     let entry = models::find(&args.model)?;
     (entry.resolve)(&config)?;

@@ -42,6 +42,31 @@ impl RunInfo {
     }
 }
 
+/// Reads a training config (a JSON object; absent fields default), with `epochs`
+/// overridden when given; no file gives `{}`.
+///
+/// # Errors
+/// The file cannot be read or is not a JSON object (usage errors).
+pub fn load_train_config(path: Option<&Path>, epochs: Option<usize>) -> Result<serde_json::Value> {
+    let usage = ExperimentError::Usage;
+    let mut value = match path {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| usage(format!("reading {}: {e}", p.display())))?;
+            serde_json::from_str(&text)
+                .map_err(|e| usage(format!("{}: not JSON: {e}", p.display())))?
+        }
+        None => serde_json::json!({}),
+    };
+    let object = value
+        .as_object_mut()
+        .ok_or_else(|| usage("a training config must be a JSON object".into()))?;
+    if let Some(e) = epochs {
+        object.insert("epochs".into(), e.into());
+    }
+    Ok(value)
+}
+
 /// What a run directory holds besides its stamp (removed by an overwrite).
 pub const RUN_ENTRIES: [&str; 9] = [
     "run.json",

@@ -144,3 +144,34 @@ pub fn bench_av1(
         failures: failures.into_inner(),
     })
 }
+
+/// The report as `frenetshift bench` prints it.
+impl std::fmt::Display for Av1BenchReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let r = self;
+        writeln!(
+            f,
+            "Argoverse 1 CSV reading: {} files of {:.0} KB on average, {} threads",
+            r.scenarios,
+            r.mean_file_bytes / 1e3,
+            r.threads
+        )?;
+        writeln!(
+            f,
+            "  read (disk -> Scenario, parallel)  {:>9.0} scenarios/s   target >= 2000",
+            r.read_scenarios_per_s
+        )?;
+        writeln!(
+            f,
+            "  parse only (in memory, 1 thread)   {:>9.0} scenarios/s",
+            r.parse_one_thread_scenarios_per_s
+        )?;
+        writeln!(
+            f,
+            "  baseline: fs::read only (parallel) {:>9.0} files/s",
+            r.raw_read_files_per_s
+        )?;
+        writeln!(f, "  failures {}", r.failures)?;
+        Ok(())
+    }
+}

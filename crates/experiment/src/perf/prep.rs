@@ -14,6 +14,8 @@ use crate::{ExperimentError, Result};
 /// Figures of one `bench prep` run.
 #[derive(Debug, Serialize)]
 pub struct PrepBenchReport {
+    /// The dataset folder.
+    pub data: String,
     /// Distinct scenarios loaded.
     pub distinct_scenarios: usize,
     /// Scenarios per timed pass.
@@ -139,6 +141,7 @@ pub fn bench_prep(
     }
     let n = work.len() as f64;
     let report = PrepBenchReport {
+        data: data.display().to_string(),
         distinct_scenarios: loaded.len(),
         scenarios: work.len(),
         threads: rayon::current_num_threads(),
@@ -152,4 +155,44 @@ pub fn bench_prep(
         roundtrip_max_m: err_max,
     };
     Ok(report)
+}
+
+/// The report as `frenetshift bench` prints it.
+impl std::fmt::Display for PrepBenchReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let r = self;
+        writeln!(
+            f,
+            "Frenet+ preprocessing: {} distinct scenarios from {} repeated to {}, {} threads",
+            r.distinct_scenarios, r.data, r.scenarios, r.threads
+        )?;
+        writeln!(
+            f,
+            "  Frenet+ (candidates + selection + normalize) {:>8.0} scenarios/s   target >= 2000",
+            r.frenet_scenarios_per_s
+        )?;
+        writeln!(
+            f,
+            "  Frenet+ on one thread                        {:>8.0} scenarios/s",
+            r.frenet_one_thread_scenarios_per_s
+        )?;
+        writeln!(
+            f,
+            "  baseline: Cartesian normalizer               {:>8.0} scenarios/s",
+            r.cartesian_scenarios_per_s
+        )?;
+        writeln!(
+            f,
+            "  candidates per scenario {:.1} ({} scenarios hit the search bound); selected = oracle's best in {:.0}% of scenarios with a future",
+            r.mean_candidates,
+            r.capped_scenarios,
+            100.0 * r.agreement_with_oracle
+        )?;
+        writeln!(
+            f,
+            "  round trip of the future: mean {:.3e} m, max {:.3e} m",
+            r.roundtrip_mean_m, r.roundtrip_max_m
+        )?;
+        Ok(())
+    }
 }

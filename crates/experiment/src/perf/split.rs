@@ -93,3 +93,32 @@ pub fn bench_split(scenarios_n: usize, distinct: usize, seed: u64) -> Result<Spl
         silhouette: manifest.silhouette,
     })
 }
+
+/// The report as `frenetshift bench` prints it.
+impl std::fmt::Display for SplitBenchReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let r = self;
+        let n = r.scenarios;
+        let (features_s, fit_s) = (r.features_s, r.pca_kmeans_s);
+        writeln!(
+            f,
+            "shift split on {n} scenarios ({} distinct synthetic scenes, cycled), {} threads",
+            r.distinct_scenarios, r.threads
+        )?;
+        writeln!(
+            f,
+            "  21 features              {features_s:>7.2} s ({:.0} scenarios/s)",
+            n as f64 / features_s
+        )?;
+        writeln!(
+            f,
+            "  standardize + PCA + K-Means (k = 10, 10 restarts) {fit_s:>7.2} s"
+        )?;
+        writeln!(
+            f,
+            "  total                    {:>7.2} s   target < 30 s",
+            features_s + fit_s
+        )?;
+        Ok(())
+    }
+}
