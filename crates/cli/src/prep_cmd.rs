@@ -151,8 +151,5 @@ pub fn run_plot_selection(args: &PlotSelectionArgs) -> Result<()> {
         fig.score,
         args.out.display()
     );
-    outln!(
-        "  colours: red selected path, grey candidates, light grey lanes, blue observed, black projections, green future"
-    );
     Ok(())
 }

@@ -56,9 +56,11 @@ pub struct SelectionFigure {
     pub score: f64,
 }
 
-/// The paper's Fig. 3: map lanes (light grey), candidate centerlines (grey), the
-/// selected one (red, thick), the observed trajectory (blue dots) with lines to
-/// its projections on the selected path (black), and the future (green).
+/// The paper's Fig. 3, with a title (candidates, the chosen S1 + S2), axes in
+/// metres from the view centre and a legend: map lanes (light grey), candidate
+/// centerlines (grey), the selected one (red, thick), the observed trajectory
+/// (blue dots) with lines to its projections on the selected path (black), and
+/// the future (green; drawn for reference, never used to select).
 ///
 /// # Errors
 /// No map, no candidate, or the file cannot be written.
@@ -104,39 +106,75 @@ pub fn plot_selection(
     let half = ((hi.0 - lo.0).max(hi.1 - lo.1) / 2.0 + 40.0).max(40.0);
     let centre = ((lo.0 + hi.0) / 2.0, (lo.1 + hi.1) / 2.0);
     let aspect = f64::from(size_px.0) / f64::from(size_px.1.max(1));
-    let x_range = (centre.0 - half * aspect.max(1.0))..(centre.0 + half * aspect.max(1.0));
-    let y_range = (centre.1 - half / aspect.min(1.0))..(centre.1 + half / aspect.min(1.0));
+    let x_range = (-half * aspect.max(1.0))..(half * aspect.max(1.0));
+    let y_range = (-half / aspect.min(1.0))..(half / aspect.min(1.0));
+    let rel = |p: &Point2| (p.x - centre.0, p.y - centre.1);
+    let id: String = if scenario.id.chars().count() > 14 {
+        scenario.id.chars().take(13).chain(['…']).collect()
+    } else {
+        scenario.id.clone()
+    };
+    let title = format!(
+        "Path selection, scenario {id}: {} candidates, chosen S1 + S2 = {:.2}",
+        candidates.paths.len(),
+        best.score
+    );
 
     draw_png(out, size_px, |root| {
         let draw_err = |e: &dyn std::fmt::Display| e.to_string();
         let mut chart = ChartBuilder::on(root)
-            .margin(10)
+            .margin(16)
+            .caption(&title, ("sans-serif", 20))
+            .x_label_area_size(45)
+            .y_label_area_size(55)
             .build_cartesian_2d(x_range, y_range)
             .map_err(|e| draw_err(&e))?;
-        let line = |v: &[Point2]| v.iter().map(|p| (p.x, p.y)).collect::<Vec<_>>();
+        chart
+            .configure_mesh()
+            .x_desc("x (m, from the view centre; equal aspect)")
+            .y_desc("y (m)")
+            .label_style(("sans-serif", 15))
+            .axis_desc_style(("sans-serif", 17))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(|e| draw_err(&e))?;
+        let line = |v: &[Point2]| v.iter().map(rel).collect::<Vec<_>>();
+        let key = |c: RGBColor, w: u32| {
+            move |(x, y): (i32, i32)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(w))
+        };
         let near = map.lanes_within(Point2::new(centre.0, centre.1), half * 1.5);
-        for &(i, _) in &near {
-            chart
+        for (k, &(i, _)) in near.iter().enumerate() {
+            let series = chart
                 .draw_series(LineSeries::new(
                     line(&map.lane(i).centerline),
                     LANE_COLOUR.stroke_width(2),
                 ))
                 .map_err(|e| draw_err(&e))?;
+            if k == 0 {
+                series.label("map lanes").legend(key(LANE_COLOUR, 3));
+            }
         }
-        for c in &candidates.paths {
-            chart
+        for (k, c) in candidates.paths.iter().enumerate() {
+            let series = chart
                 .draw_series(LineSeries::new(
                     line(c.path.vertices()),
                     CANDIDATE_COLOUR.stroke_width(3),
                 ))
                 .map_err(|e| draw_err(&e))?;
+            if k == 0 {
+                series
+                    .label("candidate paths")
+                    .legend(key(CANDIDATE_COLOUR, 3));
+            }
         }
         chart
             .draw_series(LineSeries::new(
                 line(selected.vertices()),
                 SELECTED_COLOUR.stroke_width(5),
             ))
-            .map_err(|e| draw_err(&e))?;
+            .map_err(|e| draw_err(&e))?
+            .label("selected reference path")
+            .legend(key(SELECTED_COLOUR, 5));
         let mut sweep = selected.sweep();
         for &p in &observed {
             if let Ok(f) = sweep.to_frenet(p)
@@ -144,7 +182,7 @@ pub fn plot_selection(
             {
                 chart
                     .draw_series(LineSeries::new(
-                        vec![(p.x, p.y), (foot.x, foot.y)],
+                        vec![rel(&p), rel(&foot)],
                         PROJECTION_COLOUR.stroke_width(1),
                     ))
                     .map_err(|e| draw_err(&e))?;
@@ -154,15 +192,27 @@ pub fn plot_selection(
             .draw_series(
                 future
                     .iter()
-                    .map(|p| Circle::new((p.x, p.y), 3, FUTURE_COLOUR.filled())),
+                    .map(|p| Circle::new(rel(p), 3, FUTURE_COLOUR.filled())),
             )
-            .map_err(|e| draw_err(&e))?;
+            .map_err(|e| draw_err(&e))?
+            .label("future (not used for selection)")
+            .legend(|(x, y)| Circle::new((x + 10, y), 3, FUTURE_COLOUR.filled()));
         chart
             .draw_series(
                 observed
                     .iter()
-                    .map(|p| Circle::new((p.x, p.y), 4, OBSERVED_COLOUR.filled())),
+                    .map(|p| Circle::new(rel(p), 4, OBSERVED_COLOUR.filled())),
             )
+            .map_err(|e| draw_err(&e))?
+            .label("observed, with projections (black)")
+            .legend(|(x, y)| Circle::new((x + 10, y), 4, OBSERVED_COLOUR.filled()));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.4))
+            .label_font(("sans-serif", 16))
+            .draw()
             .map_err(|e| draw_err(&e))?;
         Ok(())
     })?;
