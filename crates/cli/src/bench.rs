@@ -36,17 +36,22 @@ pub struct NnBenchArgs {
     queries: usize,
 }
 
+/// Prints a report: one JSON object, or its table.
+fn print_report<R: serde::Serialize + std::fmt::Display>(report: &R, json: bool) -> Result<()> {
+    if json {
+        outln!("{}", serde_json::to_string(report)?);
+    } else {
+        out!("{report}");
+    }
+    Ok(())
+}
+
 /// Runs a benchmark.
 pub fn run(what: BenchCommand) -> Result<()> {
     match what {
         BenchCommand::Frenet(args) => {
             let report = perf::bench_frenet(args.points, args.seed, args.repeats)?;
-            if args.json {
-                outln!("{}", serde_json::to_string(&report)?);
-            } else {
-                out!("{report}");
-            }
-            Ok(())
+            print_report(&report, args.json)
         }
         BenchCommand::Av1(args) => run_av1(&args),
         BenchCommand::Prep(args) => run_prep(&args),
@@ -121,12 +126,7 @@ fn run_av1(args: &Av1BenchArgs) -> Result<()> {
         let _ = std::fs::remove_dir_all(&dir);
     }
     let report = result?;
-    if args.json {
-        outln!("{}", serde_json::to_string(&report)?);
-    } else {
-        out!("{report}");
-    }
-    Ok(())
+    print_report(&report, args.json)
 }
 
 /// Arguments of `frenetshift bench prep`.
@@ -160,12 +160,7 @@ fn run_prep(args: &PrepBenchArgs) -> Result<()> {
     let kind = args.format.resolve(&args.data)?;
     let read = read_options(&args.data, kind, args.maps.as_ref())?;
     let report = perf::bench_prep(&args.data, kind, &read, args.scenarios, args.repeats)?;
-    if args.json {
-        outln!("{}", serde_json::to_string(&report)?);
-    } else {
-        out!("{report}");
-    }
-    Ok(())
+    print_report(&report, args.json)
 }
 
 /// Arguments of `frenetshift bench split`.
@@ -189,10 +184,5 @@ pub struct SplitBenchArgs {
 /// scenarios held in memory.
 fn run_split(args: &SplitBenchArgs) -> Result<()> {
     let report = perf::bench_split(args.scenarios, args.distinct, args.seed)?;
-    if args.json {
-        outln!("{}", serde_json::to_string(&report)?);
-    } else {
-        out!("{report}");
-    }
-    Ok(())
+    print_report(&report, args.json)
 }

@@ -12,7 +12,7 @@ use scene::DatasetKind;
 use scene::dataset::ReadOptions;
 use shift::{Entry, Manifest, Subset};
 
-use crate::{ExperimentError, Result, read_json};
+use crate::{ExperimentError, Result};
 
 /// An opened shift benchmark.
 #[derive(Clone, Debug)]
@@ -21,6 +21,8 @@ pub struct Benchmark {
     pub dir: PathBuf,
     /// Its manifest.
     pub manifest: Manifest,
+    /// FNV-1a 64 of `manifest.json`'s bytes, hex: the benchmark's identity in stamps.
+    pub fingerprint: String,
 }
 
 impl Benchmark {
@@ -30,7 +32,9 @@ impl Benchmark {
     /// A missing or unreadable manifest.
     pub fn open(dir: &Path) -> Result<Self> {
         let path = dir.join("manifest.json");
-        let manifest: Manifest = read_json(&path, "a shift manifest")?;
+        let text = std::fs::read_to_string(&path).map_err(|e| crate::io_error(&path, e))?;
+        let manifest: Manifest = serde_json::from_str(&text)
+            .map_err(|e| crate::io_error(&path, format!("not a shift manifest: {e}")))?;
         // A manifest is trusted only once checked: this tool's, domains in range,
         // finite positions.
         let k = manifest.centers.len();
@@ -57,6 +61,7 @@ impl Benchmark {
         Ok(Self {
             dir: dir.to_path_buf(),
             manifest,
+            fingerprint: format!("{:016x}", common::fnv1a64(text.as_bytes())),
         })
     }
 

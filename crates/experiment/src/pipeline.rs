@@ -102,8 +102,6 @@ fn run_pair(
     let dir = spec.out.join("runs").join(&name);
     let done = dir.join("result.json");
     let resolved = (models::find(model)?.resolve)(&spec.config)?;
-    let manifest =
-        serde_json::to_string(&bench.manifest).map_err(|e| crate::io_error(&bench.dir, e))?;
     let stamp = Stamp::new(
         "pair",
         serde_json::json!({
@@ -111,7 +109,7 @@ fn run_pair(
             "frame": frame.as_str(),
             "train_config": resolved,
             "normalizer": prep::NormalizerConfig { frame, ..prep::NormalizerConfig::default() },
-            "bench_manifest_fnv64": format!("{:016x}", common::fnv1a64(manifest.as_bytes())),
+            "bench_manifest_fnv64": bench.fingerprint,
         }),
     );
     stamp::prepare(&dir, &stamp, spec.overwrite)?;

@@ -36,20 +36,17 @@ impl Forecast {
     /// A mode names a reference path the sample does not hold, or a point cannot
     /// be transformed back.
     pub fn modes_city(&self, sample: &Sample) -> Result<Vec<Vec<Point2>>, PrepError> {
-        let mut maps: Vec<Option<prep::FrameMap>> = Vec::new();
+        // Each reference path's frame is built once, however many modes use it.
+        let mut maps: std::collections::BTreeMap<usize, prep::FrameMap> = Default::default();
         self.modes
             .iter()
             .map(|m| {
-                if maps.len() <= m.path {
-                    maps.resize(m.path + 1, None);
-                }
-                if maps[m.path].is_none() {
-                    maps[m.path] = Some(sample.transform.frame_map(m.path)?);
-                }
-                let map = maps[m.path].as_ref().ok_or(PrepError::NoSuchPath {
-                    index: m.path,
-                    count: 0,
-                })?;
+                let map = match maps.entry(m.path) {
+                    std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+                    std::collections::btree_map::Entry::Vacant(e) => {
+                        e.insert(sample.transform.frame_map(m.path)?)
+                    }
+                };
                 m.points_sample
                     .iter()
                     .map(|q| map.to_city([f64::from(q[0]), f64::from(q[1])]))

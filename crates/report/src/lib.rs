@@ -129,15 +129,7 @@ pub fn plot_selection(
             .y_label_area_size(55)
             .build_cartesian_2d(x_range, y_range)
             .map_err(|e| draw_err(&e))?;
-        chart
-            .configure_mesh()
-            .x_desc("x (m, from the view centre; equal aspect)")
-            .y_desc("y (m)")
-            .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 17))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(|e| draw_err(&e))?;
+        draw_axes(&mut chart, MAP_X_DESC, "y (m)")?;
         let line = |v: &[Point2]| v.iter().map(rel).collect::<Vec<_>>();
         let key = |c: RGBColor, w: u32| {
             move |(x, y): (i32, i32)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(w))
@@ -206,14 +198,7 @@ pub fn plot_selection(
             .map_err(|e| draw_err(&e))?
             .label("observed, with projections (black)")
             .legend(|(x, y)| Circle::new((x + 10, y), 4, OBSERVED_COLOUR.filled()));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 16))
-            .draw()
-            .map_err(|e| draw_err(&e))?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     })?;
     Ok(SelectionFigure {
@@ -256,6 +241,44 @@ fn bounds(points: &[([f64; 2], usize)]) -> (std::ops::Range<f64>, std::ops::Rang
         (lo[1] - pad(lo[1], hi[1]))..(hi[1] + pad(lo[1], hi[1])),
     )
 }
+
+/// The charts of this crate: f64 × f64 on a bitmap.
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The axes every figure draws: tick labels, the two axis titles, no minor grid.
+fn draw_axes(chart: &mut Chart<'_, '_>, x_desc: &str, y_desc: &str) -> Result<(), String> {
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
+/// The legend every figure draws, of the series given a label.
+fn draw_legend<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    position: SeriesLabelPosition,
+) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .label_font(("sans-serif", 16))
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
+/// The x-axis title of the maps drawn around an agent.
+const MAP_X_DESC: &str = "x (m, from the view centre; equal aspect)";
 
 fn draw_png(
     out: &Path,
@@ -327,21 +350,11 @@ pub fn plot_domains(
             .y_label_area_size(55)
             .build_cartesian_2d(xr, yr)
             .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc(format!(
-                "PC1 ({:.1}% of the variance)",
-                100.0 * labels.explained[0]
-            ))
-            .y_desc(format!(
-                "PC2 ({:.1}% of the variance)",
-                100.0 * labels.explained[1]
-            ))
-            .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 17))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(|e| e.to_string())?;
+        draw_axes(
+            &mut chart,
+            &format!("PC1 ({:.1}% of the variance)", 100.0 * labels.explained[0]),
+            &format!("PC2 ({:.1}% of the variance)", 100.0 * labels.explained[1]),
+        )?;
         chart
             .draw_series(
                 shown
@@ -391,14 +404,7 @@ pub fn plot_domains(
                     )
             }))
             .map_err(|e| e.to_string())?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 16))
-            .draw()
-            .map_err(|e| e.to_string())?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         Ok(())
     })
 }
@@ -537,15 +543,7 @@ pub fn plot_predictions(
             .y_label_area_size(60)
             .build_cartesian_2d(-half..half, -half..half)
             .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("x (m, from the view centre; equal aspect)")
-            .y_desc("y (m)")
-            .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 17))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(|e| e.to_string())?;
+        draw_axes(&mut chart, MAP_X_DESC, "y (m)")?;
         if let Some(map) = map {
             let mut first = true;
             for (i, _) in map.lanes_within(Point2::new(cx, cy), half * 1.5) {
@@ -606,14 +604,7 @@ pub fn plot_predictions(
             .map_err(|e| e.to_string())?
             .label(entries[1].as_str())
             .legend(|(x, y)| Circle::new((x + 10, y), 4, HISTORY_COLOUR.filled()));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 16))
-            .draw()
-            .map_err(|e| e.to_string())?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     })?;
     Ok(legend)
