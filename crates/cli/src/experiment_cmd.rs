@@ -72,8 +72,14 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         frames: args.frames.iter().map(|&f| f.into()).collect(),
         config: load_train_config(args.config.as_deref(), args.epochs)?,
         overwrite: args.overwrite,
+        about: vec![(
+            "command".to_string(),
+            std::env::args().collect::<Vec<_>>().join(" "),
+        )],
     };
-    print_outcome(&run_experiment(&spec, &log)?)?;
+    let outcome = run_experiment(&spec, &log)?;
+    print_outcome(&outcome)?;
+    outln!("open the report: {}", outcome.page.display());
     Ok(())
 }
 
@@ -116,13 +122,10 @@ pub fn run_demo_cmd(args: &DemoArgs) -> Result<()> {
     };
     let outcome = run_demo(&args.out, profile, args.seed, args.overwrite, &log)?;
     print_outcome(&outcome)?;
-    let report = args.out.join("report");
     outln!(
-        "[4/4] done in {:.0} s: {}/table2.md, {}/results.json, {}/figures/",
+        "[4/4] done in {:.0} s; open the report: {}",
         start.elapsed().as_secs_f64(),
-        report.display(),
-        report.display(),
-        report.display()
+        outcome.page.display()
     );
     Ok(())
 }

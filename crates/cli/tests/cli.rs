@@ -587,7 +587,14 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
             e.as_ref()
                 .is_ok_and(|e| e.file_name().to_string_lossy().starts_with("fig5_"))
         });
-    assert!(fig5.count() >= 1, "at least one Fig. 5 panel");
+    assert!(fig5.count() >= 2, "Fig. 5 for each model");
+    assert!(
+        out.lines()
+            .last()
+            .is_some_and(|l| l.contains("demo/report/index.html")),
+        "the last line names the page: {out}"
+    );
+    check_page(&r, rows);
     recompute_table2(d);
     // A second run reuses everything: no pair is trained again.
     let o = frenetshift(&["demo", "--out", "demo", "--profile", "tiny"], d);
@@ -602,6 +609,37 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("seed: 1 → 2"), "{}", stderr(&o));
     assert!(stderr(&o).contains("--overwrite"), "{}", stderr(&o));
+}
+
+/// `index.html` links only files that exist (relative to the page) and shows
+/// every Table II number of `results.json`, as printed (3 decimals).
+fn check_page(report: &Path, rows: &[serde_json::Value]) {
+    let page = std::fs::read_to_string(report.join("index.html")).expect("index.html");
+    let mut links = 0;
+    for attr in ["src=\"", "href=\""] {
+        for piece in page.split(attr).skip(1) {
+            let target = piece.split('"').next().expect("a quoted link");
+            assert!(
+                !target.contains("://") && !target.starts_with('/'),
+                "relative: {target}"
+            );
+            assert!(report.join(target).is_file(), "{target} exists");
+            links += 1;
+        }
+    }
+    assert!(links >= 8, "figures and files are linked: {links}");
+    assert!(!page.contains("<script"), "no script");
+    for row in rows {
+        for part in ["seen", "unseen"] {
+            for key in ["min_ade", "min_fde", "mr"] {
+                let v = row[part][key].as_f64().expect("number");
+                assert!(
+                    page.contains(&format!("{v:.3}")),
+                    "{part}.{key} {v:.3} on the page"
+                );
+            }
+        }
+    }
 }
 
 /// The focal (AGENT) track of an Argoverse 1 CSV, in timestamp order: parsed here

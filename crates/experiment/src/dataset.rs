@@ -91,6 +91,16 @@ pub fn write_bench(
         mix += &format!("{d},{prefix},{count}\n");
     }
     write_file(&out.join("city_mix.csv"), mix.as_bytes())?;
+    draw_domain_figures(&manifest, out)?;
+    Ok((manifest, fit_s))
+}
+
+/// Draws the domain scatter (`dir/domains.png`) and the overlap grid
+/// (`dir/overlap.png`) of a benchmark's manifest; returns their paths.
+///
+/// # Errors
+/// A figure cannot be written.
+pub fn draw_domain_figures(manifest: &Manifest, dir: &Path) -> Result<[std::path::PathBuf; 2]> {
     let points: Vec<([f64; 2], usize)> = manifest
         .scenarios
         .iter()
@@ -104,20 +114,11 @@ pub fn write_bench(
         explained,
         unseen: &manifest.config.unseen,
     };
-    report::plot_domains(
-        &points,
-        &manifest.centers,
-        &labels,
-        &out.join("domains.png"),
-        50_000,
-    )?;
-    report::plot_overlap(
-        &points,
-        manifest.centers.len(),
-        &out.join("overlap.png"),
-        3_000,
-    )?;
-    Ok((manifest, fit_s))
+    let domains = dir.join("domains.png");
+    report::plot_domains(&points, &manifest.centers, &labels, &domains, 50_000)?;
+    let overlap = dir.join("overlap.png");
+    report::plot_overlap(&points, manifest.centers.len(), &labels, &overlap, 3_000)?;
+    Ok([domains, overlap])
 }
 
 /// One failed file.

@@ -37,6 +37,9 @@ pub struct ExperimentSpec {
     pub config: serde_json::Value,
     /// Rebuild a pair whose folder was made by another config (else refuse).
     pub overwrite: bool,
+    /// "What was run" lines for `index.html` (command, seed, profile, …); the
+    /// models, frames, machine and wall time are added.
+    pub about: Vec<(String, String)>,
 }
 
 /// What [`run_experiment`] produced.
@@ -46,6 +49,8 @@ pub struct ExperimentOutcome {
     pub rows: Vec<TableRow>,
     /// The figures written.
     pub figures: Vec<PathBuf>,
+    /// The report page, `out/index.html`.
+    pub page: PathBuf,
     /// Fig. 6: the largest |Frenét error − Cartesian error| on its grid, metres.
     pub fig6_max_difference_m: f64,
 }
@@ -144,22 +149,17 @@ fn points(v: &[[f64; 2]]) -> Vec<Point2> {
     v.iter().map(|p| Point2::new(p[0], p[1])).collect()
 }
 
-/// Fig. 5 for the first three unseen scenarios: Cartesian vs Frenét+ predictions
-/// of one model, from the predictions in memory (the map and history come from
-/// the scenario file).
-fn fig5(
-    bench: &Benchmark,
-    dir: &Path,
-    model: &str,
-    cartesian: &SplitPrediction,
-    frenet: &SplitPrediction,
-) -> Result<Vec<PathBuf>> {
-    let mut written = Vec::new();
-    for c in cartesian.scenarios.iter().take(3) {
-        let Some(f) = frenet.scenarios.iter().find(|f| f.id == c.id) else {
-            continue;
-        };
-        let Some(entry) = bench.manifest.scenarios.iter().find(|e| e.id == c.id) else {
+/// The unseen scenarios of Fig. 5: the first test scenario of each unseen
+/// domain, read from its file (map and history).
+fn fig5_scenarios(bench: &Benchmark) -> Result<Vec<scene::Scenario>> {
+    let mut out = Vec::new();
+    for &d in &bench.manifest.config.unseen {
+        let Some(entry) = bench
+            .manifest
+            .scenarios
+            .iter()
+            .find(|e| e.domain == d && e.split == Subset::Test)
+        else {
             continue;
         };
         let file = PathBuf::from(&entry.file);
@@ -168,69 +168,85 @@ fn fig5(
         })?;
         let read = ReadOptions::for_dir(file.parent().unwrap_or(Path::new(".")), kind, None)?;
         let scenarios = scene::dataset::read_file(&file, kind, &read)?;
-        let Some(s) = scenarios.iter().find(|s| s.id == c.id) else {
-            continue;
-        };
-        let focal = s.focal_track();
-        let history: Vec<Point2> = (0..s.obs_steps).filter_map(|t| focal.position(t)).collect();
-        let truth: Vec<Point2> = (s.obs_steps..s.steps())
-            .filter_map(|t| focal.position(t))
-            .collect();
-        let a: Vec<Vec<Point2>> = c.modes.iter().map(|m| points(m)).collect();
-        let b: Vec<Vec<Point2>> = f.modes.iter().map(|m| points(m)).collect();
-        let gt = points(&c.ground_truth);
-        let min_fde = |modes: &[Vec<Point2>], probabilities: Option<&[f64]>| {
-            eval::evaluate(
-                &eval::Forecast {
-                    modes,
-                    probabilities,
-                },
-                &gt,
-                K,
-            )
-            .map(|m| m.min_fde)
-        };
-        let modes = |n: usize| {
-            if n == 1 {
-                "1 mode".to_string()
-            } else {
-                format!("{n} modes")
-            }
-        };
-        let name_a = format!(
-            "Cartesian: {}, minFDE {:.2} m",
-            modes(a.len()),
-            min_fde(&a, c.probabilities.as_deref())?
-        );
-        let name_b = format!(
-            "Frenét+: {}, minFDE {:.2} m",
-            modes(b.len()),
-            min_fde(&b, f.probabilities.as_deref())?
-        );
-        let title = format!("{model}, unseen domain {}, scenario {}", c.domain, c.id);
-        let path = dir.join(format!("fig5_{model}_{}.png", c.id));
-        report::plot_predictions(
-            s.map.as_deref(),
-            &history,
-            &truth,
-            [
-                report::Variant {
-                    name: &name_a,
-                    modes: &a,
-                    probabilities: c.probabilities.as_deref(),
-                },
-                report::Variant {
-                    name: &name_b,
-                    modes: &b,
-                    probabilities: f.probabilities.as_deref(),
-                },
-            ],
-            &title,
-            &path,
-        )?;
-        written.push(path);
+        out.extend(scenarios.into_iter().filter(|s| s.id == entry.id));
     }
-    Ok(written)
+    Ok(out)
+}
+
+/// Fig. 5 of one model on one scenario: every mode of its Cartesian and Frenét+
+/// runs (from their unseen predictions), minFDE in the legend. `None` when either
+/// run has no prediction for the scenario.
+fn fig5(
+    dir: &Path,
+    model: &str,
+    s: &scene::Scenario,
+    cartesian: &SplitPrediction,
+    frenet: &SplitPrediction,
+) -> Result<Option<(PathBuf, usize)>> {
+    let (Some(c), Some(f)) = (
+        cartesian.scenarios.iter().find(|c| c.id == s.id),
+        frenet.scenarios.iter().find(|f| f.id == s.id),
+    ) else {
+        return Ok(None);
+    };
+    let focal = s.focal_track();
+    let history: Vec<Point2> = (0..s.obs_steps).filter_map(|t| focal.position(t)).collect();
+    let truth: Vec<Point2> = (s.obs_steps..s.steps())
+        .filter_map(|t| focal.position(t))
+        .collect();
+    let a: Vec<Vec<Point2>> = c.modes.iter().map(|m| points(m)).collect();
+    let b: Vec<Vec<Point2>> = f.modes.iter().map(|m| points(m)).collect();
+    let gt = points(&c.ground_truth);
+    let min_fde = |modes: &[Vec<Point2>], probabilities: Option<&[f64]>| {
+        eval::evaluate(
+            &eval::Forecast {
+                modes,
+                probabilities,
+            },
+            &gt,
+            K,
+        )
+        .map(|m| m.min_fde)
+    };
+    let modes = |n: usize| {
+        if n == 1 {
+            "1 mode".to_string()
+        } else {
+            format!("{n} modes")
+        }
+    };
+    let name_a = format!(
+        "Cartesian: {}, minFDE {:.2} m",
+        modes(a.len()),
+        min_fde(&a, c.probabilities.as_deref())?
+    );
+    let name_b = format!(
+        "Frenét+: {}, minFDE {:.2} m",
+        modes(b.len()),
+        min_fde(&b, f.probabilities.as_deref())?
+    );
+    let title = format!("{model}, unseen domain {}, scenario {}", c.domain, c.id);
+    let path = dir.join(format!("fig5_{model}_{}.png", c.id));
+    report::plot_predictions(
+        s.map.as_deref(),
+        &history,
+        &truth,
+        [
+            report::Variant {
+                name: &name_a,
+                modes: &a,
+                probabilities: c.probabilities.as_deref(),
+            },
+            report::Variant {
+                name: &name_b,
+                modes: &b,
+                probabilities: f.probabilities.as_deref(),
+            },
+        ],
+        &title,
+        &path,
+    )?;
+    Ok(Some((path, c.domain)))
 }
 
 /// Fig. 6 on a quarter circle of radius 20 m sampled every 3°; returns the largest
@@ -265,6 +281,7 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
             "at least one model and one frame are needed".into(),
         ));
     }
+    let started = Instant::now();
     let bench = Benchmark::open(&spec.bench)?;
     create_dir(&spec.out)?;
     let mut rows = Vec::new();
@@ -278,6 +295,7 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
             }
         }
     }
+    let trained_now = unseen.len();
     let table = report::tables::table2_document(&rows);
     write_file(&spec.out.join("table2.md"), table.as_bytes())?;
     write_file(
@@ -294,31 +312,145 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
 
     let dir = spec.out.join("figures");
     create_dir(&dir)?;
-    let model = spec
-        .models
-        .iter()
-        .find(|m| m.as_str() == "lstm-ed")
-        .unwrap_or(&spec.models[0])
-        .clone();
-    // A pair finished in an earlier run has its predictions on disk only.
-    let mut unseen_of = |frame: Frame| -> Option<SplitPrediction> {
-        unseen.remove(&(model.clone(), frame)).or_else(|| {
-            let name = pair_name(&model, frame);
-            let file = split_dir(&spec.out.join("predictions"), &name, Subset::Test)
-                .join("predictions.json");
-            read_json(&file, "predictions").ok()
-        })
-    };
+    let mut page_figures: Vec<report::html::Figure> = Vec::new();
     let mut figures = Vec::new();
-    if let (Some(c), Some(f)) = (unseen_of(Frame::Cartesian), unseen_of(Frame::Frenet)) {
-        figures.extend(fig5(&bench, &dir, &model, &c, &f)?);
+    let mut add = |path: PathBuf, caption: String| {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        page_figures.push(report::html::Figure {
+            path: format!("figures/{name}"),
+            caption,
+        });
+        figures.push(path);
+    };
+    let bars = dir.join("domain_bars.png");
+    report::plot_domain_bars(&rows, &bench.manifest.config.unseen, &bars)?;
+    add(
+        bars,
+        format!(
+            "minFDE (K = {K}) per domain for every model and frame: seen domains (val_report) left, unseen (test) on grey."
+        ),
+    );
+    // Fig. 5 for every model run in both frames; a pair finished in an earlier
+    // run has its predictions on disk only.
+    let scenarios = fig5_scenarios(&bench)?;
+    for model in &spec.models {
+        let mut unseen_of = |frame: Frame| -> Option<SplitPrediction> {
+            unseen.remove(&(model.clone(), frame)).or_else(|| {
+                let name = pair_name(model, frame);
+                let file = split_dir(&spec.out.join("predictions"), &name, Subset::Test)
+                    .join("predictions.json");
+                read_json(&file, "predictions").ok()
+            })
+        };
+        let (Some(c), Some(f)) = (unseen_of(Frame::Cartesian), unseen_of(Frame::Frenet)) else {
+            continue;
+        };
+        for s in &scenarios {
+            if let Some((path, domain)) = fig5(&dir, model, s, &c, &f)? {
+                add(
+                    path,
+                    format!(
+                        "Fig. 5, {model} on unseen domain {domain}, scenario {}: history (blue dots), ground truth (green), every Cartesian (vermilion) and Frenét+ (purple) mode; minFDE in the legend.",
+                        s.id
+                    ),
+                );
+            }
+        }
     }
+    if let Some(s) = scenarios.first() {
+        let path = dir.join(format!("fig3_selection_{}.png", s.id));
+        let sel =
+            report::plot_selection(s, &prep::NormalizerConfig::default(), &path, (1000, 1000));
+        match sel {
+            Ok(sel) => add(
+                path,
+                format!(
+                    "Fig. 3, reference path selection on scenario {}: {} candidate paths ranked by S1 + S2 on the observed history only; the chosen one in red.",
+                    s.id, sel.candidates
+                ),
+            ),
+            Err(report::ReportError::NoCandidates(_)) => {}
+            Err(e) => return Err(e.into()),
+        }
+    }
+    let [domains, overlap] = crate::dataset::draw_domain_figures(&bench.manifest, &dir)?;
+    add(
+        domains,
+        "The road-geometry domains: 21 features per scenario, PCA to 2-D, K-Means; numbers at the centres, squares unseen.".into(),
+    );
+    add(
+        overlap,
+        "Fig. 2: how each pair of domains overlaps in the PCA plane (row over column); * unseen."
+            .into(),
+    );
     let fig6_path = dir.join("fig6_error_contours.png");
     let fig6_max_difference_m = fig6(&fig6_path)?;
-    figures.push(fig6_path);
+    add(
+        fig6_path,
+        format!(
+            "Fig. 6: Frenét vs Cartesian error of a predicted point on a bend; largest difference within ±8 m: {fig6_max_difference_m:.3} m."
+        ),
+    );
+
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    let mut about = spec.about.clone();
+    about.extend([
+        ("benchmark".to_string(), spec.bench.display().to_string()),
+        ("models".to_string(), spec.models.join(", ")),
+        (
+            "frames".to_string(),
+            spec.frames
+                .iter()
+                .map(|f| f.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+        ),
+        ("training config".to_string(), spec.config.to_string()),
+        (
+            "machine".to_string(),
+            format!(
+                "{} {}, {cores} cores, frenetshift {}",
+                std::env::consts::OS,
+                std::env::consts::ARCH,
+                env!("CARGO_PKG_VERSION")
+            ),
+        ),
+        (
+            "wall time".to_string(),
+            format!(
+                "{:.0} s for this invocation ({} of {} pairs trained now, the rest resumed)",
+                started.elapsed().as_secs_f64(),
+                trained_now,
+                rows.len()
+            ),
+        ),
+    ]);
+    let files = [
+        ("table2.md", "Table II, Markdown"),
+        ("table2.csv", "Table II, CSV"),
+        (
+            "results.json",
+            "every row with per-domain and K = 1 figures",
+        ),
+    ]
+    .map(|(p, w)| (p.to_string(), w.to_string()));
+    let html = report::html::index_html(&report::html::Page {
+        title: "frenetshift report: seen vs unseen road layouts",
+        run: &about,
+        manifest: Some(&bench.manifest),
+        rows: &rows,
+        figures: &page_figures,
+        files: &files,
+    });
+    let page = spec.out.join("index.html");
+    write_file(&page, html.as_bytes())?;
     Ok(ExperimentOutcome {
         rows,
         figures,
+        page,
         fig6_max_difference_m,
     })
 }
@@ -430,6 +562,18 @@ pub fn run_demo(
         frames: Frame::ALL.to_vec(),
         config: serde_json::json!({"epochs": epochs, "seed": seed}),
         overwrite,
+        about: vec![
+            (
+                "command".to_string(),
+                std::env::args().collect::<Vec<_>>().join(" "),
+            ),
+            ("profile".to_string(), format!("{profile:?}").to_lowercase()),
+            ("seed".to_string(), seed.to_string()),
+            (
+                "synthetic benchmark".to_string(),
+                format!("{scenarios} scenarios, {epochs} epochs"),
+            ),
+        ],
     };
     run_experiment(&spec, log)
 }

@@ -1,7 +1,13 @@
-//! Figures, drawn with plotters into PNG files. No text is drawn (so no system
-//! fonts are needed); each function documents its colour legend instead.
+//! Figures, drawn with plotters into PNG files, each with a title, labelled axes
+//! and a legend. Text uses DejaVu Sans embedded in the binary (the `dejavu`
+//! crate), so no system font is needed. Colours are Okabe–Ito where series must
+//! be told apart.
 
+mod bars;
+pub mod html;
 pub mod tables;
+
+pub use bars::{FRAME_COLOURS, frame_colour, plot_domain_bars};
 
 use std::path::Path;
 
@@ -54,13 +60,21 @@ pub struct SelectionFigure {
     pub selected: usize,
     /// Its S1 + S2 score.
     pub score: f64,
+    /// The score lines printed in the figure, best first:
+    /// `#rank  S1 … S2 … (1/m)`, the chosen one marked.
+    pub labels: Vec<String>,
 }
+
+/// How many candidates the selection figure lists by score.
+pub const SELECTION_LISTED: usize = 10;
 
 /// The paper's Fig. 3, with a title (candidates, the chosen S1 + S2), axes in
 /// metres from the view centre and a legend: map lanes (light grey), candidate
-/// centerlines (grey), the selected one (red, thick), the observed trajectory
-/// (blue dots) with lines to its projections on the selected path (black), and
-/// the future (green; drawn for reference, never used to select).
+/// centerlines (grey, each labelled `#rank` where it leaves the view or ends),
+/// the selected one (red, thick), the observed trajectory (blue dots) with lines
+/// to its projections on the selected path (black), and the future (green; drawn
+/// for reference, never used to select). A box lists the best
+/// [`SELECTION_LISTED`] candidates with their S1 and S2 scores.
 ///
 /// # Errors
 /// No map, no candidate, or the file cannot be written.
@@ -119,6 +133,39 @@ pub fn plot_selection(
         candidates.paths.len(),
         best.score
     );
+    let mut labels: Vec<String> = ranked
+        .iter()
+        .take(SELECTION_LISTED)
+        .enumerate()
+        .map(|(r, c)| {
+            format!(
+                "#{}  S1 {:.3}  S2 {:.3}{}",
+                r + 1,
+                c.s1,
+                c.s2,
+                if r == 0 { "  chosen" } else { "" }
+            )
+        })
+        .collect();
+    if ranked.len() > SELECTION_LISTED {
+        labels.push(format!("… {} more", ranked.len() - SELECTION_LISTED));
+    }
+    // Where each candidate's rank is written: its last vertex inside the view.
+    let inside = |p: &(f64, f64)| p.0.abs() < x_range.end * 0.95 && p.1.abs() < y_range.end * 0.95;
+    let rank_at: Vec<(usize, (f64, f64))> = ranked
+        .iter()
+        .enumerate()
+        .filter_map(|(r, c)| {
+            candidates.paths[c.index]
+                .path
+                .vertices()
+                .iter()
+                .map(rel)
+                .filter(inside)
+                .last()
+                .map(|p| (r + 1, p))
+        })
+        .collect();
 
     draw_png(out, size_px, |root| {
         let draw_err = |e: &dyn std::fmt::Display| e.to_string();
@@ -198,13 +245,38 @@ pub fn plot_selection(
             .map_err(|e| draw_err(&e))?
             .label("observed, with projections (black)")
             .legend(|(x, y)| Circle::new((x + 10, y), 4, OBSERVED_COLOUR.filled()));
+        // Ranks, worst first so the chosen one's label is on top.
+        chart
+            .draw_series(rank_at.iter().rev().map(|&(r, p)| {
+                let colour = if r == 1 {
+                    SELECTED_COLOUR
+                } else {
+                    RGBColor(60, 60, 60)
+                };
+                EmptyElement::at(p)
+                    + Text::new(
+                        format!("#{r}"),
+                        (4, -18),
+                        ("sans-serif", 15)
+                            .into_font()
+                            .style(FontStyle::Bold)
+                            .color(&colour),
+                    )
+            }))
+            .map_err(|e| draw_err(&e))?;
         draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
-        Ok(())
+        draw_text_box(
+            root,
+            "scores (1/m), best first",
+            &labels,
+            SeriesLabelPosition::LowerRight,
+        )
     })?;
     Ok(SelectionFigure {
         candidates: candidates.paths.len(),
         selected: best.index,
         score: best.score,
+        labels,
     })
 }
 
@@ -275,6 +347,59 @@ fn draw_legend<'a, 'b: 'a>(
         .label_font(("sans-serif", 16))
         .draw()
         .map_err(|e| e.to_string())
+}
+
+/// A framed box of text lines with a bold heading in a corner of `root`
+/// (`UpperLeft`, `UpperRight`, `LowerLeft` or `LowerRight`; others: lower right),
+/// clear of the axis labels.
+fn draw_text_box(
+    root: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+    heading: &str,
+    lines: &[String],
+    corner: SeriesLabelPosition,
+) -> Result<(), String> {
+    let (w, h) = root.dim_in_pixel();
+    let (w, h) = (w as i32, h as i32);
+    let line_h = 20;
+    let longest = std::iter::once(heading)
+        .chain(lines.iter().map(String::as_str))
+        .map(|l| l.chars().count())
+        .max()
+        .unwrap_or(0) as i32;
+    let box_w = 16 + longest * 9;
+    let box_h = 12 + line_h * (lines.len() as i32 + 1);
+    let (x0, y0) = match corner {
+        SeriesLabelPosition::UpperLeft => (90, 60),
+        SeriesLabelPosition::UpperRight => (w - box_w - 30, 60),
+        SeriesLabelPosition::LowerLeft => (90, h - box_h - 80),
+        _ => (w - box_w - 30, h - box_h - 80),
+    };
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    root.draw(&Rectangle::new(
+        [(x0, y0), (x0 + box_w, y0 + box_h)],
+        WHITE.mix(0.9).filled(),
+    ))
+    .map_err(|e| err(&e))?;
+    root.draw(&Rectangle::new(
+        [(x0, y0), (x0 + box_w, y0 + box_h)],
+        BLACK.mix(0.4).stroke_width(1),
+    ))
+    .map_err(|e| err(&e))?;
+    root.draw(&Text::new(
+        heading.to_string(),
+        (x0 + 8, y0 + 6),
+        ("sans-serif", 16).into_font().style(FontStyle::Bold),
+    ))
+    .map_err(|e| err(&e))?;
+    for (i, l) in lines.iter().enumerate() {
+        root.draw(&Text::new(
+            l.clone(),
+            (x0 + 8, y0 + 6 + line_h * (i as i32 + 1)),
+            ("sans-serif", 15),
+        ))
+        .map_err(|e| err(&e))?;
+    }
+    Ok(())
 }
 
 /// The x-axis title of the maps drawn around an agent.
@@ -410,17 +535,20 @@ pub fn plot_domains(
 }
 
 /// The paper's Fig. 2: a `k × k` grid of PCA scatters; panel (row `a`, column
-/// `b`) overlays domain `a` (its colour) and domain `b` (its colour), the diagonal
-/// shows one domain. All panels share the axes.
+/// `b`) overlays domain `a` (its colour, on top) on domain `b`, the diagonal shows
+/// one domain. All panels share the axes (PC1 across, PC2 up, the explained
+/// variance in the title). Rows and columns are labelled with their domain number
+/// in its colour; unseen domains carry a `*`. Returns the row labels drawn.
 ///
 /// # Errors
 /// The file cannot be written.
 pub fn plot_overlap(
     points: &[([f64; 2], usize)],
     k: usize,
+    labels: &DomainLabels<'_>,
     out: &Path,
     max_points_per_domain: usize,
-) -> Result<(), ReportError> {
+) -> Result<Vec<String>, ReportError> {
     let (xr, yr) = bounds(points);
     let mut by_domain: Vec<Vec<[f64; 2]>> = vec![Vec::new(); k];
     for (p, d) in points {
@@ -432,26 +560,71 @@ pub fn plot_overlap(
         let step = v.len().div_ceil(max_points_per_domain.max(1)).max(1);
         *v = v.iter().step_by(step).copied().collect();
     }
-    draw_png(out, (1500, 1500), |root| {
-        let panels = root.split_evenly((k, k));
+    let names: Vec<String> = (0..k)
+        .map(|d| {
+            if labels.unseen.contains(&d) {
+                format!("{d}*")
+            } else {
+                d.to_string()
+            }
+        })
+        .collect();
+    let title = format!(
+        "Domain overlap: panel (row a, column b) draws domain a over domain b; * unseen. PC1 → ({:.0}%), PC2 ↑ ({:.0}%)",
+        100.0 * labels.explained[0],
+        100.0 * labels.explained[1]
+    );
+    draw_png(out, (1500, 1560), |root| {
+        let err = |e: &dyn std::fmt::Display| e.to_string();
+        let body = root
+            .titled(&title, ("sans-serif", 21))
+            .map_err(|e| err(&e))?;
+        let (left, right) = body.split_horizontally(44);
+        let (top, grid) = right.split_vertically(34);
+        let (_, row_labels) = left.split_vertically(34);
+        let font = |d: usize| {
+            ("sans-serif", 20)
+                .into_font()
+                .style(FontStyle::Bold)
+                .color(&colour(d))
+        };
+        for (d, cell) in top.split_evenly((1, k.max(1))).iter().enumerate().take(k) {
+            let (w, h) = cell.dim_in_pixel();
+            cell.draw(&Text::new(
+                names[d].clone(),
+                (w as i32 / 2 - 8, h as i32 / 2 - 10),
+                font(d),
+            ))
+            .map_err(|e| err(&e))?;
+        }
+        for (d, cell) in row_labels
+            .split_evenly((k.max(1), 1))
+            .iter()
+            .enumerate()
+            .take(k)
+        {
+            let (w, h) = cell.dim_in_pixel();
+            cell.draw(&Text::new(
+                names[d].clone(),
+                (w as i32 / 2 - 12, h as i32 / 2 - 10),
+                font(d),
+            ))
+            .map_err(|e| err(&e))?;
+        }
+        let panels = grid.split_evenly((k.max(1), k.max(1)));
         for (idx, panel) in panels.iter().enumerate() {
             let (a, b) = (idx / k, idx % k);
             let mut chart = ChartBuilder::on(panel)
                 .margin(3)
                 .build_cartesian_2d(xr.clone(), yr.clone())
-                .map_err(|e| e.to_string())?;
+                .map_err(|e| err(&e))?;
+            let (w, h) = panel.dim_in_pixel();
             panel
                 .draw(&Rectangle::new(
-                    [
-                        (0, 0),
-                        (
-                            panel.dim_in_pixel().0 as i32 - 1,
-                            panel.dim_in_pixel().1 as i32 - 1,
-                        ),
-                    ],
+                    [(0, 0), (w as i32 - 1, h as i32 - 1)],
                     RGBColor(200, 200, 200).stroke_width(1),
                 ))
-                .map_err(|e| e.to_string())?;
+                .map_err(|e| err(&e))?;
             for &d in if a == b { vec![a] } else { vec![b, a] }.iter() {
                 chart
                     .draw_series(
@@ -459,11 +632,12 @@ pub fn plot_overlap(
                             .iter()
                             .map(|p| Circle::new((p[0], p[1]), 1, colour(d).filled())),
                     )
-                    .map_err(|e| e.to_string())?;
+                    .map_err(|e| err(&e))?;
             }
         }
         Ok(())
-    })
+    })?;
+    Ok(names)
 }
 
 /// Okabe–Ito vermilion: the first variant's predicted modes (e.g. Cartesian).
@@ -628,12 +802,52 @@ fn sequential(v: f64) -> RGBColor {
     RGBColor(t(1.0 - 0.9 * v), t(1.0 - 0.7 * v), t(1.0 - 0.3 * v))
 }
 
+/// A horizontal colour bar on `area`: `colour(v)` for `v` across `range`, tick
+/// labels, and `desc` (with its unit) below.
+fn draw_colour_bar(
+    area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+    range: std::ops::Range<f64>,
+    colour: impl Fn(f64) -> RGBColor,
+    desc: &str,
+) -> Result<(), String> {
+    let mut chart = ChartBuilder::on(area)
+        .margin_left(50)
+        .margin_right(30)
+        .margin_top(4)
+        .x_label_area_size(44)
+        .build_cartesian_2d(range.clone(), 0.0..1.0)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .y_labels(0)
+        .x_labels(5)
+        .x_desc(desc)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let n = 120;
+    let width = (range.end - range.start) / f64::from(n);
+    chart
+        .draw_series((0..n).map(|i| {
+            let v0 = range.start + width * f64::from(i);
+            Rectangle::new(
+                [(v0, 0.0), (v0 + width, 1.0)],
+                colour(v0 + width / 2.0).filled(),
+            )
+        }))
+        .map_err(|e| e.to_string())?;
+    Ok(())
+}
+
 /// The paper's Fig. 6, three panels left to right, for predicted points on a grid
-/// of ±`half_m` around a ground-truth point at arc length `s_m` on `path`:
-/// the Frenét-frame error `|(Δs, Δd)|`, the Cartesian error `|Δx, Δy|` (both
-/// white = 0 → dark blue = `half_m`), and their difference (blue: the Frenét
-/// error is smaller, red: larger; full colour at ±`half_m` / 4). The path is
-/// drawn in black. Returns the largest |difference| on the grid, metres.
+/// of ±`half_m` around a ground-truth point (green) at arc length `s_m` on `path`
+/// (black): the Frenét-frame error `|(Δs, Δd)|`, the Cartesian error `|Δx, Δy|`
+/// (both white = 0 → dark blue = `half_m`), and their difference (blue: the Frenét
+/// error is smaller, red: larger; full colour at ±`half_m` / 4). Each panel has
+/// axes in metres from the ground-truth point (equal aspect) and a colour bar in
+/// metres. Returns the largest |difference| on the grid, metres.
 ///
 /// # Errors
 /// The file cannot be written, or the path rejects the point.
@@ -655,33 +869,64 @@ pub fn plot_error_contours(
     for i in 0..n {
         for j in 0..n {
             let p = Point2::new(
-                g.x - half_m + (j as f64 + 0.5) * cell,
-                g.y - half_m + (i as f64 + 0.5) * cell,
+                -half_m + (j as f64 + 0.5) * cell,
+                -half_m + (i as f64 + 0.5) * cell,
             );
-            let f = path.to_frenet(p).map_err(err)?;
+            let f = path
+                .to_frenet(Point2::new(g.x + p.x, g.y + p.y))
+                .map_err(err)?;
             let e_frenet = (f.s - s_m).hypot(f.d);
-            let e_cart = p.distance(g);
+            let e_cart = p.x.hypot(p.y);
             max_diff = max_diff.max((e_frenet - e_cart).abs());
             grid.push((p, e_frenet, e_cart));
         }
     }
-    let line: Vec<(f64, f64)> = path.vertices().iter().map(|p| (p.x, p.y)).collect();
-    draw_png(out, (1500, 520), |root| {
-        let panels = root.split_evenly((1, 3));
+    let line: Vec<(f64, f64)> = path
+        .vertices()
+        .iter()
+        .map(|p| (p.x - g.x, p.y - g.y))
+        .collect();
+    let diff_scale = half_m / 4.0;
+    let titles = [
+        "Frenét error |(Δs, Δd)|",
+        "Cartesian error |(Δx, Δy)|",
+        "Frenét − Cartesian error",
+    ];
+    let bars = [
+        "Frenét error (m)",
+        "Cartesian error (m)",
+        "difference (m): blue, the Frenét error is smaller",
+    ];
+    draw_png(out, (1500, 640), |root| {
+        let body = root
+            .titled(
+                &format!(
+                    "Fig. 6: error of a predicted point around a ground-truth point (green) on {} (black)",
+                    match path_radius_m(path, s_m) {
+                        r if r.is_finite() && r < 1e4 => format!("a bend of radius {r:.0} m"),
+                        _ => "a straight path".to_string(),
+                    }
+                ),
+                ("sans-serif", 20),
+            )
+            .map_err(|e| e.to_string())?;
+        let panels = body.split_evenly((1, 3));
         for (k, panel) in panels.iter().enumerate() {
-            let mut chart = ChartBuilder::on(panel)
+            let (plot, bar) = panel.split_vertically(panel.dim_in_pixel().1 - 96);
+            let mut chart = ChartBuilder::on(&plot)
                 .margin(8)
-                .build_cartesian_2d(
-                    (g.x - half_m)..(g.x + half_m),
-                    (g.y - half_m)..(g.y + half_m),
-                )
+                .caption(titles[k], ("sans-serif", 18))
+                .x_label_area_size(40)
+                .y_label_area_size(50)
+                .build_cartesian_2d(-half_m..half_m, -half_m..half_m)
                 .map_err(|e| e.to_string())?;
+            draw_axes(&mut chart, "x (m, equal aspect)", "y (m)")?;
             chart
                 .draw_series(grid.iter().map(|(p, ef, ec)| {
                     let colour = match k {
                         0 => sequential(ef / half_m),
                         1 => sequential(ec / half_m),
-                        _ => diverging((ef - ec) / (half_m / 4.0)),
+                        _ => diverging((ef - ec) / diff_scale),
                     };
                     Rectangle::new(
                         [
@@ -696,10 +941,38 @@ pub fn plot_error_contours(
                 .draw_series(LineSeries::new(line.clone(), BLACK.stroke_width(2)))
                 .map_err(|e| e.to_string())?;
             chart
-                .draw_series(std::iter::once(Circle::new((g.x, g.y), 4, GREEN.filled())))
+                .draw_series(std::iter::once(Circle::new(
+                    (0.0, 0.0),
+                    5,
+                    TRUTH_COLOUR.filled(),
+                )))
                 .map_err(|e| e.to_string())?;
+            if k < 2 {
+                draw_colour_bar(&bar, 0.0..half_m, |v| sequential(v / half_m), bars[k])?;
+            } else {
+                draw_colour_bar(
+                    &bar,
+                    -diff_scale..diff_scale,
+                    |v| diverging(v / diff_scale),
+                    bars[k],
+                )?;
+            }
         }
         Ok(())
     })?;
     Ok(max_diff)
+}
+
+/// The radius of curvature of `path` near arc length `s_m`, metres (from three
+/// points 1 m apart; infinite on a straight).
+fn path_radius_m(path: &frenet::ReferencePath, s_m: f64) -> f64 {
+    let at = |s: f64| path.to_cartesian(s.clamp(0.0, path.length_m()), 0.0).ok();
+    let (Some(a), Some(b), Some(c)) = (at(s_m - 1.0), at(s_m), at(s_m + 1.0)) else {
+        return f64::INFINITY;
+    };
+    let cross = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+    if cross.abs() < 1e-12 {
+        return f64::INFINITY;
+    }
+    a.distance(b) * b.distance(c) * c.distance(a) / (2.0 * cross.abs())
 }

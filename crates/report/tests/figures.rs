@@ -102,3 +102,124 @@ fn the_domain_scatter_is_drawn() {
         bytes.len()
     );
 }
+
+fn png_size(path: &std::path::Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).expect("png");
+    assert_eq!(&bytes[1..4], b"PNG", "{} is a PNG", path.display());
+    let w = u32::from_be_bytes([bytes[16], bytes[17], bytes[18], bytes[19]]);
+    let h = u32::from_be_bytes([bytes[20], bytes[21], bytes[22], bytes[23]]);
+    (w, h)
+}
+
+fn summary(min_fde: f64) -> eval::Summary {
+    eval::Summary {
+        min_ade: min_fde / 2.0,
+        min_fde,
+        mr: 0.25,
+        brier_min_fde: None,
+        count: 10,
+    }
+}
+
+/// Two models × two frames over domains 0, 1 (seen) and 2 (unseen).
+fn rows() -> Vec<eval::TableRow> {
+    let mut rows = Vec::new();
+    for (m, model) in ["nn", "lstm-ed"].iter().enumerate() {
+        for (f, frame) in ["cartesian", "frenet"].iter().enumerate() {
+            let base = 1.0 + m as f64 + 0.5 * f as f64;
+            rows.push(eval::TableRow {
+                model: (*model).into(),
+                frame: (*frame).into(),
+                k: 6,
+                seen: summary(base),
+                seen_select: Some(summary(base * 0.9)),
+                unseen: summary(base * 1.5),
+                seen_k1: summary(base * 2.0),
+                unseen_k1: summary(base * 3.0),
+                per_domain: [
+                    (0, summary(base)),
+                    (1, summary(base * 1.1)),
+                    (2, summary(base * 1.5)),
+                ]
+                .into_iter()
+                .collect(),
+                modes_produced: [(6, 10)].into_iter().collect(),
+            });
+        }
+    }
+    rows
+}
+
+#[test]
+fn the_domain_bars_name_each_frame_once() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("bars.png");
+    let legend = report::plot_domain_bars(&rows(), &[2], &out).expect("draw");
+    assert_eq!(legend, vec!["Cartesian", "Frenét+"]);
+    // 100 px of title and key, 330 px per model.
+    assert_eq!(png_size(&out), (1200, 100 + 2 * 330));
+    assert!(report::plot_domain_bars(&[], &[2], &dir.path().join("none.png")).is_err());
+}
+
+#[test]
+fn the_overlap_grid_labels_rows_and_marks_unseen() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("overlap.png");
+    let points: Vec<([f64; 2], usize)> = (0..90)
+        .map(|i| ([(i % 3) as f64 + 0.01 * i as f64, (i % 5) as f64], i % 3))
+        .collect();
+    let labels = report::DomainLabels {
+        explained: [0.5, 0.3],
+        unseen: &[1],
+    };
+    let names = report::plot_overlap(&points, 3, &labels, &out, 100).expect("draw");
+    assert_eq!(names, vec!["0", "1*", "2"]);
+    assert_eq!(png_size(&out), (1500, 1560));
+}
+
+#[test]
+fn fig6_has_its_colour_bars_and_is_symmetric_on_a_straight() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("fig6.png");
+    let straight = frenet::ReferencePath::new(&line(0.0, 40)).expect("path");
+    // On a straight line the Frenét and Cartesian errors agree.
+    let max = report::plot_error_contours(&straight, 20.0, 5.0, &out).expect("draw");
+    assert!(max < 1e-9, "straight: {max}");
+    assert_eq!(png_size(&out), (1500, 640));
+}
+
+#[test]
+fn the_report_page_holds_table_two_and_only_its_links() {
+    let rows = rows();
+    let figures = [report::html::Figure {
+        path: "figures/a b&c.png".into(),
+        caption: "a <caption>".into(),
+    }];
+    let run = [("command".to_string(), "frenetshift demo".to_string())];
+    let files = [("table2.csv".to_string(), "Table II".to_string())];
+    let html = report::html::index_html(&report::html::Page {
+        title: "t",
+        run: &run,
+        manifest: None,
+        rows: &rows,
+        figures: &figures,
+        files: &files,
+    });
+    for r in &rows {
+        for v in [
+            r.seen.min_ade,
+            r.seen.min_fde,
+            r.unseen.min_ade,
+            r.unseen.min_fde,
+        ] {
+            assert!(html.contains(&format!("{v:.3}")), "{v:.3} in the page");
+        }
+    }
+    assert!(html.contains("(+50.0%)"), "the seen → unseen change");
+    assert!(html.contains("a &lt;caption&gt;"), "captions are escaped");
+    assert!(!html.contains("<script"), "no script");
+    assert_eq!(
+        report::html::links(&html),
+        vec!["figures/a b&c.png", "figures/a b&c.png", "table2.csv"]
+    );
+}

@@ -1,0 +1,264 @@
+//! `index.html`: one static page for a report folder — what was run, Table I,
+//! Table II (with the per-domain breakdown and the selection bias), and every
+//! figure with a caption. No script, no network: every link is relative to the
+//! page, so the folder can be zipped and sent.
+
+use std::fmt::Write as _;
+
+use eval::{TableRow, degradation_percent};
+use shift::Manifest;
+
+/// A figure on the page.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Figure {
+    /// Path of the PNG relative to the page (forward slashes).
+    pub path: String,
+    /// One-line caption.
+    pub caption: String,
+}
+
+/// What the page shows.
+#[derive(Clone, Debug, Default)]
+pub struct Page<'a> {
+    /// Heading and `<title>`.
+    pub title: &'a str,
+    /// "What was run": (what, value) lines, e.g. command, seed, machine, wall time.
+    pub run: &'a [(String, String)],
+    /// The benchmark's manifest, for Table I.
+    pub manifest: Option<&'a Manifest>,
+    /// Table II.
+    pub rows: &'a [TableRow],
+    /// Figures, in page order.
+    pub figures: &'a [Figure],
+    /// Other files to link, (relative path, description).
+    pub files: &'a [(String, String)],
+}
+
+/// Escapes `&`, `<`, `>` and `"` for HTML text and attributes.
+pub fn escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+const STYLE: &str = "body{font-family:system-ui,-apple-system,'DejaVu Sans',sans-serif;max-width:1180px;margin:2em auto;padding:0 1em;color:#222;line-height:1.45}\
+h1{font-size:1.6em}h2{font-size:1.25em;margin-top:2em;border-bottom:1px solid #ddd}\
+table{border-collapse:collapse;margin:.8em 0;font-size:.92em}th,td{border:1px solid #ccc;padding:.25em .6em;text-align:right}\
+th{background:#f3f3f3}td:first-child,td:nth-child(2),th:first-child{text-align:left}\
+.worse{color:#b34000}.better{color:#006b4f}figure{margin:1.5em 0}figure img{max-width:100%;border:1px solid #ddd}\
+figcaption{font-size:.92em;color:#444;margin-top:.3em}dl{display:grid;grid-template-columns:max-content auto;gap:.2em 1em}\
+dt{font-weight:600}dd{margin:0;font-family:monospace;white-space:pre-wrap}.note{color:#555;font-size:.9em}";
+
+/// A relative change, coloured: higher error unseen than seen is worse.
+fn change(seen: f64, unseen: f64) -> String {
+    let pct = degradation_percent(seen, unseen);
+    let class = if pct > 0.0 { "worse" } else { "better" };
+    format!(" <span class=\"{class}\">({pct:+.1}%)</span>")
+}
+
+fn table1(s: &mut String, manifest: &Manifest) {
+    s.push_str("<table><tr><th>subset</th><th>domains</th><th>scenarios</th><th>share</th></tr>");
+    for (subset, ids, n, share) in manifest.table1() {
+        let ids: Vec<String> = ids.iter().map(usize::to_string).collect();
+        let _ = write!(
+            s,
+            "<tr><td>{}</td><td>{}</td><td>{n}</td><td>{share:.1}%</td></tr>",
+            escape(subset.as_str()),
+            ids.join(", ")
+        );
+    }
+    s.push_str("</table>\n<table><tr><th>domain</th><th>scenarios</th><th>subset</th></tr>");
+    for (d, n) in manifest.domain_counts() {
+        let subset = if manifest.config.unseen.contains(&d) {
+            "unseen (test)"
+        } else {
+            "seen (train/val)"
+        };
+        let _ = write!(s, "<tr><td>{d}</td><td>{n}</td><td>{subset}</td></tr>");
+    }
+    s.push_str("</table>\n");
+}
+
+fn table2(s: &mut String, rows: &[TableRow]) {
+    let k = rows.first().map_or(6, |r| r.k);
+    let _ = write!(
+        s,
+        "<table><tr><th>model</th><th>frame</th><th>modes</th><th>seen minADE</th><th>seen minFDE</th><th>seen MR</th>\
+<th>unseen minADE</th><th>unseen minFDE</th><th>unseen MR</th><th>unseen minFDE, K = 1</th></tr>"
+    );
+    for r in rows {
+        let modes: Vec<String> = r.modes_produced.keys().map(usize::to_string).collect();
+        let _ = write!(
+            s,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td>\
+<td>{:.3}{}</td><td>{:.3}{}</td><td>{:.3}{}</td><td>{:.3}</td></tr>",
+            escape(&r.model),
+            escape(&r.frame),
+            modes.join("/"),
+            r.seen.min_ade,
+            r.seen.min_fde,
+            r.seen.mr,
+            r.unseen.min_ade,
+            change(r.seen.min_ade, r.unseen.min_ade),
+            r.unseen.min_fde,
+            change(r.seen.min_fde, r.unseen.min_fde),
+            r.unseen.mr,
+            change(r.seen.mr, r.unseen.mr),
+            r.unseen_k1.min_fde,
+        );
+    }
+    let _ = write!(
+        s,
+        "</table>\n<p class=\"note\">K = {k}; metres; MR: share of forecasts with minFDE &gt; 2 m. \
+Seen: the validation half that chose nothing (val_report); unseen: the test domains. \
+In parentheses: change from seen to unseen.</p>\n"
+    );
+}
+
+fn per_domain(s: &mut String, rows: &[TableRow], unseen: &[usize]) {
+    let mut domains: Vec<usize> = rows
+        .iter()
+        .flat_map(|r| r.per_domain.keys().copied())
+        .collect();
+    domains.sort_by_key(|d| (unseen.contains(d), *d));
+    domains.dedup();
+    if domains.is_empty() {
+        return;
+    }
+    s.push_str("<table><tr><th>model</th><th>frame</th>");
+    for d in &domains {
+        let mark = if unseen.contains(d) { " (unseen)" } else { "" };
+        let _ = write!(s, "<th>{d}{mark}</th>");
+    }
+    s.push_str("</tr>");
+    for r in rows {
+        let _ = write!(
+            s,
+            "<tr><td>{}</td><td>{}</td>",
+            escape(&r.model),
+            escape(&r.frame)
+        );
+        for d in &domains {
+            match r.per_domain.get(d) {
+                Some(v) => {
+                    let _ = write!(s, "<td>{:.3}</td>", v.min_fde);
+                }
+                None => s.push_str("<td>–</td>"),
+            }
+        }
+        s.push_str("</tr>");
+    }
+    s.push_str("</table>\n");
+}
+
+fn selection_bias(s: &mut String, rows: &[TableRow]) {
+    let with: Vec<(&TableRow, &eval::Summary)> = rows
+        .iter()
+        .filter_map(|r| r.seen_select.as_ref().map(|v| (r, v)))
+        .collect();
+    if with.is_empty() {
+        return;
+    }
+    s.push_str(
+        "<h2>Selection bias of the seen columns</h2>\n<p>The checkpoint is chosen on one validation half \
+(val_select); Table II reports the other (val_report).</p>\n<table><tr><th>model</th><th>frame</th>\
+<th>val_select minFDE</th><th>val_report minFDE</th></tr>",
+    );
+    for (r, sel) in with {
+        let _ = write!(
+            s,
+            "<tr><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td></tr>",
+            escape(&r.model),
+            escape(&r.frame),
+            sel.min_fde,
+            r.seen.min_fde
+        );
+    }
+    s.push_str("</table>\n");
+}
+
+/// The page as one HTML document.
+pub fn index_html(page: &Page<'_>) -> String {
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
+<title>{t}</title><style>{STYLE}</style></head><body>\n<h1>{t}</h1>\n",
+        t = escape(page.title)
+    );
+    if !page.run.is_empty() {
+        s.push_str("<h2>What was run</h2>\n<dl>");
+        for (k, v) in page.run {
+            let _ = write!(s, "<dt>{}</dt><dd>{}</dd>", escape(k), escape(v));
+        }
+        s.push_str("</dl>\n");
+    }
+    if let Some(m) = page.manifest {
+        s.push_str("<h2>Table I: the shift split</h2>\n");
+        table1(&mut s, m);
+    }
+    s.push_str("<h2>Table II: seen vs unseen domains</h2>\n");
+    table2(&mut s, page.rows);
+    let unseen: &[usize] = page.manifest.map_or(&[], |m| &m.config.unseen);
+    s.push_str("<h2>minFDE per domain</h2>\n");
+    per_domain(&mut s, page.rows, unseen);
+    selection_bias(&mut s, page.rows);
+    if !page.figures.is_empty() {
+        s.push_str("<h2>Figures</h2>\n");
+        for f in page.figures {
+            let _ = write!(
+                s,
+                "<figure><a href=\"{p}\"><img src=\"{p}\" alt=\"{c}\" loading=\"lazy\"></a>\
+<figcaption>{c}</figcaption></figure>\n",
+                p = escape(&f.path),
+                c = escape(&f.caption)
+            );
+        }
+    }
+    if !page.files.is_empty() {
+        s.push_str("<h2>Files</h2>\n<ul>");
+        for (p, what) in page.files {
+            let _ = write!(
+                s,
+                "<li><a href=\"{p}\">{p}</a>: {}</li>",
+                escape(what),
+                p = escape(p)
+            );
+        }
+        s.push_str("</ul>\n");
+    }
+    s.push_str("</body></html>\n");
+    s
+}
+
+/// Every `src="…"` and `href="…"` target of an HTML document, unescaped
+/// (for checking that a page's links exist).
+pub fn links(html: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for attr in ["src=\"", "href=\""] {
+        let mut rest = html;
+        while let Some(i) = rest.find(attr) {
+            rest = &rest[i + attr.len()..];
+            if let Some(j) = rest.find('"') {
+                out.push(
+                    rest[..j]
+                        .replace("&quot;", "\"")
+                        .replace("&lt;", "<")
+                        .replace("&gt;", ">")
+                        .replace("&amp;", "&"),
+                );
+                rest = &rest[j..];
+            }
+        }
+    }
+    out
+}
