@@ -48,12 +48,8 @@ fn print_outcome(outcome: &ExperimentOutcome) -> Result<()> {
         outcome.fig6_max_difference_m
     );
     out!("{}", report::tables::table2_document(&outcome.rows));
-    let figures: Vec<String> = outcome
-        .figures
-        .iter()
-        .map(|p| p.display().to_string())
-        .collect();
-    outln!("figures: {}", figures.join(", "));
+    let dir = outcome.page.with_file_name("figures");
+    outln!("{} figures in {}", outcome.figures.len(), dir.display());
     Ok(())
 }
 

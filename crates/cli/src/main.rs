@@ -74,6 +74,8 @@ enum Command {
     Models(train_cmd::ModelsArgs),
     /// Predict K = 6 city-frame trajectories per scenario of a split, with metrics.
     Predict(train_cmd::PredictArgs),
+    /// Score predictions made by any model (predictions.json, city frame) as `experiment` does.
+    Evaluate(train_cmd::EvaluateArgs),
     /// Generate the built-in synthetic benchmark in the Argoverse 1 format.
     Synth(synth_cmd::SynthArgs),
     /// Motion statistics (speed, acceleration, heading rate) of focal tracks, per folder.
@@ -129,6 +131,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Train(args) => train_cmd::run_train(&args).map(|()| ExitCode::SUCCESS),
         Command::Models(args) => train_cmd::run_models(&args).map(|()| ExitCode::SUCCESS),
         Command::Predict(args) => train_cmd::run_predict(&args).map(|()| ExitCode::SUCCESS),
+        Command::Evaluate(args) => train_cmd::run_evaluate(&args).map(|()| ExitCode::SUCCESS),
         Command::Split(args) => split_cmd::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Synth(args) => synth_cmd::run_synth(&args).map(|()| ExitCode::SUCCESS),
         Command::MotionStats(args) => {

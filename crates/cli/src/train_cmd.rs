@@ -5,7 +5,10 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use experiment::Benchmark;
-use experiment::run::{evaluate_split, load_train_config, predict_split, train_run, write_split};
+use experiment::run::{
+    evaluate_file, evaluate_split, load_train_config, predict_split, summary_lines, train_run,
+    write_split,
+};
 use shift::Subset;
 
 use crate::prep_cmd::FrameArg;
@@ -72,6 +75,16 @@ pub enum SplitArg {
     Test,
 }
 
+impl From<SplitArg> for Subset {
+    fn from(s: SplitArg) -> Self {
+        match s {
+            SplitArg::Val => Subset::Val,
+            SplitArg::ValReport => Subset::ValReport,
+            SplitArg::Test => Subset::Test,
+        }
+    }
+}
+
 /// Runs `train`.
 pub fn run_train(args: &TrainArgs) -> Result<()> {
     let config = load_train_config(args.config.as_deref(), args.epochs)?;
@@ -112,29 +125,36 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
 
 /// Runs `predict`: K = 6 city-frame trajectories per scenario, and their metrics.
 pub fn run_predict(args: &PredictArgs) -> Result<()> {
-    let subset = match args.split {
-        SplitArg::Val => Subset::Val,
-        SplitArg::ValReport => Subset::ValReport,
-        SplitArg::Test => Subset::Test,
-    };
     let bench = Benchmark::open(&args.bench)?;
-    let predictions = predict_split(&args.run, &bench, subset)?;
+    let predictions = predict_split(&args.run, &bench, args.split.into())?;
     let metrics = evaluate_split(&predictions)?;
     write_split(&args.out, &predictions, &metrics)?;
-    outln!(
-        "modes produced per scenario (count: scenarios): {:?}",
-        metrics.modes_produced
-    );
-    for (k, g) in &metrics.by_k {
-        let all = g.combined(|_| true);
-        outln!(
-            "K={k}: minADE {:.3} m, minFDE {:.3} m, MR {:.3} over {} scenarios",
-            all.min_ade,
-            all.min_fde,
-            all.mr,
-            all.count
-        );
-    }
+    outln!("{}", summary_lines(&metrics).join("\n"));
+    Ok(())
+}
+
+/// Arguments of `frenetshift evaluate`.
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    /// Shift benchmark folder.
+    #[arg(long)]
+    bench: PathBuf,
+    /// Split the predictions are for.
+    #[arg(long, value_enum)]
+    split: SplitArg,
+    /// `predictions.json` of any model: `{"k": 6, "scenarios": [{"id", "modes": [K][30][2], "probabilities"?}]}`, city frame.
+    #[arg(long)]
+    predictions: PathBuf,
+    /// Output folder: `predictions.json` (with ground truth) and `metrics.json`.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Runs `evaluate`: scores outside predictions exactly as `experiment` does.
+pub fn run_evaluate(args: &EvaluateArgs) -> Result<()> {
+    let bench = Benchmark::open(&args.bench)?;
+    let (_, metrics) = evaluate_file(&bench, args.split.into(), &args.predictions, &args.out)?;
+    outln!("{}", summary_lines(&metrics).join("\n"));
     Ok(())
 }
 

@@ -27,6 +27,8 @@
 //! # Ok::<(), eval::EvalError>(())
 //! ```
 
+pub mod split;
+
 use std::collections::BTreeMap;
 
 use frenet::Point2;

@@ -74,6 +74,17 @@ pub fn write_bench(
     out: &Path,
 ) -> Result<(Manifest, f64)> {
     create_dir(out)?;
+    // Absolute file paths: the benchmark works from any working directory (and
+    // from the Python bindings), not only the one it was split in.
+    let records: Vec<Record> = records
+        .into_iter()
+        .map(|mut r| {
+            if let Ok(abs) = std::path::absolute(&r.file) {
+                r.file = abs.display().to_string();
+            }
+            r
+        })
+        .collect();
     let fit_start = Instant::now();
     let manifest = Manifest::build(records, config)?;
     let fit_s = fit_start.elapsed().as_secs_f64();

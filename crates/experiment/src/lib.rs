@@ -57,6 +57,12 @@ pub enum ExperimentError {
     /// A metric could not be computed.
     #[error(transparent)]
     Eval(#[from] eval::EvalError),
+    /// A prediction of a split could not be scored.
+    #[error(transparent)]
+    SplitEval(#[from] eval::split::SplitEvalError),
+    /// A benchmark folder or predictions file could not be used.
+    #[error(transparent)]
+    Bench(#[from] shift::bench::BenchError),
     /// A figure could not be drawn.
     #[error(transparent)]
     Report(#[from] report::ReportError),

@@ -314,7 +314,7 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
     create_dir(&dir)?;
     let mut page_figures: Vec<report::html::Figure> = Vec::new();
     let mut figures = Vec::new();
-    let mut add = |path: PathBuf, caption: String| {
+    let mut add = |path: PathBuf, caption: String, wide: bool| {
         let name = path
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
@@ -322,6 +322,7 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         page_figures.push(report::html::Figure {
             path: format!("figures/{name}"),
             caption,
+            wide,
         });
         figures.push(path);
     };
@@ -332,6 +333,7 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         format!(
             "minFDE (K = {K}) per domain for every model and frame: seen domains (val_report) left, unseen (test) on grey."
         ),
+        true,
     );
     // Fig. 5 for every model run in both frames; a pair finished in an earlier
     // run has its predictions on disk only.
@@ -356,11 +358,12 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
                         "Fig. 5, {model} on unseen domain {domain}, scenario {}: history (blue dots), ground truth (green), every Cartesian (vermilion) and Frenét+ (purple) mode; minFDE in the legend.",
                         s.id
                     ),
+                    false,
                 );
             }
         }
     }
-    if let Some(s) = scenarios.first() {
+    for s in &scenarios {
         let path = dir.join(format!("fig3_selection_{}.png", s.id));
         let sel =
             report::plot_selection(s, &prep::NormalizerConfig::default(), &path, (1000, 1000));
@@ -368,9 +371,10 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
             Ok(sel) => add(
                 path,
                 format!(
-                    "Fig. 3, reference path selection on scenario {}: {} candidate paths ranked by S1 + S2 on the observed history only; the chosen one in red.",
+                    "Fig. 3, reference path selection on scenario {}: {} candidate path(s) ranked by S1 + S2 on the observed history only; the chosen one in red.",
                     s.id, sel.candidates
                 ),
+                false,
             ),
             Err(report::ReportError::NoCandidates(_)) => {}
             Err(e) => return Err(e.into()),
@@ -380,11 +384,13 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
     add(
         domains,
         "The road-geometry domains: 21 features per scenario, PCA to 2-D, K-Means; numbers at the centres, squares unseen.".into(),
+        false,
     );
     add(
         overlap,
         "Fig. 2: how each pair of domains overlaps in the PCA plane (row over column); * unseen."
             .into(),
+        false,
     );
     let fig6_path = dir.join("fig6_error_contours.png");
     let fig6_max_difference_m = fig6(&fig6_path)?;
@@ -393,6 +399,7 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         format!(
             "Fig. 6: Frenét vs Cartesian error of a predicted point on a bend; largest difference within ±8 m: {fig6_max_difference_m:.3} m."
         ),
+        true,
     );
 
     let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);

@@ -4,7 +4,6 @@
 //! A run directory holds `run.json` ([`RunInfo`]) and whatever the model writes
 //! (`config.json`, checkpoints, `metrics.jsonl`; see `models::train`).
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use frenet::Point2;
@@ -148,33 +147,7 @@ pub fn train_run(
     Ok((entry.train)(&job)?)
 }
 
-/// One scenario's prediction, city frame.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ScenarioPrediction {
-    /// Scenario id.
-    pub id: String,
-    /// Its domain.
-    pub domain: usize,
-    /// `[K][pred][2]`, city frame, metres.
-    pub modes: Vec<Vec<[f64; 2]>>,
-    /// One per mode, or null (deterministic models: the mode order is the ranking).
-    pub probabilities: Option<Vec<f64>>,
-    /// `[pred][2]`, city frame, read from the scenario file (never through a frame).
-    pub ground_truth: Vec<[f64; 2]>,
-}
-
-/// The predictions of one run on one split.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SplitPrediction {
-    /// The run directory.
-    pub run: String,
-    /// The split's name.
-    pub split: String,
-    /// Modes asked for.
-    pub k: usize,
-    /// One per scenario with a ground-truth future, in manifest order.
-    pub scenarios: Vec<ScenarioPrediction>,
-}
+pub use eval::split::{ScenarioPrediction, SplitMetrics, SplitPrediction, evaluate_split};
 
 fn xy(points: &[Point2]) -> Vec<[f64; 2]> {
     points.iter().map(|p| [p.x, p.y]).collect()
@@ -231,51 +204,6 @@ pub fn predict_split(run: &Path, bench: &Benchmark, subset: Subset) -> Result<Sp
     })
 }
 
-/// Metrics of one split's predictions.
-#[derive(Clone, Debug, Default)]
-pub struct SplitMetrics {
-    /// Metrics per K (1 and [`K`]), grouped by domain.
-    pub by_k: BTreeMap<usize, eval::Grouped<usize>>,
-    /// Number of modes produced → number of scenarios.
-    pub modes_produced: BTreeMap<usize, usize>,
-}
-
-impl SplitMetrics {
-    /// The summary over every domain at `k`.
-    pub fn all(&self, k: usize) -> Option<eval::Summary> {
-        self.by_k.get(&k).map(|g| g.combined(|_| true))
-    }
-}
-
-fn points(v: &[[f64; 2]]) -> Vec<Point2> {
-    v.iter().map(|p| Point2::new(p[0], p[1])).collect()
-}
-
-/// Scores predictions at K = 1 and K = [`K`], per domain (argoverse-api rules, `eval`).
-///
-/// # Errors
-/// A prediction the metrics reject (no mode, wrong length).
-pub fn evaluate_split(predictions: &SplitPrediction) -> Result<SplitMetrics> {
-    let mut out = SplitMetrics::default();
-    for p in &predictions.scenarios {
-        *out.modes_produced.entry(p.modes.len()).or_insert(0) += 1;
-        let gt = points(&p.ground_truth);
-        let modes: Vec<Vec<Point2>> = p.modes.iter().map(|m| points(m)).collect();
-        for k in [1, predictions.k] {
-            let m = eval::evaluate(
-                &eval::Forecast {
-                    modes: &modes,
-                    probabilities: p.probabilities.as_deref(),
-                },
-                &gt,
-                k,
-            )?;
-            out.by_k.entry(k).or_default().add(p.domain, &m);
-        }
-    }
-    Ok(out)
-}
-
 /// Writes `out/predictions.json` and `out/metrics.json` (atomically).
 ///
 /// # Errors
@@ -289,21 +217,63 @@ pub fn write_split(
     let path = out.join("predictions.json");
     let text = serde_json::to_string(predictions).map_err(|e| crate::io_error(&path, e))?;
     crate::write_file(&path, text.as_bytes())?;
-    let mut doc = serde_json::Map::new();
-    doc.insert(
-        "modes_produced".into(),
-        serde_json::json!(metrics.modes_produced),
-    );
-    for (k, g) in &metrics.by_k {
-        doc.insert(
-            format!("k{k}"),
-            serde_json::json!({"all": g.combined(|_| true), "per_domain": g.summaries()}),
-        );
-    }
-    write_json(&out.join("metrics.json"), &doc)
+    write_json(&out.join("metrics.json"), &metrics.document())
 }
 
 /// The folder of a run's outputs on one split: `root/<name>-<split>`.
 pub fn split_dir(root: &Path, name: &str, subset: Subset) -> PathBuf {
     root.join(format!("{name}-{}", subset.as_str()))
+}
+
+/// Scores a `predictions.json` made by any model (the [`SplitPrediction`]
+/// format: city frame, K modes per scenario, optional probabilities; its
+/// `ground_truth` and `domain` fields may be left out) on `subset`, exactly as
+/// `experiment` scores its own, and writes `out/predictions.json` (with the
+/// ground truth) and `out/metrics.json`.
+///
+/// # Errors
+/// An unreadable or malformed file (naming the field), scenarios of the split
+/// missing from it or unknown to it (listed), or a prediction the metrics reject.
+pub fn evaluate_file(
+    bench: &Benchmark,
+    subset: Subset,
+    file: &Path,
+    out: &Path,
+) -> Result<(SplitPrediction, SplitMetrics)> {
+    scene::dataset::check_input_file(file)?;
+    let text = std::fs::read_to_string(file).map_err(|e| crate::io_error(file, e))?;
+    let mut de = serde_json::Deserializer::from_str(&text);
+    let predictions: SplitPrediction = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        crate::io_error(
+            file,
+            format!("not a predictions file: at {}: {}", e.path(), e.inner()),
+        )
+    })?;
+    let (predictions, metrics) =
+        shift::bench::score_predictions(&bench.manifest, subset, predictions)?;
+    write_split(out, &predictions, &metrics)?;
+    Ok((predictions, metrics))
+}
+
+/// The lines `predict` and `evaluate` print: modes produced, then per K the
+/// summary over all domains and each domain's minFDE.
+pub fn summary_lines(metrics: &SplitMetrics) -> Vec<String> {
+    let mut lines = vec![format!(
+        "modes produced per scenario (count: scenarios): {:?}",
+        metrics.modes_produced
+    )];
+    for (k, g) in &metrics.by_k {
+        let all = g.combined(|_| true);
+        lines.push(format!(
+            "K={k}: minADE {:.3} m, minFDE {:.3} m, MR {:.3} over {} scenarios",
+            all.min_ade, all.min_fde, all.mr, all.count
+        ));
+        let per: Vec<String> = g
+            .summaries()
+            .iter()
+            .map(|(d, s)| format!("{d}: {:.3}", s.min_fde))
+            .collect();
+        lines.push(format!("  minFDE per domain (m): {}", per.join(", ")));
+    }
+    lines
 }

@@ -122,7 +122,7 @@ pub fn plot_domain_bars(
             let mut chart = ChartBuilder::on(panel)
                 .margin(10)
                 .margin_right(20)
-                .caption(model.to_string(), ("sans-serif", 19))
+                .caption(*model, ("sans-serif", 19))
                 .x_label_area_size(40)
                 .y_label_area_size(60)
                 .build_cartesian_2d(0.0..x_end, 0.0..top)

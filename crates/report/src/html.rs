@@ -15,6 +15,8 @@ pub struct Figure {
     pub path: String,
     /// One-line caption.
     pub caption: String,
+    /// Full page width (charts); otherwise two figures share a row (maps).
+    pub wide: bool,
 }
 
 /// What the page shows.
@@ -52,8 +54,8 @@ pub fn escape(s: &str) -> String {
 const STYLE: &str = "body{font-family:system-ui,-apple-system,'DejaVu Sans',sans-serif;max-width:1180px;margin:2em auto;padding:0 1em;color:#222;line-height:1.45}\
 h1{font-size:1.6em}h2{font-size:1.25em;margin-top:2em;border-bottom:1px solid #ddd}\
 table{border-collapse:collapse;margin:.8em 0;font-size:.92em}th,td{border:1px solid #ccc;padding:.25em .6em;text-align:right}\
-th{background:#f3f3f3}td:first-child,td:nth-child(2),th:first-child{text-align:left}\
-.worse{color:#b34000}.better{color:#006b4f}figure{margin:1.5em 0}figure img{max-width:100%;border:1px solid #ddd}\
+th{background:#f3f3f3}td{white-space:nowrap}td:first-child,td:nth-child(2),th:first-child{text-align:left}\
+.worse{color:#b34000}.better{color:#006b4f}figure{margin:1.5em 0}figure.half{display:inline-block;width:49%;margin:.5em 0;vertical-align:top}figure img{max-width:100%;border:1px solid #ddd}\
 figcaption{font-size:.92em;color:#444;margin-top:.3em}dl{display:grid;grid-template-columns:max-content auto;gap:.2em 1em}\
 dt{font-weight:600}dd{margin:0;font-family:monospace;white-space:pre-wrap}.note{color:#555;font-size:.9em}";
 
@@ -91,18 +93,23 @@ fn table2(s: &mut String, rows: &[TableRow]) {
     let k = rows.first().map_or(6, |r| r.k);
     let _ = write!(
         s,
-        "<table><tr><th>model</th><th>frame</th><th>modes</th><th>seen minADE</th><th>seen minFDE</th><th>seen MR</th>\
-<th>unseen minADE</th><th>unseen minFDE</th><th>unseen MR</th><th>unseen minFDE, K = 1</th></tr>"
+        "<table><tr><th rowspan=\"2\">model</th><th rowspan=\"2\">frame</th><th rowspan=\"2\">modes</th>\
+<th colspan=\"3\">seen domains (val_report)</th><th colspan=\"3\">unseen domains (test)</th><th rowspan=\"2\">unseen minFDE<br>K = 1</th></tr>\
+<tr><th>minADE</th><th>minFDE</th><th>MR</th><th>minADE</th><th>minFDE</th><th>MR</th></tr>"
     );
     for r in rows {
-        let modes: Vec<String> = r.modes_produced.keys().map(usize::to_string).collect();
+        let modes = match (r.modes_produced.keys().min(), r.modes_produced.keys().max()) {
+            (Some(a), Some(b)) if a != b => format!("{a}–{b}"),
+            (Some(a), _) => a.to_string(),
+            _ => "–".into(),
+        };
         let _ = write!(
             s,
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td>\
 <td>{:.3}{}</td><td>{:.3}{}</td><td>{:.3}{}</td><td>{:.3}</td></tr>",
             escape(&r.model),
             escape(&r.frame),
-            modes.join("/"),
+            modes,
             r.seen.min_ade,
             r.seen.min_fde,
             r.seen.mr,
@@ -215,10 +222,11 @@ pub fn index_html(page: &Page<'_>) -> String {
     if !page.figures.is_empty() {
         s.push_str("<h2>Figures</h2>\n");
         for f in page.figures {
-            let _ = write!(
+            let _ = writeln!(
                 s,
-                "<figure><a href=\"{p}\"><img src=\"{p}\" alt=\"{c}\" loading=\"lazy\"></a>\
-<figcaption>{c}</figcaption></figure>\n",
+                "<figure class=\"{w}\"><a href=\"{p}\"><img src=\"{p}\" alt=\"{c}\" loading=\"lazy\"></a>\
+<figcaption>{c}</figcaption></figure>",
+                w = if f.wide { "wide" } else { "half" },
                 p = escape(&f.path),
                 c = escape(&f.caption)
             );

@@ -160,9 +160,9 @@ pub fn plot_selection(
                 .path
                 .vertices()
                 .iter()
+                .rev()
                 .map(rel)
-                .filter(inside)
-                .last()
+                .find(inside)
                 .map(|p| (r + 1, p))
         })
         .collect();

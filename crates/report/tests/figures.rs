@@ -194,6 +194,7 @@ fn the_report_page_holds_table_two_and_only_its_links() {
     let figures = [report::html::Figure {
         path: "figures/a b&c.png".into(),
         caption: "a <caption>".into(),
+        wide: true,
     }];
     let run = [("command".to_string(), "frenetshift demo".to_string())];
     let files = [("table2.csv".to_string(), "Table II".to_string())];

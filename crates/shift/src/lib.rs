@@ -5,6 +5,7 @@
 //! numbered 0..k−1; by default domains 0–6 are **seen** and split train:val = 8:2
 //! per domain (seeded), domains 7–9 are **unseen** (the test set).
 
+pub mod bench;
 pub mod features;
 pub mod kmeans;
 pub mod pca;

@@ -1,0 +1,248 @@
+//! A shift benchmark folder on disk (`manifest.json`), as the pipeline, the
+//! `evaluate` command and the Python bindings read it: the checked manifest,
+//! the ground truth of a split read from the scenario files, and the scoring of
+//! a `predictions.json` against it. No model code, no burn.
+
+use std::collections::{HashMap, HashSet};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use eval::split::{SplitEvalError, SplitMetrics, SplitPrediction, evaluate_split};
+use frenet::Point2;
+use scene::DatasetKind;
+use scene::dataset::ReadOptions;
+
+use crate::{Entry, Manifest, Subset};
+
+/// Why a benchmark folder or a predictions file cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// A file that cannot be read, or that is not what it should be.
+    #[error("{message} ({})", path.display())]
+    Io {
+        /// What went wrong.
+        message: String,
+        /// The file.
+        path: PathBuf,
+    },
+    /// Inputs that do not fit together; the message lists which.
+    #[error("{0}")]
+    Data(String),
+    /// A scenario file or map could not be read.
+    #[error(transparent)]
+    Scene(#[from] scene::SceneError),
+    /// A prediction the metrics reject.
+    #[error(transparent)]
+    Eval(#[from] SplitEvalError),
+}
+
+fn io(path: &Path, message: impl std::fmt::Display) -> BenchError {
+    BenchError::Io {
+        message: message.to_string(),
+        path: path.to_path_buf(),
+    }
+}
+
+/// Reads and checks `dir/manifest.json`: made by frenetshift, every domain in
+/// range, every PCA position finite. Returns it with the FNV-1a 64 of its bytes
+/// (hex), which identifies the benchmark in run stamps.
+///
+/// # Errors
+/// The file is missing, not a manifest, or fails a check.
+pub fn open_manifest(dir: &Path) -> Result<(Manifest, String), BenchError> {
+    let path = dir.join("manifest.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| io(&path, e))?;
+    let manifest: Manifest =
+        serde_json::from_str(&text).map_err(|e| io(&path, format!("not a shift manifest: {e}")))?;
+    let k = manifest.centers.len();
+    let bad_entry = manifest
+        .scenarios
+        .iter()
+        .find(|e| e.domain >= k || !e.pc.iter().all(|v| v.is_finite()));
+    let why = if !manifest.tool.starts_with("frenetshift ") {
+        Some(format!("made by '{}', not frenetshift", manifest.tool))
+    } else {
+        bad_entry.map(|e| {
+            format!(
+                "scenario {} has domain {} of {k} or a non-finite position",
+                e.id, e.domain
+            )
+        })
+    };
+    if let Some(why) = why {
+        return Err(io(&path, format!("not a usable shift manifest: {why}")));
+    }
+    Ok((
+        manifest,
+        format!("{:016x}", common::fnv1a64(text.as_bytes())),
+    ))
+}
+
+/// The entries of `subsets`, in manifest order.
+pub fn entries<'m>(manifest: &'m Manifest, subsets: &[Subset]) -> Vec<&'m Entry> {
+    manifest
+        .scenarios
+        .iter()
+        .filter(|e| subsets.contains(&e.split))
+        .collect()
+}
+
+/// The format and read options of the scenario files of `entries` (their
+/// folder's maps).
+///
+/// # Errors
+/// No entries, an unknown file type, or maps that cannot be loaded.
+pub fn reader(entries: &[&Entry], what: &str) -> Result<(DatasetKind, ReadOptions), BenchError> {
+    let Some(first) = entries.first() else {
+        return Err(BenchError::Data(format!(
+            "the manifest has no scenario in {what}"
+        )));
+    };
+    let first_file = Path::new(&first.file);
+    let kind = DatasetKind::from_path(first_file)
+        .ok_or_else(|| io(first_file, "unknown scenario file type"))?;
+    let data_dir = first_file.parent().unwrap_or(Path::new("."));
+    Ok((kind, ReadOptions::for_dir(data_dir, kind, None)?))
+}
+
+/// The focal agent's ground-truth future, city frame, of every scenario of
+/// `subsets` that has one, read from the scenario files (never from a sample).
+///
+/// # Errors
+/// A scenario file that cannot be read (all failures listed).
+pub fn ground_truth(
+    manifest: &Manifest,
+    subsets: &[Subset],
+) -> Result<HashMap<String, Vec<Point2>>, BenchError> {
+    let entries = entries(manifest, subsets);
+    let (kind, read) = reader(&entries, &format!("{subsets:?}"))?;
+    let wanted: HashSet<&str> = entries.iter().map(|e| e.id.as_str()).collect();
+    let mut files: Vec<PathBuf> = entries.iter().map(|e| PathBuf::from(&e.file)).collect();
+    files.sort();
+    files.dedup();
+    let truth = Mutex::new(HashMap::new());
+    let failures = scene::dataset::for_each_file(&files, kind, &read, false, |_, scenarios| {
+        let found: Vec<(String, Vec<Point2>)> = scenarios
+            .iter()
+            .filter(|s| wanted.contains(s.id.as_str()) && s.has_future())
+            .filter_map(|s| {
+                let focal = s.focal_track();
+                let future: Option<Vec<Point2>> = (s.obs_steps..s.obs_steps + s.pred_steps)
+                    .map(|t| focal.position(t))
+                    .collect();
+                Some((s.id.clone(), future?))
+            })
+            .collect();
+        if let Ok(mut t) = truth.lock() {
+            t.extend(found);
+        }
+    });
+    if !failures.is_empty() {
+        let list: Vec<String> = failures
+            .iter()
+            .map(|f| format!("  {}: {}", f.file.display(), f.error))
+            .collect();
+        return Err(BenchError::Data(format!(
+            "{} scenario file(s) could not be read for the ground truth:\n{}",
+            failures.len(),
+            list.join("\n")
+        )));
+    }
+    Ok(truth.into_inner().unwrap_or_default())
+}
+
+/// How many ids a coverage error lists before "… and N more".
+const LISTED: usize = 20;
+
+fn listed(ids: &[&str]) -> String {
+    let mut s = ids
+        .iter()
+        .take(LISTED)
+        .copied()
+        .collect::<Vec<_>>()
+        .join(", ");
+    if ids.len() > LISTED {
+        s += &format!(" … and {} more", ids.len() - LISTED);
+    }
+    s
+}
+
+/// Scores predictions made outside frenetshift (any model, any language) on
+/// `subset`, exactly as `experiment` does: the ground truth and each scenario's
+/// domain come from the benchmark (any in the file are replaced), and the file
+/// must cover every scenario of the split with a future exactly once.
+/// Returns the predictions as scored (manifest order) and their metrics.
+///
+/// # Errors
+/// Scenarios missing, unknown or repeated (listed), a prediction whose length
+/// is not the horizon, or one the metrics reject.
+pub fn score_predictions(
+    manifest: &Manifest,
+    subset: Subset,
+    mut predictions: SplitPrediction,
+) -> Result<(SplitPrediction, SplitMetrics), BenchError> {
+    if predictions.k == 0 {
+        return Err(BenchError::Data("predictions: k must be at least 1".into()));
+    }
+    let truth = ground_truth(manifest, &[subset])?;
+    let domains: HashMap<&str, usize> = entries(manifest, &[subset])
+        .iter()
+        .map(|e| (e.id.as_str(), e.domain))
+        .collect();
+    let mut seen: HashSet<String> = HashSet::new();
+    let (mut unknown, mut repeated) = (Vec::new(), Vec::new());
+    for p in &predictions.scenarios {
+        if !truth.contains_key(&p.id) {
+            unknown.push(p.id.clone());
+        } else if !seen.insert(p.id.clone()) {
+            repeated.push(p.id.clone());
+        }
+    }
+    let order: Vec<&Entry> = entries(manifest, &[subset]);
+    let missing: Vec<&str> = order
+        .iter()
+        .map(|e| e.id.as_str())
+        .filter(|id| truth.contains_key(*id) && !seen.contains(*id))
+        .collect();
+    let mut problems = Vec::new();
+    if !missing.is_empty() {
+        problems.push(format!(
+            "{} scenario(s) of {} have no prediction: {}",
+            missing.len(),
+            subset.as_str(),
+            listed(&missing)
+        ));
+    }
+    for (what, ids) in [
+        ("are not scenarios of this split with a future", &unknown),
+        ("appear more than once", &repeated),
+    ] {
+        if !ids.is_empty() {
+            let ids: Vec<&str> = ids.iter().map(String::as_str).collect();
+            problems.push(format!(
+                "{} prediction(s) {what}: {}",
+                ids.len(),
+                listed(&ids)
+            ));
+        }
+    }
+    if !problems.is_empty() {
+        return Err(BenchError::Data(problems.join("\n")));
+    }
+    let rank: HashMap<&str, usize> = order
+        .iter()
+        .enumerate()
+        .map(|(i, e)| (e.id.as_str(), i))
+        .collect();
+    predictions
+        .scenarios
+        .sort_by_key(|p| rank.get(p.id.as_str()).copied().unwrap_or(usize::MAX));
+    for p in &mut predictions.scenarios {
+        let gt = &truth[&p.id];
+        p.domain = domains.get(p.id.as_str()).copied().unwrap_or(0);
+        p.ground_truth = gt.iter().map(|q| [q.x, q.y]).collect();
+    }
+    predictions.split = subset.as_str().to_string();
+    let metrics = evaluate_split(&predictions)?;
+    Ok((predictions, metrics))
+}
