@@ -28,7 +28,8 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
-/// The rows of an `[N, 2]` array as points; `what` names the argument.
+/// The rows of an `[N, 2]` array as points; `what` names the argument. A
+/// C-ordered array is read as one slice; any other layout row by row.
 fn points_of(a: &ArrayViewD<'_, f64>, what: &str) -> PyResult<Vec<Point2>> {
     let shape = a.shape();
     if shape.len() != 2 || shape[1] != 2 {
@@ -36,8 +37,20 @@ fn points_of(a: &ArrayViewD<'_, f64>, what: &str) -> PyResult<Vec<Point2>> {
             "{what} must have shape [N, 2], got {shape:?}"
         )));
     }
-    Ok((0..shape[0])
-        .map(|i| Point2::new(a[[i, 0]], a[[i, 1]]))
+    if let Some(flat) = a.as_slice() {
+        return Ok(flat
+            .chunks_exact(2)
+            .map(|p| Point2::new(p[0], p[1]))
+            .collect());
+    }
+    let a2 = a
+        .view()
+        .into_dimensionality::<numpy::ndarray::Ix2>()
+        .map_err(value_error)?;
+    Ok(a2
+        .rows()
+        .into_iter()
+        .map(|r| Point2::new(r[0], r[1]))
         .collect())
 }
 
@@ -114,19 +127,10 @@ impl PyReferencePath {
         Bound<'py, PyArray1<f64>>,
         Bound<'py, PyArray1<i8>>,
     )> {
-        let view = xy.as_array();
-        let shape = view.shape().to_vec();
-        if shape.len() != 2 || shape[1] != 2 {
-            return Err(value_error(format!(
-                "xy must have shape [M, 2], got {shape:?}"
-            )));
-        }
+        let points = points_of(&xy.as_array(), "xy")?;
         let (s, d, status) = py
             .detach(|| {
-                let points: Vec<Point2> = (0..shape[0])
-                    .map(|i| Point2::new(view[[i, 0]], view[[i, 1]]))
-                    .collect();
-                self.inner.to_frenet_trajectory(&points).map(|f| {
+                self.frenet_of(&points).map(|f| {
                     let s: Vec<f64> = f.iter().map(|p| p.s).collect();
                     let d: Vec<f64> = f.iter().map(|p| p.d).collect();
                     let st: Vec<i8> = f.iter().map(|p| status_code(p.status)).collect();
@@ -216,10 +220,40 @@ impl PyReferencePath {
     }
 }
 
+/// Inputs at least this long are transformed in parallel, one sweep per thread.
+const PARALLEL_FROM_POINTS: usize = 65_536;
+
 /// A velocity transform of [`frenet::ReferencePath`] at an arc length.
 type VelocityMap = fn(&frenet::ReferencePath, f64, (f64, f64)) -> (f64, f64);
 
 impl PyReferencePath {
+    /// City → Frenét for every point: one sweep, or one per thread on a long
+    /// input (each point's result does not depend on where a sweep starts: the
+    /// transform verifies every candidate segment within reach). An error is
+    /// reported as the single sweep reports it (the first bad point's index).
+    fn frenet_of(
+        &self,
+        points: &[Point2],
+    ) -> Result<Vec<frenet::FrenetPoint>, frenet::FrenetError> {
+        let threads = rayon::current_num_threads();
+        if points.len() < PARALLEL_FROM_POINTS || threads < 2 {
+            return self.inner.to_frenet_trajectory(points);
+        }
+        let chunk = points.len().div_ceil(threads);
+        let parts: Vec<Result<Vec<frenet::FrenetPoint>, frenet::FrenetError>> = points
+            .par_chunks(chunk)
+            .map(|c| self.inner.to_frenet_trajectory(c))
+            .collect();
+        let mut out = Vec::with_capacity(points.len());
+        for part in parts {
+            match part {
+                Ok(mut v) => out.append(&mut v),
+                Err(_) => return self.inner.to_frenet_trajectory(points),
+            }
+        }
+        Ok(out)
+    }
+
     fn map_angles<'py>(
         &self,
         py: Python<'py>,

@@ -47,6 +47,22 @@ def test_round_trip_on_100k_points():
     assert np.isfinite(s).all() and np.isfinite(d).all()
 
 
+def test_a_long_input_equals_its_pieces():
+    # Long inputs run one sweep per thread; each point's result must not depend
+    # on where a sweep started.
+    path = fs.ReferencePath(arc(radius=40.0, n=150, degrees=270.0))
+    rng = np.random.default_rng(11)
+    xy = rng.uniform(-50.0, 50.0, (200_000, 2))
+    whole = path.to_frenet(xy)
+    pieces = [path.to_frenet(xy[i : i + 1000]) for i in range(0, len(xy), 1000)]
+    for k in range(3):
+        assert np.array_equal(whole[k], np.concatenate([p[k] for p in pieces]))
+    bad = xy.copy()
+    bad[150_000, 1] = np.nan
+    with pytest.raises(ValueError, match="150000"):
+        path.to_frenet(bad)
+
+
 def test_any_float_array_order_and_dtype():
     path = fs.ReferencePath(arc())
     xy = np.asfortranarray(arc(radius=31.0, n=200))
