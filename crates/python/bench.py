@@ -81,9 +81,9 @@ def main() -> None:
     path = fs.ReferencePath(vertices)
     points = trajectories(vertices, args.points, 50, rng)
 
-    t_fwd = best_of(lambda: path.to_frenet(points), 3)
+    t_fwd = best_of(lambda: path.to_frenet(points), 5)
     s, d, status = path.to_frenet(points)
-    t_inv = best_of(lambda: path.to_cartesian(s, d), 3)
+    t_inv = best_of(lambda: path.to_cartesian(s, d), 5)
     back = path.to_cartesian(s, d)
     interior = status == 0
     err = np.hypot(*(back[interior] - points[interior]).T)

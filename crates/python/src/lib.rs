@@ -62,7 +62,10 @@ fn values_of(a: &ArrayViewD<'_, f64>, what: &str) -> PyResult<Vec<f64>> {
             a.shape()
         )));
     }
-    Ok(a.iter().copied().collect())
+    Ok(match a.as_slice() {
+        Some(v) => v.to_vec(),
+        None => a.iter().copied().collect(),
+    })
 }
 
 /// `[N, 2]` float64 from points.
@@ -129,14 +132,7 @@ impl PyReferencePath {
     )> {
         let points = points_of(&xy.as_array(), "xy")?;
         let (s, d, status) = py
-            .detach(|| {
-                self.frenet_of(&points).map(|f| {
-                    let s: Vec<f64> = f.iter().map(|p| p.s).collect();
-                    let d: Vec<f64> = f.iter().map(|p| p.d).collect();
-                    let st: Vec<i8> = f.iter().map(|p| status_code(p.status)).collect();
-                    (s, d, st)
-                })
-            })
+            .detach(|| self.frenet_columns(&points))
             .map_err(value_error)?;
         Ok((
             s.into_pyarray(py),
@@ -162,13 +158,46 @@ impl PyReferencePath {
                 d.len()
             )));
         }
-        let points = py
-            .detach(|| {
+        let flat = py
+            .detach(|| -> Result<Vec<f64>, frenet::FrenetError> {
                 let sd: Vec<(f64, f64)> = s.iter().copied().zip(d.iter().copied()).collect();
-                self.inner.to_cartesian_trajectory(&sd)
+                let run = |c: &[(f64, f64)]| -> Result<Vec<f64>, frenet::FrenetError> {
+                    let mut sweep = self.inner.sweep();
+                    let mut out = Vec::with_capacity(2 * c.len());
+                    for &(s, d) in c {
+                        let p = sweep.to_cartesian(s, d)?;
+                        out.extend([p.x, p.y]);
+                    }
+                    Ok(out)
+                };
+                let threads = rayon::current_num_threads();
+                if sd.len() < PARALLEL_FROM_POINTS || threads < 2 {
+                    // On an error, the single walk names the first bad pair.
+                    return run(&sd).or_else(|e| {
+                        self.inner.to_cartesian_trajectory(&sd)?;
+                        Err(e)
+                    });
+                }
+                let parts: Vec<Result<Vec<f64>, frenet::FrenetError>> =
+                    sd.par_chunks(sd.len().div_ceil(threads)).map(run).collect();
+                let mut all = Vec::with_capacity(2 * sd.len());
+                for part in parts {
+                    match part {
+                        Ok(v) => all.extend(v),
+                        // The single walk names the first bad pair.
+                        Err(e) => {
+                            self.inner.to_cartesian_trajectory(&sd)?;
+                            return Err(e);
+                        }
+                    }
+                }
+                Ok(all)
             })
             .map_err(value_error)?;
-        Ok(xy_array(py, &points))
+        let n = flat.len() / 2;
+        Ok(Array2::from_shape_vec((n, 2), flat)
+            .map_err(value_error)?
+            .into_pyarray(py))
     }
 
     /// City headings (radians) at arc lengths `s` → Frenét headings, float64 `[M]`.
@@ -220,6 +249,9 @@ impl PyReferencePath {
     }
 }
 
+/// `(s, d, status)` columns of a forward transform.
+type Columns = (Vec<f64>, Vec<f64>, Vec<i8>);
+
 /// Inputs at least this long are transformed in parallel, one sweep per thread.
 const PARALLEL_FROM_POINTS: usize = 65_536;
 
@@ -227,31 +259,53 @@ const PARALLEL_FROM_POINTS: usize = 65_536;
 type VelocityMap = fn(&frenet::ReferencePath, f64, (f64, f64)) -> (f64, f64);
 
 impl PyReferencePath {
-    /// City → Frenét for every point: one sweep, or one per thread on a long
-    /// input (each point's result does not depend on where a sweep starts: the
-    /// transform verifies every candidate segment within reach). An error is
-    /// reported as the single sweep reports it (the first bad point's index).
-    fn frenet_of(
-        &self,
-        points: &[Point2],
-    ) -> Result<Vec<frenet::FrenetPoint>, frenet::FrenetError> {
-        let threads = rayon::current_num_threads();
-        if points.len() < PARALLEL_FROM_POINTS || threads < 2 {
-            return self.inner.to_frenet_trajectory(points);
-        }
-        let chunk = points.len().div_ceil(threads);
-        let parts: Vec<Result<Vec<frenet::FrenetPoint>, frenet::FrenetError>> = points
-            .par_chunks(chunk)
-            .map(|c| self.inner.to_frenet_trajectory(c))
-            .collect();
-        let mut out = Vec::with_capacity(points.len());
-        for part in parts {
-            match part {
-                Ok(mut v) => out.append(&mut v),
-                Err(_) => return self.inner.to_frenet_trajectory(points),
+    /// City → Frenét for every point as `(s, d, status)` columns: one sweep,
+    /// or one per thread on a long input (each point's result does not depend
+    /// on where a sweep starts: the transform verifies every candidate segment
+    /// within reach). An error is reported as the single sweep reports it (the
+    /// first bad point's index).
+    fn frenet_columns(&self, points: &[Point2]) -> Result<Columns, frenet::FrenetError> {
+        let run = |c: &[Point2]| -> Option<Columns> {
+            let mut sweep = self.inner.sweep();
+            let mut out: Columns = (
+                Vec::with_capacity(c.len()),
+                Vec::with_capacity(c.len()),
+                Vec::with_capacity(c.len()),
+            );
+            for &p in c {
+                let f = sweep.to_frenet(p).ok()?;
+                out.0.push(f.s);
+                out.1.push(f.d);
+                out.2.push(status_code(f.status));
             }
+            Some(out)
+        };
+        let threads = rayon::current_num_threads();
+        let mut parts: Vec<Option<Columns>> = if points.len() < PARALLEL_FROM_POINTS || threads < 2
+        {
+            vec![run(points)]
+        } else {
+            points
+                .par_chunks(points.len().div_ceil(threads))
+                .map(run)
+                .collect()
+        };
+        if parts.iter().any(Option::is_none) {
+            // The single sweep names the first bad point.
+            let f = self.inner.to_frenet_trajectory(points)?;
+            return Ok((
+                f.iter().map(|p| p.s).collect(),
+                f.iter().map(|p| p.d).collect(),
+                f.iter().map(|p| status_code(p.status)).collect(),
+            ));
         }
-        Ok(out)
+        let mut all: Columns = parts.remove(0).unwrap_or_default();
+        for (s, d, st) in parts.into_iter().flatten() {
+            all.0.extend(s);
+            all.1.extend(d);
+            all.2.extend(st);
+        }
+        Ok(all)
     }
 
     fn map_angles<'py>(
