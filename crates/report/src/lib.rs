@@ -150,22 +150,45 @@ pub fn plot_selection(
     if ranked.len() > SELECTION_LISTED {
         labels.push(format!("… {} more", ranked.len() - SELECTION_LISTED));
     }
-    // Where each candidate's rank is written: its last vertex inside the view.
-    let inside = |p: &(f64, f64)| p.0.abs() < x_range.end * 0.95 && p.1.abs() < y_range.end * 0.95;
-    let rank_at: Vec<(usize, (f64, f64))> = ranked
+    // Where each candidate's rank is written: the vertex inside the view that
+    // lies farthest from every other candidate (where its path is alone), away
+    // from the labels already placed; later along the path on ties.
+    let inside = |p: &(f64, f64)| p.0.abs() < x_range.end * 0.9 && p.1.abs() < y_range.end * 0.9;
+    let shown: Vec<Vec<(f64, f64)>> = ranked
         .iter()
-        .enumerate()
-        .filter_map(|(r, c)| {
+        .map(|c| {
             candidates.paths[c.index]
                 .path
                 .vertices()
                 .iter()
-                .rev()
                 .map(rel)
-                .find(inside)
-                .map(|p| (r + 1, p))
+                .filter(inside)
+                .collect()
         })
         .collect();
+    let mut rank_at: Vec<(usize, (f64, f64))> = Vec::new();
+    for (r, own) in shown.iter().enumerate().take(SELECTION_LISTED) {
+        let clearance = |p: &(f64, f64)| {
+            let others = shown
+                .iter()
+                .enumerate()
+                .filter(|(o, _)| *o != r)
+                .flat_map(|(_, v)| v.iter());
+            let labels = rank_at.iter().map(|(_, q)| q);
+            others
+                .chain(labels)
+                .map(|q| (q.0 - p.0).hypot(q.1 - p.1))
+                .fold(f64::INFINITY, f64::min)
+        };
+        let best = own
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (clearance(p), i, *p))
+            .max_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        if let Some((_, _, p)) = best {
+            rank_at.push((r + 1, p));
+        }
+    }
 
     draw_png(out, size_px, |root| {
         let draw_err = |e: &dyn std::fmt::Display| e.to_string();

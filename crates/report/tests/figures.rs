@@ -224,3 +224,82 @@ fn the_report_page_holds_table_two_and_only_its_links() {
         vec!["figures/a b&c.png", "figures/a b&c.png", "table2.csv"]
     );
 }
+
+/// A fork: one lane that leads into a straight lane and a left turn, and a
+/// focal agent driving straight along it.
+fn fork_scenario() -> scene::Scenario {
+    use scene::{DatasetKind, LaneMap, ObjectType, RawLane, Track, TrackCategory, TrackState};
+    let lane = |id: i64, pts: Vec<Point2>, succ: &[i64], pred: &[i64]| RawLane {
+        successors: succ.to_vec(),
+        predecessors: pred.to_vec(),
+        ..RawLane::new(id, pts)
+    };
+    let straight = |x0: f64, x1: f64| -> Vec<Point2> {
+        (0..=30)
+            .map(|k| Point2::new(x0 + (x1 - x0) * f64::from(k) / 30.0, 0.0))
+            .collect()
+    };
+    let turn: Vec<Point2> = (0..=30)
+        .map(|k| {
+            let a = (-90.0 + 90.0 * f64::from(k) / 30.0_f64).to_radians();
+            Point2::new(20.0 * a.cos(), 20.0 + 20.0 * a.sin())
+        })
+        .collect();
+    let map = LaneMap::new(
+        "TEST",
+        vec![
+            lane(1, straight(-60.0, 0.0), &[2, 3], &[]),
+            lane(2, straight(0.0, 60.0), &[], &[1]),
+            lane(3, turn, &[], &[1]),
+        ],
+    )
+    .expect("map");
+    let states = (0..50)
+        .map(|k| {
+            Some(TrackState {
+                position: Point2::new(-40.0 + f64::from(k), 0.2),
+                heading_rad: None,
+                velocity_mps: None,
+            })
+        })
+        .collect();
+    scene::Scenario {
+        id: "fork".into(),
+        dataset: DatasetKind::Av1,
+        city: "TEST".into(),
+        source_file: "fork.csv".into(),
+        timestamps_s: (0..50).map(|k| f64::from(k) * 0.1).collect(),
+        step_hz: 10.0,
+        obs_steps: 20,
+        pred_steps: 30,
+        tracks: vec![Track {
+            id: "agent".into(),
+            object_type: ObjectType::Vehicle,
+            category: TrackCategory::Focal,
+            states,
+        }],
+        focal: 0,
+        map: Some(std::sync::Arc::new(map)),
+    }
+}
+
+#[test]
+fn the_selection_figure_lists_every_candidate_by_score() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("sel.png");
+    let fig = report::plot_selection(
+        &fork_scenario(),
+        &prep::NormalizerConfig::default(),
+        &out,
+        (900, 800),
+    )
+    .expect("draw");
+    assert!(fig.candidates >= 2, "the fork has two ways: {fig:?}");
+    assert_eq!(
+        fig.labels.len(),
+        fig.candidates.min(report::SELECTION_LISTED)
+    );
+    assert!(fig.labels[0].starts_with("#1  S1 ") && fig.labels[0].ends_with("chosen"));
+    assert!(fig.labels[1].starts_with("#2  S1 ") && !fig.labels[1].contains("chosen"));
+    assert_eq!(png_size(&out), (900, 800));
+}
