@@ -86,6 +86,12 @@ class Scenario:
     def mask(self) -> npt.NDArray[np.bool_]:
         """Where each track was observed, ``[tracks, T]``."""
     @property
+    def headings(self) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]:
+        """Headings (radians from +x) ``[tracks, T]`` and where known ``[tracks, T]``."""
+    @property
+    def velocities(self) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]:
+        """Velocities (m/s) ``[tracks, T, 2]`` and where known ``[tracks, T]``."""
+    @property
     def has_map(self) -> bool: ...
     def lanes(self, radius_m: Optional[float] = None) -> List[npt.NDArray[np.float64]]:
         """Lane centerlines ``[P, 2]``: all of the map's, or those within
@@ -110,6 +116,9 @@ class Sample:
     @property
     def focal_history(self) -> npt.NDArray[np.float32]:
         """``[obs, 2]``."""
+    @property
+    def focal_heading(self) -> Optional[npt.NDArray[np.float32]]:
+        """``[obs]`` radians relative to the frame, or None where unknown."""
     @property
     def focal_future(self) -> Optional[npt.NDArray[np.float32]]:
         """``[pred, 2]``, or None for a test-format scenario."""

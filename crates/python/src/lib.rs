@@ -459,6 +459,47 @@ impl PyScenario {
         }
         a.into_pyarray(py)
     }
+    /// Headings, radians counter-clockwise from +x, float64 `[tracks, T]`, and
+    /// where the dataset gives one, bool `[tracks, T]` (0 elsewhere).
+    #[getter]
+    fn headings<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<bool>>) {
+        let (n, t) = (self.inner.tracks.len(), self.inner.steps());
+        let mut a = Array2::<f64>::zeros((n, t));
+        let mut m = Array2::<bool>::from_elem((n, t), false);
+        for (i, track) in self.inner.tracks.iter().enumerate() {
+            for (j, s) in track.states.iter().enumerate().take(t) {
+                if let Some(h) = s.as_ref().and_then(|s| s.heading_rad) {
+                    a[[i, j]] = h;
+                    m[[i, j]] = true;
+                }
+            }
+        }
+        (a.into_pyarray(py), m.into_pyarray(py))
+    }
+    /// Velocities `(vx, vy)`, m/s, float64 `[tracks, T, 2]`, and where the
+    /// dataset gives one, bool `[tracks, T]` (0 elsewhere).
+    #[getter]
+    fn velocities<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray3<f64>>, Bound<'py, PyArray2<bool>>) {
+        let (n, t) = (self.inner.tracks.len(), self.inner.steps());
+        let mut a = Array3::<f64>::zeros((n, t, 2));
+        let mut m = Array2::<bool>::from_elem((n, t), false);
+        for (i, track) in self.inner.tracks.iter().enumerate() {
+            for (j, s) in track.states.iter().enumerate().take(t) {
+                if let Some((vx, vy)) = s.as_ref().and_then(|s| s.velocity_mps) {
+                    a[[i, j, 0]] = vx;
+                    a[[i, j, 1]] = vy;
+                    m[[i, j]] = true;
+                }
+            }
+        }
+        (a.into_pyarray(py), m.into_pyarray(py))
+    }
     /// Whether a lane map was loaded.
     #[getter]
     fn has_map(&self) -> bool {
@@ -689,6 +730,15 @@ impl PySample {
     #[getter]
     fn focal_history<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
         f32_xy(py, &self.inner.focal_history)
+    }
+    /// The focal heading at the observed steps relative to the frame, radians,
+    /// float32 `[obs]`, or None where the dataset gives none.
+    #[getter]
+    fn focal_heading<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f32>>> {
+        self.inner
+            .focal_heading
+            .as_ref()
+            .map(|h| h.clone().into_pyarray(py))
     }
     /// The focal ground-truth future, float32 `[pred, 2]`, or None.
     #[getter]

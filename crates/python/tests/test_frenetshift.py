@@ -182,6 +182,18 @@ def test_read_scenario_argoverse2_matches_pyarrow():
         assert sc.positions.shape[1] == len(set(table["timestep"]))
         assert int(sc.mask.sum()) == len(table["track_id"]), "one observation per row"
         assert sc.has_map and len(sc.lanes()) > 0
+        # Argoverse 2 gives a heading and a velocity with every observation.
+        heading, known = sc.headings
+        velocity, vknown = sc.velocities
+        assert np.array_equal(known, sc.mask) and np.array_equal(vknown, sc.mask)
+        columns = ("track_id", "timestep", "heading", "velocity_x", "velocity_y")
+        rows = {(t, s): (h, vx, vy) for t, s, h, vx, vy in zip(*(table[c] for c in columns))}
+        steps = sorted(set(table["timestep"]))
+        for i, tid in enumerate(sc.track_ids):
+            for j in np.flatnonzero(sc.mask[i])[:5]:
+                h, vx, vy = rows[(tid, steps[j])]
+                assert abs(heading[i, j] - h) < 1e-9
+                assert abs(velocity[i, j, 0] - vx) < 1e-9 and abs(velocity[i, j, 1] - vy) < 1e-9
 
 
 @needs_shared
@@ -220,6 +232,7 @@ def test_normalize_denormalize_round_trip(frame):
     sc = fs.read_scenario(str(file))
     sample = fs.normalize(sc, frame=frame, top_k=3)
     assert sample.frame == frame
+    assert sample.focal_heading.shape == (sc.obs_steps,), "Argoverse 2 gives headings"
     future = sample.focal_future
     assert future is not None and future.dtype == np.float32
     city = sample.denormalize(future.astype(np.float64))
