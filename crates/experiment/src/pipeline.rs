@@ -150,24 +150,28 @@ fn points(v: &[[f64; 2]]) -> Vec<Point2> {
 }
 
 /// The unseen scenarios of Fig. 5: the first test scenario of each unseen
-/// domain, read from its file (map and history).
+/// domain, read from its file (map and history) with one reader for all.
 fn fig5_scenarios(bench: &Benchmark) -> Result<Vec<scene::Scenario>> {
+    let entries: Vec<&shift::Entry> = bench
+        .manifest
+        .config
+        .unseen
+        .iter()
+        .filter_map(|&d| {
+            bench
+                .manifest
+                .scenarios
+                .iter()
+                .find(|e| e.domain == d && e.split == Subset::Test)
+        })
+        .collect();
+    if entries.is_empty() {
+        return Ok(Vec::new());
+    }
+    let (kind, read) = shift::bench::reader(&entries, "the unseen domains")?;
     let mut out = Vec::new();
-    for &d in &bench.manifest.config.unseen {
-        let Some(entry) = bench
-            .manifest
-            .scenarios
-            .iter()
-            .find(|e| e.domain == d && e.split == Subset::Test)
-        else {
-            continue;
-        };
-        let file = PathBuf::from(&entry.file);
-        let kind = DatasetKind::from_path(&file).ok_or_else(|| {
-            ExperimentError::Data(format!("{}: unknown scenario file type", entry.file))
-        })?;
-        let read = ReadOptions::for_dir(file.parent().unwrap_or(Path::new(".")), kind, None)?;
-        let scenarios = scene::dataset::read_file(&file, kind, &read)?;
+    for entry in entries {
+        let scenarios = scene::dataset::read_file(Path::new(&entry.file), kind, &read)?;
         out.extend(scenarios.into_iter().filter(|s| s.id == entry.id));
     }
     Ok(out)
@@ -265,6 +269,71 @@ fn fig6(path_out: &Path) -> Result<f64> {
         8.0,
         path_out,
     )?)
+}
+
+/// Writes `out/index.html`: what was run (the spec's lines, then models,
+/// frames, config, machine and wall time), the tables and `figures`.
+fn write_page(
+    spec: &ExperimentSpec,
+    bench: &Benchmark,
+    rows: &[TableRow],
+    figures: &[report::html::Figure],
+    wall_s: f64,
+    trained_now: usize,
+) -> Result<PathBuf> {
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    let mut about = spec.about.clone();
+    about.extend([
+        ("benchmark".to_string(), spec.bench.display().to_string()),
+        ("models".to_string(), spec.models.join(", ")),
+        (
+            "frames".to_string(),
+            spec.frames
+                .iter()
+                .map(|f| f.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+        ),
+        ("training config".to_string(), spec.config.to_string()),
+        (
+            "machine".to_string(),
+            format!(
+                "{} {}, {cores} cores, frenetshift {}",
+                std::env::consts::OS,
+                std::env::consts::ARCH,
+                env!("CARGO_PKG_VERSION")
+            ),
+        ),
+        (
+            "wall time".to_string(),
+            format!(
+                "{:.0} s for this invocation ({} of {} pairs trained now, the rest resumed)",
+                wall_s,
+                trained_now,
+                rows.len()
+            ),
+        ),
+    ]);
+    let files = [
+        ("table2.md", "Table II, Markdown"),
+        ("table2.csv", "Table II, CSV"),
+        (
+            "results.json",
+            "every row with per-domain and K = 1 figures",
+        ),
+    ]
+    .map(|(p, w)| (p.to_string(), w.to_string()));
+    let html = report::html::index_html(&report::html::Page {
+        title: "frenetshift report: seen vs unseen road layouts",
+        run: &about,
+        manifest: Some(&bench.manifest),
+        rows,
+        figures,
+        files: &files,
+    });
+    let page = spec.out.join("index.html");
+    write_file(&page, html.as_bytes())?;
+    Ok(page)
 }
 
 /// Runs every (model, frame) pair (resuming finished ones), writes Table II
@@ -402,58 +471,8 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         true,
     );
 
-    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
-    let mut about = spec.about.clone();
-    about.extend([
-        ("benchmark".to_string(), spec.bench.display().to_string()),
-        ("models".to_string(), spec.models.join(", ")),
-        (
-            "frames".to_string(),
-            spec.frames
-                .iter()
-                .map(|f| f.as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
-        ),
-        ("training config".to_string(), spec.config.to_string()),
-        (
-            "machine".to_string(),
-            format!(
-                "{} {}, {cores} cores, frenetshift {}",
-                std::env::consts::OS,
-                std::env::consts::ARCH,
-                env!("CARGO_PKG_VERSION")
-            ),
-        ),
-        (
-            "wall time".to_string(),
-            format!(
-                "{:.0} s for this invocation ({} of {} pairs trained now, the rest resumed)",
-                started.elapsed().as_secs_f64(),
-                trained_now,
-                rows.len()
-            ),
-        ),
-    ]);
-    let files = [
-        ("table2.md", "Table II, Markdown"),
-        ("table2.csv", "Table II, CSV"),
-        (
-            "results.json",
-            "every row with per-domain and K = 1 figures",
-        ),
-    ]
-    .map(|(p, w)| (p.to_string(), w.to_string()));
-    let html = report::html::index_html(&report::html::Page {
-        title: "frenetshift report: seen vs unseen road layouts",
-        run: &about,
-        manifest: Some(&bench.manifest),
-        rows: &rows,
-        figures: &page_figures,
-        files: &files,
-    });
-    let page = spec.out.join("index.html");
-    write_file(&page, html.as_bytes())?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let page = write_page(spec, &bench, &rows, &page_figures, wall_s, trained_now)?;
     Ok(ExperimentOutcome {
         rows,
         figures,

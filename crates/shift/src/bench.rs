@@ -185,10 +185,8 @@ pub fn score_predictions(
         return Err(BenchError::Data("predictions: k must be at least 1".into()));
     }
     let truth = ground_truth(manifest, &[subset])?;
-    let domains: HashMap<&str, usize> = entries(manifest, &[subset])
-        .iter()
-        .map(|e| (e.id.as_str(), e.domain))
-        .collect();
+    let order: Vec<&Entry> = entries(manifest, &[subset]);
+    let domains: HashMap<&str, usize> = order.iter().map(|e| (e.id.as_str(), e.domain)).collect();
     let mut seen: HashSet<String> = HashSet::new();
     let (mut unknown, mut repeated) = (Vec::new(), Vec::new());
     for p in &predictions.scenarios {
@@ -198,7 +196,6 @@ pub fn score_predictions(
             repeated.push(p.id.clone());
         }
     }
-    let order: Vec<&Entry> = entries(manifest, &[subset]);
     let missing: Vec<&str> = order
         .iter()
         .map(|e| e.id.as_str())
