@@ -194,6 +194,8 @@ pub fn scan(
                 DatasetKind::Av1 => "looked for *.csv and data/*.csv",
                 DatasetKind::Av2 => "looked for */scenario_*.parquet and scenario_*.parquet",
                 DatasetKind::CommonRoad => "looked for *.xml",
+                DatasetKind::Interaction =>
+                    "looked for vehicle_tracks_*.csv in DIR, DIR/* and DIR/recorded_trackfiles/*",
             }
         )));
     }

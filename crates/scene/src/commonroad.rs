@@ -48,13 +48,21 @@ impl Default for WindowOptions {
     }
 }
 
-/// A parsed CommonRoad file before windowing.
+/// A recorded scene before windowing: a CommonRoad file, or an INTERACTION
+/// track file with its location's map.
 #[derive(Debug)]
 pub struct Scene {
-    /// `benchmarkID` (or the file stem).
+    /// The format it was read from.
+    pub dataset: DatasetKind,
+    /// `benchmarkID` (or the file stem); INTERACTION: `<location>_<NNN>`. Scenario
+    /// ids start with it.
     pub benchmark_id: String,
-    /// `timeStepSize`, seconds.
+    /// The scenarios' city: the benchmark id (CommonRoad) or the location.
+    pub city: String,
+    /// Nominal step, seconds (`timeStepSize`).
     pub step_s: f64,
+    /// Time of each step, seconds, increasing (`steps` entries).
+    pub timestamps_s: Vec<f64>,
     /// The lanelet network.
     pub map: Arc<LaneMap>,
     /// Dynamic obstacles, states indexed by time step from 0 to `steps - 1`.
@@ -316,8 +324,11 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
     let map = LaneMap::new(benchmark_id.clone(), lanes)
         .map_err(|e| SceneError::in_file(path, ErrorKind::Invalid(e.to_string())))?;
     Ok(Scene {
+        dataset: DatasetKind::CommonRoad,
+        city: benchmark_id.clone(),
         benchmark_id,
         step_s,
+        timestamps_s: (0..steps).map(|k| k as f64 * step_s).collect(),
         map: Arc::new(map),
         tracks,
         steps,
@@ -380,10 +391,10 @@ pub fn windows(scene: &Scene, path: &Path, options: &WindowOptions) -> Vec<Scena
                 .collect();
             out.push(Scenario {
                 id: format!("{}_t{}_{}", scene.benchmark_id, start, focal.id),
-                dataset: DatasetKind::CommonRoad,
-                city: scene.benchmark_id.clone(),
+                dataset: scene.dataset,
+                city: scene.city.clone(),
                 source_file: path.to_path_buf(),
-                timestamps_s: range.clone().map(|k| k as f64 * scene.step_s).collect(),
+                timestamps_s: scene.timestamps_s[range.clone()].to_vec(),
                 step_hz: 1.0 / scene.step_s,
                 obs_steps: obs,
                 pred_steps: pred,

@@ -11,6 +11,8 @@ use rayon::prelude::*;
 use crate::av1::MapSet;
 use crate::commonroad::WindowOptions;
 use crate::error::{ErrorKind, Result, SceneError};
+use crate::interaction::{self, LocationMaps};
+use crate::lanelet2::GeoOrigin;
 use crate::{DatasetKind, Scenario, av1, av2, commonroad};
 
 impl std::str::FromStr for DatasetKind {
@@ -20,15 +22,22 @@ impl std::str::FromStr for DatasetKind {
             "av1" => Ok(DatasetKind::Av1),
             "av2" => Ok(DatasetKind::Av2),
             "commonroad" => Ok(DatasetKind::CommonRoad),
-            _ => Err(format!("unknown format '{s}' (av1, av2, commonroad)")),
+            "interaction" => Ok(DatasetKind::Interaction),
+            _ => Err(format!(
+                "unknown format '{s}' (av1, av2, commonroad, interaction)"
+            )),
         }
     }
 }
 
 impl DatasetKind {
-    /// The format of one scenario file, from its extension (`.csv` Argoverse 1,
-    /// `.parquet` Argoverse 2, `.xml` CommonRoad; any case); `None` otherwise.
+    /// The format of one scenario file, from its name: `vehicle_tracks_*.csv`
+    /// INTERACTION, then by extension (`.csv` Argoverse 1, `.parquet` Argoverse 2,
+    /// `.xml` CommonRoad; any case); `None` otherwise.
     pub fn from_path(path: &Path) -> Option<DatasetKind> {
+        if interaction::is_vehicle_track_file(path) {
+            return Some(DatasetKind::Interaction);
+        }
         let ext = path.extension()?.to_str()?.to_ascii_lowercase();
         match ext.as_str() {
             "csv" => Some(DatasetKind::Av1),
@@ -38,12 +47,14 @@ impl DatasetKind {
         }
     }
 
-    /// The format's name on the command line (`av1`, `av2`, `commonroad`).
+    /// The format's name on the command line (`av1`, `av2`, `commonroad`,
+    /// `interaction`).
     pub fn as_str(self) -> &'static str {
         match self {
             DatasetKind::Av1 => "av1",
             DatasetKind::Av2 => "av2",
             DatasetKind::CommonRoad => "commonroad",
+            DatasetKind::Interaction => "interaction",
         }
     }
 }
@@ -61,7 +72,9 @@ fn has_ext(p: &Path, ext: &str) -> bool {
 
 /// The data files of a dataset folder, sorted:
 /// Argoverse 1: `DIR/*.csv` or `DIR/data/*.csv`; Argoverse 2: `DIR/*/scenario_*.parquet`
-/// (or `DIR/scenario_*.parquet`); CommonRoad: `DIR/*.xml`.
+/// (or `DIR/scenario_*.parquet`); CommonRoad: `DIR/*.xml`; INTERACTION:
+/// `vehicle_tracks_*.csv` in `DIR`, `DIR/*/` or `DIR/recorded_trackfiles/*/`
+/// (a location folder, the track folder, or the release root).
 ///
 /// # Errors
 /// The folder cannot be listed.
@@ -98,6 +111,27 @@ pub fn list_files(dir: &Path, kind: DatasetKind) -> Result<Vec<PathBuf>> {
             files
         }
         DatasetKind::CommonRoad => entries.into_iter().filter(|p| has_ext(p, "xml")).collect(),
+        DatasetKind::Interaction => {
+            let root = dir.join("recorded_trackfiles");
+            let folders = if root.is_dir() {
+                sorted_entries(&root)?
+            } else {
+                entries.clone()
+            };
+            let mut files: Vec<PathBuf> = entries
+                .iter()
+                .filter(|p| interaction::is_vehicle_track_file(p))
+                .cloned()
+                .collect();
+            for sub in folders.iter().filter(|p| p.is_dir()) {
+                files.extend(
+                    sorted_entries(sub)?
+                        .into_iter()
+                        .filter(|p| interaction::is_vehicle_track_file(p)),
+                );
+            }
+            files
+        }
     })
 }
 
@@ -106,7 +140,12 @@ pub fn list_files(dir: &Path, kind: DatasetKind) -> Result<Vec<PathBuf>> {
 /// # Errors
 /// The folder cannot be listed, or holds no recognisable data file.
 pub fn detect(dir: &Path) -> Result<DatasetKind> {
-    for kind in [DatasetKind::Av2, DatasetKind::Av1, DatasetKind::CommonRoad] {
+    for kind in [
+        DatasetKind::Interaction,
+        DatasetKind::Av2,
+        DatasetKind::Av1,
+        DatasetKind::CommonRoad,
+    ] {
         if !list_files(dir, kind)?.is_empty() {
             return Ok(kind);
         }
@@ -114,7 +153,8 @@ pub fn detect(dir: &Path) -> Result<DatasetKind> {
     Err(SceneError::in_file(
         dir,
         ErrorKind::Invalid(
-            "no Argoverse 1 CSV, Argoverse 2 parquet or CommonRoad XML files found".into(),
+            "no Argoverse 1 CSV, Argoverse 2 parquet, CommonRoad XML or INTERACTION track files found"
+                .into(),
         ),
     ))
 }
@@ -136,14 +176,20 @@ pub fn find_map_dir(dir: &Path) -> Option<PathBuf> {
 pub struct ReadOptions {
     /// Argoverse 1 city maps; when set, every scenario's city must be in it.
     pub maps: Option<MapSet>,
-    /// How CommonRoad scenes are cut into scenarios.
+    /// How CommonRoad and INTERACTION scenes are cut into scenarios.
     pub windows: WindowOptions,
+    /// INTERACTION Lanelet2 maps by location; every track file's location must be in it.
+    pub locations: Option<LocationMaps>,
+    /// The origin Lanelet2 maps are projected about (INTERACTION: (0, 0)).
+    pub origin: GeoOrigin,
 }
 
 impl ReadOptions {
     /// The options for reading `kind` from `dir`: for Argoverse 1, the city maps
     /// from `maps`, or from a `map_files` folder beside or above `dir` when there
-    /// is one ([`find_map_dir`]).
+    /// is one ([`find_map_dir`]); for INTERACTION, the Lanelet2 maps from `maps` or
+    /// from a `maps` folder beside or above `dir` ([`interaction::find_map_dir`]),
+    /// projected about INTERACTION's origin (0, 0).
     ///
     /// # Errors
     /// A map folder that fails to load.
@@ -165,13 +211,38 @@ impl ReadOptions {
         kind: DatasetKind,
         maps: Option<&Path>,
     ) -> Result<(Self, Vec<SceneError>)> {
-        let mut options = ReadOptions::default();
+        Self::for_dir_lenient_at(dir, kind, maps, GeoOrigin::default())
+    }
+
+    /// Like [`ReadOptions::for_dir_lenient`], projecting Lanelet2 maps about `origin`.
+    ///
+    /// # Errors
+    /// A map folder that cannot be listed.
+    pub fn for_dir_lenient_at(
+        dir: &Path,
+        kind: DatasetKind,
+        maps: Option<&Path>,
+        origin: GeoOrigin,
+    ) -> Result<(Self, Vec<SceneError>)> {
+        let mut options = ReadOptions {
+            origin,
+            ..ReadOptions::default()
+        };
         let mut failures = Vec::new();
         if kind == DatasetKind::Av1
             && let Some(m) = maps.map(Path::to_path_buf).or_else(|| find_map_dir(dir))
         {
             let (set, bad) = MapSet::load_dir_lenient(&m)?;
             options.maps = Some(set);
+            failures = bad;
+        }
+        if kind == DatasetKind::Interaction
+            && let Some(m) = maps
+                .map(Path::to_path_buf)
+                .or_else(|| interaction::find_map_dir(dir))
+        {
+            let (set, bad) = LocationMaps::load_dir_lenient(&m, options.origin)?;
+            options.locations = Some(set);
             failures = bad;
         }
         Ok((options, failures))
@@ -217,6 +288,9 @@ pub fn read_file(path: &Path, kind: DatasetKind, options: &ReadOptions) -> Resul
         DatasetKind::Av1 => Ok(vec![av1::read_scenario(path, options.maps.as_ref())?]),
         DatasetKind::Av2 => Ok(vec![av2::read_scenario(path)?]),
         DatasetKind::CommonRoad => commonroad::read_scenarios(path, &options.windows),
+        DatasetKind::Interaction => {
+            interaction::read_scenarios(path, options.locations.as_ref(), &options.windows)
+        }
     }
 }
 

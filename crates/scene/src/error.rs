@@ -76,6 +76,14 @@ pub enum ErrorKind {
         /// The cities that do have a map, comma separated.
         known: String,
     },
+    /// A track file's location has no map.
+    #[error("no map for location '{location}': expected {}", expected.display())]
+    NoMap {
+        /// The location (the track file's folder name).
+        location: String,
+        /// Where its map should be.
+        expected: PathBuf,
+    },
     /// An element or value the format does not define.
     #[error("unknown {what} '{name}'")]
     Unknown {

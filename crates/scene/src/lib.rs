@@ -1,6 +1,6 @@
 //! Scenarios and lane maps: one data model for every dataset, and readers for
 //! Argoverse 1 (CSV + vector map XML), Argoverse 2 (parquet + map JSON) and
-//! CommonRoad (XML, 2018b and 2020a).
+//! CommonRoad (XML, 2018b and 2020a) and INTERACTION (track CSVs + Lanelet2 OSM maps).
 //!
 //! Everything is in the city frame of the dataset, metres, f64. A [`Track`] keeps
 //! one optional state per scenario step: a missing observation is `None`, never an
@@ -30,6 +30,8 @@ pub mod dataset;
 mod error;
 pub mod fuzz;
 mod geom;
+pub mod interaction;
+pub mod lanelet2;
 mod map;
 mod xml;
 
@@ -39,7 +41,9 @@ use std::sync::Arc;
 pub use error::{ErrorKind, Location, Result, SceneError};
 pub use frenet::Point2;
 pub use geom::{midline, resample_by_arc_length};
-pub use map::{DanglingLink, Lane, LaneMap, LaneType, MapError, RawLane, TurnDirection};
+pub use map::{
+    DanglingLink, Lane, LaneMap, LaneType, MapError, MapFeature, RawLane, TurnDirection,
+};
 
 /// Which dataset format a scenario came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -51,6 +55,8 @@ pub enum DatasetKind {
     Av2,
     /// CommonRoad scenario XML.
     CommonRoad,
+    /// INTERACTION track CSVs with Lanelet2 maps.
+    Interaction,
 }
 
 /// What kind of object a track is.

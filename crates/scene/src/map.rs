@@ -116,6 +116,21 @@ pub struct Lane {
     pub length_m: f64,
 }
 
+/// A map element that is not a lane (a crosswalk, a walkway, a stop line, a
+/// traffic light, a parking area, ...): kept for drawing and for models that use
+/// it, never routed on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MapFeature {
+    /// Id in the dataset (the Lanelet2 relation or way id).
+    pub id: i64,
+    /// What it is, as the dataset names it (`crosswalk`, `walkway`, `stop_line`, ...).
+    pub kind: String,
+    /// Its outline (`closed`) or line, city frame, metres.
+    pub points: Vec<Point2>,
+    /// Whether `points` is a closed polygon (an area) rather than a line.
+    pub closed: bool,
+}
+
 /// A link to a lane id that is not in the map: reported, never followed.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct DanglingLink {
@@ -156,6 +171,7 @@ pub struct LaneMap {
     by_id: HashMap<LaneId, usize>,
     dangling: Vec<DanglingLink>,
     tree: RTree<Entry>,
+    features: Vec<MapFeature>,
 }
 
 impl LaneMap {
@@ -250,7 +266,35 @@ impl LaneMap {
             by_id,
             dangling,
             tree: RTree::bulk_load(entries),
+            features: Vec::new(),
         })
+    }
+
+    /// The same map with `features` (elements that are not lanes) attached.
+    pub fn with_features(mut self, features: Vec<MapFeature>) -> Self {
+        self.features = features;
+        self
+    }
+
+    /// Elements that are not lanes (crosswalks, stop lines, ...), where the
+    /// dataset has them.
+    pub fn features(&self) -> &[MapFeature] {
+        &self.features
+    }
+
+    /// Distance (metres) from `p` to the nearest lane centerline, searching out to
+    /// `max_radius_m`; `None` when no lane is that close (or `p` is not finite).
+    pub fn nearest_lane_distance(&self, p: Point2, max_radius_m: f64) -> Option<f64> {
+        let mut radius = 8.0_f64.min(max_radius_m);
+        loop {
+            if let Some(&(_, d)) = self.lanes_within(p, radius).first() {
+                return Some(d);
+            }
+            if radius >= max_radius_m {
+                return None;
+            }
+            radius = (radius * 4.0).min(max_radius_m);
+        }
     }
 
     /// The city or scene name.

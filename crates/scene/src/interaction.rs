@@ -1,0 +1,412 @@
+//! The INTERACTION dataset: `recorded_trackfiles/<LOCATION>/vehicle_tracks_<NNN>.csv`
+//! (and `pedestrian_tracks_<NNN>.csv` beside it, where there is one), with the
+//! location's Lanelet2 map at `maps/<LOCATION>.osm`.
+//!
+//! Track CSV: columns matched by name from the header, `track_id, frame_id,
+//! timestamp_ms, agent_type, x, y, vx, vy, psi_rad, length, width` (older releases
+//! have no `agent_type`; pedestrian files have no `psi_rad`, `length`, `width`).
+//! 10 Hz, metres in the map's local frame. Steps are frame ids counted from the
+//! file's first frame; each step's time is the `timestamp_ms` recorded for it.
+//!
+//! Pedestrian-file tracks (INTERACTION labels them `pedestrian/bicycle`) are
+//! read as [`ObjectType::Pedestrian`] and are never focal. A scene is cut into
+//! windows as CommonRoad scenes are ([`crate::commonroad::windows`]; default
+//! 2 s + 3 s, stride 1 s): one scenario per (window, vehicle present at every step
+//! of it), id `<LOCATION>_<NNN>_t<first step>_<track id>`.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use frenet::Point2;
+use rayon::prelude::*;
+
+use crate::av1::{check_coord, parse_f64};
+use crate::commonroad::{Scene, WindowOptions, windows};
+use crate::error::{ErrorKind, Result, SceneError};
+use crate::lanelet2::{GeoOrigin, LaneletSummary, read_map};
+use crate::map::LaneMap;
+use crate::{DatasetKind, ObjectType, Scenario, Track, TrackCategory, TrackState};
+
+/// Nominal step rate, Hz.
+pub const STEP_HZ: f64 = 10.0;
+
+/// Lanelet2 maps by location, each loaded once and shared by every scenario there.
+#[derive(Clone, Debug, Default)]
+pub struct LocationMaps {
+    /// The folder the maps came from.
+    pub dir: PathBuf,
+    maps: HashMap<String, Arc<LaneMap>>,
+    summaries: HashMap<String, LaneletSummary>,
+}
+
+impl LocationMaps {
+    /// Loads every `*.osm` in `dir` (in parallel), projected about `origin`; the
+    /// file stem is the location. A bad map does not stop the others: returns the
+    /// maps that loaded and one error per file that did not.
+    ///
+    /// # Errors
+    /// The folder cannot be listed.
+    pub fn load_dir_lenient(dir: &Path, origin: GeoOrigin) -> Result<(Self, Vec<SceneError>)> {
+        let entries = std::fs::read_dir(dir).map_err(|e| SceneError::io(dir, &e))?;
+        let mut files: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("osm")))
+            .collect();
+        files.sort();
+        let loaded: Vec<(String, Result<crate::lanelet2::LaneletMap>)> = files
+            .par_iter()
+            .map(|f| {
+                let location = stem(f);
+                crate::dataset::check_input_file(f)
+                    .and_then(|()| read_map(f, origin, &location))
+                    .map_or_else(
+                        |e| (location.clone(), Err(e)),
+                        |m| (location.clone(), Ok(m)),
+                    )
+            })
+            .collect();
+        let mut out = Self {
+            dir: dir.to_path_buf(),
+            ..Self::default()
+        };
+        let mut failures = Vec::new();
+        for (location, map) in loaded {
+            match map {
+                Ok(m) => {
+                    out.summaries.insert(location.clone(), m.summary);
+                    out.maps.insert(location, Arc::new(m.map));
+                }
+                Err(e) => failures.push(e),
+            }
+        }
+        Ok((out, failures))
+    }
+
+    /// The map of `location`.
+    pub fn get(&self, location: &str) -> Option<&Arc<LaneMap>> {
+        self.maps.get(location)
+    }
+
+    /// What each map held, by location.
+    pub fn summaries(&self) -> &HashMap<String, LaneletSummary> {
+        &self.summaries
+    }
+
+    /// Locations with a map, sorted.
+    pub fn locations(&self) -> Vec<String> {
+        let mut v: Vec<String> = self.maps.keys().cloned().collect();
+        v.sort();
+        v
+    }
+}
+
+fn stem(p: &Path) -> String {
+    p.file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned())
+}
+
+/// Where INTERACTION maps usually are relative to a data folder: `DIR/maps`,
+/// `DIR/../maps`, `DIR/../../maps` (the release root holds `maps/` beside
+/// `recorded_trackfiles/`).
+pub fn find_map_dir(dir: &Path) -> Option<PathBuf> {
+    [
+        dir.join("maps"),
+        dir.join("../maps"),
+        dir.join("../../maps"),
+    ]
+    .into_iter()
+    .find(|d| d.is_dir())
+}
+
+/// Whether `p` is a vehicle track file (`vehicle_tracks_<NNN>.csv`).
+pub fn is_vehicle_track_file(p: &Path) -> bool {
+    p.file_name()
+        .and_then(|n| n.to_str())
+        .is_some_and(|n| n.starts_with("vehicle_tracks_") && n.ends_with(".csv"))
+}
+
+/// The location of a track file: the name of its folder.
+pub fn location_of(path: &Path) -> String {
+    path.parent()
+        .and_then(|d| {
+            let abs = std::path::absolute(d).ok()?;
+            abs.file_name().map(|n| n.to_string_lossy().into_owned())
+        })
+        .unwrap_or_default()
+}
+
+/// One parsed track file: tracks keyed by id with their rows.
+struct Rows {
+    /// (track id, object type, [(frame, state)]) in first-seen order.
+    tracks: Vec<(String, ObjectType, Vec<(i64, TrackState)>)>,
+    /// (frame, timestamp_ms, line) of every row.
+    times: Vec<(i64, f64, usize)>,
+}
+
+fn object_type(agent_type: &str) -> ObjectType {
+    match agent_type.trim() {
+        "car" => ObjectType::Vehicle,
+        "truck" => ObjectType::Truck,
+        "bus" => ObjectType::Bus,
+        "motorcycle" => ObjectType::Motorcyclist,
+        "bicycle" => ObjectType::Cyclist,
+        "pedestrian" | "pedestrian/bicycle" => ObjectType::Pedestrian,
+        _ => ObjectType::Unknown,
+    }
+}
+
+/// Parses one track CSV; `pedestrians` marks a pedestrian file (never focal).
+fn parse_tracks(path: &Path, text: &str, pedestrians: bool) -> Result<Rows> {
+    let mut lines = text.lines().enumerate();
+    let Some((_, header)) = lines.find(|(_, l)| !l.trim().is_empty()) else {
+        return Err(SceneError::in_file(path, ErrorKind::Empty));
+    };
+    let names: Vec<&str> = header
+        .split(',')
+        .map(|c| c.trim().trim_matches('"'))
+        .collect();
+    let col = |name: &str| names.iter().position(|c| *c == name);
+    let need = |name: &str| {
+        col(name).ok_or_else(|| SceneError::at_line(path, 1, ErrorKind::MissingColumn(name.into())))
+    };
+    let (c_id, c_frame, c_time, c_x, c_y) = (
+        need("track_id")?,
+        need("frame_id")?,
+        need("timestamp_ms")?,
+        need("x")?,
+        need("y")?,
+    );
+    let (c_type, c_vx, c_vy, c_psi) = (col("agent_type"), col("vx"), col("vy"), col("psi_rad"));
+    let mut index: HashMap<String, usize> = HashMap::new();
+    let mut out = Rows {
+        tracks: Vec::new(),
+        times: Vec::new(),
+    };
+    let mut fields: Vec<&str> = Vec::with_capacity(names.len());
+    for (k, line) in lines {
+        let line_no = k + 1;
+        if line.trim().is_empty() {
+            continue;
+        }
+        fields.clear();
+        fields.extend(line.split(',').map(str::trim));
+        if fields.len() < names.len() {
+            return Err(SceneError::at_line(
+                path,
+                line_no,
+                ErrorKind::Truncated(format!(
+                    "{} field(s), the header has {}",
+                    fields.len(),
+                    names.len()
+                )),
+            ));
+        }
+        let num = |c: usize, name: &str| parse_f64(path, line_no, name, fields[c]);
+        let frame_f = num(c_frame, "frame_id")?;
+        if frame_f.fract() != 0.0 || frame_f.abs() > 1e12 {
+            return Err(SceneError::at_line(
+                path,
+                line_no,
+                ErrorKind::Invalid(format!("frame_id {frame_f} is not an integer")),
+            ));
+        }
+        let frame = frame_f as i64;
+        let time_ms = num(c_time, "timestamp_ms")?;
+        let x = check_coord(path, line_no, "x", num(c_x, "x")?)?;
+        let y = check_coord(path, line_no, "y", num(c_y, "y")?)?;
+        let velocity = match (c_vx, c_vy) {
+            (Some(a), Some(b)) => Some((num(a, "vx")?, num(b, "vy")?)),
+            _ => None,
+        };
+        let heading = match c_psi {
+            Some(c) if !fields[c].is_empty() => Some(num(c, "psi_rad")?),
+            _ => None,
+        };
+        let kind = if pedestrians {
+            ObjectType::Pedestrian
+        } else {
+            c_type.map_or(ObjectType::Vehicle, |c| object_type(fields[c]))
+        };
+        let id = fields[c_id].trim_matches('"');
+        let slot = match index.get(id) {
+            Some(&i) => i,
+            None => {
+                index.insert(id.to_string(), out.tracks.len());
+                out.tracks.push((id.to_string(), kind, Vec::new()));
+                out.tracks.len() - 1
+            }
+        };
+        let rows = &mut out.tracks[slot].2;
+        if let Some(&(last, _)) = rows.last()
+            && frame <= last
+        {
+            return Err(SceneError::at_line(
+                path,
+                line_no,
+                ErrorKind::Invalid(format!(
+                    "frame_id {frame} of track {id} does not increase (previous {last})"
+                )),
+            ));
+        }
+        rows.push((
+            frame,
+            TrackState {
+                position: Point2::new(x, y),
+                heading_rad: heading,
+                velocity_mps: velocity,
+            },
+        ));
+        out.times.push((frame, time_ms, line_no));
+    }
+    Ok(out)
+}
+
+/// The pedestrian file beside a vehicle track file (`vehicle_tracks_NNN.csv` →
+/// `pedestrian_tracks_NNN.csv`), whether or not it exists.
+pub fn pedestrian_file(vehicle_file: &Path) -> PathBuf {
+    let name = vehicle_file
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    vehicle_file.with_file_name(name.replacen("vehicle_tracks_", "pedestrian_tracks_", 1))
+}
+
+/// Reads a vehicle track file (and its pedestrian file, where there is one) into
+/// a scene with its location's map.
+///
+/// # Errors
+/// A location without a map (naming the track file and the expected map), a
+/// missing column, a bad number, a row short of fields, a `frame_id` that does not
+/// increase within a track, or frames whose `timestamp_ms` disagree or go back.
+pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
+    let location = location_of(path);
+    let map = match maps {
+        Some(m) => m.get(&location).cloned().ok_or_else(|| {
+            SceneError::in_file(
+                path,
+                ErrorKind::NoMap {
+                    location: location.clone(),
+                    expected: m.dir.join(format!("{location}.osm")),
+                },
+            )
+        })?,
+        None => {
+            return Err(SceneError::in_file(
+                path,
+                ErrorKind::NoMap {
+                    location: location.clone(),
+                    expected: PathBuf::from(format!("maps/{location}.osm")),
+                },
+            ));
+        }
+    };
+    let read = |p: &Path, pedestrians: bool| -> Result<Rows> {
+        let text = std::fs::read_to_string(p).map_err(|e| SceneError::io(p, &e))?;
+        parse_tracks(p, &text, pedestrians)
+    };
+    let mut rows = vec![(path.to_path_buf(), read(path, false)?)];
+    let ped = pedestrian_file(path);
+    if ped.is_file() {
+        crate::dataset::check_input_file(&ped)?;
+        rows.push((ped.clone(), read(&ped, true)?));
+    }
+    let first = rows
+        .iter()
+        .flat_map(|(_, r)| r.times.iter().map(|t| t.0))
+        .min();
+    let last = rows
+        .iter()
+        .flat_map(|(_, r)| r.times.iter().map(|t| t.0))
+        .max();
+    let (Some(first), Some(last)) = (first, last) else {
+        return Err(SceneError::in_file(
+            path,
+            ErrorKind::Truncated("no track rows".into()),
+        ));
+    };
+    let steps = usize::try_from(last - first + 1).unwrap_or(usize::MAX);
+    if steps > 10_000_000 {
+        return Err(SceneError::in_file(
+            path,
+            ErrorKind::Invalid(format!("frame_id spans {first}..={last}, too many steps")),
+        ));
+    }
+    // One time per frame; every row of a frame must agree on it.
+    let step_s = 1.0 / STEP_HZ;
+    let mut time: Vec<Option<f64>> = vec![None; steps];
+    for (file, r) in &rows {
+        for &(frame, ms, line) in &r.times {
+            let k = (frame - first) as usize;
+            match time[k] {
+                None => time[k] = Some(ms * 1e-3),
+                Some(t) if (t - ms * 1e-3).abs() > 1e-6 => {
+                    return Err(SceneError::at_line(
+                        file,
+                        line,
+                        ErrorKind::Invalid(format!(
+                            "frame {frame} has timestamp_ms {ms}, other rows say {}",
+                            t * 1e3
+                        )),
+                    ));
+                }
+                Some(_) => {}
+            }
+        }
+    }
+    let mut timestamps_s = Vec::with_capacity(steps);
+    let mut previous: Option<f64> = None;
+    for (k, t) in time.iter().enumerate() {
+        let t = t.unwrap_or_else(|| previous.map_or(k as f64 * step_s, |p| p + step_s));
+        if let Some(p) = previous
+            && t <= p
+        {
+            return Err(SceneError::in_file(
+                path,
+                ErrorKind::Invalid(format!(
+                    "timestamp of frame {} ({t} s) does not increase",
+                    first + k as i64
+                )),
+            ));
+        }
+        timestamps_s.push(t);
+        previous = Some(t);
+    }
+    let mut tracks = Vec::new();
+    for (_, r) in rows {
+        for (id, object_type, states) in r.tracks {
+            let mut by_step = vec![None; steps];
+            for (frame, s) in states {
+                by_step[(frame - first) as usize] = Some(s);
+            }
+            tracks.push(Track {
+                id,
+                object_type,
+                category: TrackCategory::Other,
+                states: by_step,
+            });
+        }
+    }
+    let number = stem(path).trim_start_matches("vehicle_tracks_").to_string();
+    Ok(Scene {
+        dataset: DatasetKind::Interaction,
+        benchmark_id: format!("{location}_{number}"),
+        city: location,
+        step_s,
+        timestamps_s,
+        map,
+        tracks,
+        steps,
+    })
+}
+
+/// Reads a vehicle track file and cuts it into scenarios.
+///
+/// # Errors
+/// As [`read_scene`].
+pub fn read_scenarios(
+    path: &Path,
+    maps: Option<&LocationMaps>,
+    options: &WindowOptions,
+) -> Result<Vec<Scenario>> {
+    Ok(windows(&read_scene(path, maps)?, path, options))
+}
