@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use experiment::perf;
 
-use crate::scan::{FormatArg, read_options};
+use crate::scan::{FormatArg, MapArgs};
 
 /// What to benchmark.
 #[derive(Debug, Subcommand)]
@@ -138,9 +138,8 @@ pub struct PrepBenchArgs {
     /// Dataset format.
     #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
     format: FormatArg,
-    /// Argoverse 1 map folder.
-    #[arg(long)]
-    maps: Option<PathBuf>,
+    #[command(flatten)]
+    maps: MapArgs,
     /// Scenarios per timed pass (the loaded ones repeated).
     #[arg(long, default_value_t = 2000)]
     scenarios: usize,
@@ -158,7 +157,7 @@ fn run_prep(args: &PrepBenchArgs) -> Result<()> {
         return Err(crate::usage(why));
     }
     let kind = args.format.resolve(&args.data)?;
-    let read = read_options(&args.data, kind, args.maps.as_ref())?;
+    let read = args.maps.options(&args.data, kind)?;
     let report = perf::bench_prep(&args.data, kind, &read, args.scenarios, args.repeats)?;
     print_report(&report, args.json)
 }

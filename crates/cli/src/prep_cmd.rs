@@ -11,7 +11,7 @@ use prep::{Frame, NormalizerConfig};
 use scene::DatasetKind;
 use scene::dataset;
 
-use crate::scan::{DatasetArgs, read_options};
+use crate::scan::{DatasetArgs, MapArgs};
 
 /// Frames on the command line.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -97,10 +97,9 @@ pub struct PlotSelectionArgs {
     /// A scenario file: Argoverse 1 `.csv`, Argoverse 2 `scenario_<id>.parquet`
     /// (its map is found beside it) or CommonRoad `.xml`.
     file: PathBuf,
-    /// Argoverse 1 map folder (default: `map_files` beside or above the file's folder).
-    #[arg(long)]
-    maps: Option<PathBuf>,
-    /// CommonRoad: which scenario of the file (index in its windows); default 0.
+    #[command(flatten)]
+    maps: MapArgs,
+    /// CommonRoad, INTERACTION: which scenario of the file (index in its windows); default 0.
     #[arg(long, default_value_t = 0)]
     index: usize,
     /// Output PNG.
@@ -120,7 +119,7 @@ pub fn run_plot_selection(args: &PlotSelectionArgs) -> Result<()> {
         ))
     })?;
     let dir = args.file.parent().unwrap_or(std::path::Path::new("."));
-    let read = read_options(dir, kind, args.maps.as_ref())?;
+    let read = args.maps.options(dir, kind)?;
     anyhow::ensure!(
         kind != DatasetKind::Av1 || read.maps.is_some(),
         "{}: Argoverse 1 needs its city map (pass --maps)",

@@ -7,8 +7,10 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use scene::DatasetKind;
+use scene::commonroad::WindowOptions;
 use scene::dataset::{self, ReadOptions};
+use scene::lanelet2::GeoOrigin;
+use scene::{DatasetKind, SceneError};
 
 /// Dataset formats on the command line.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -19,6 +21,8 @@ pub enum FormatArg {
     Av2,
     /// CommonRoad XML.
     Commonroad,
+    /// INTERACTION track CSVs + Lanelet2 maps.
+    Interaction,
     /// Guess from the files in the folder.
     Auto,
 }
@@ -33,19 +37,52 @@ impl FormatArg {
             FormatArg::Av1 => DatasetKind::Av1,
             FormatArg::Av2 => DatasetKind::Av2,
             FormatArg::Commonroad => DatasetKind::CommonRoad,
+            FormatArg::Interaction => DatasetKind::Interaction,
             FormatArg::Auto => dataset::detect(dir)?,
         })
     }
 }
 
-/// Reader options for a dataset folder ([`ReadOptions::for_dir`]), with the map
-/// folder named in the error.
-///
-/// # Errors
-/// A map folder that fails to load.
-pub fn read_options(dir: &Path, kind: DatasetKind, maps: Option<&PathBuf>) -> Result<ReadOptions> {
-    ReadOptions::for_dir(dir, kind, maps.map(PathBuf::as_path))
-        .with_context(|| format!("loading the maps for {}", dir.display()))
+/// Where maps are and how scenes are cut, for every command that reads data.
+#[derive(Debug, Args)]
+pub struct MapArgs {
+    /// Map folder: Argoverse 1 `*_vector_map.xml`, INTERACTION `<LOCATION>.osm`
+    /// (default: `map_files` or `maps` beside or above the data folder).
+    #[arg(long)]
+    pub maps: Option<PathBuf>,
+    /// Lanelet2 maps: the local frame's origin, `LAT,LON` in degrees.
+    #[arg(long, default_value = "0,0")]
+    pub origin: GeoOrigin,
+    /// CommonRoad and INTERACTION: seconds observed + predicted per scenario
+    /// (`1+3` is INTERACTION's own shape).
+    #[arg(long, default_value = "2+3")]
+    pub window: WindowOptions,
+}
+
+impl MapArgs {
+    /// Reader options for `dir` with the maps loaded; bad map files returned beside them.
+    ///
+    /// # Errors
+    /// A map folder that cannot be listed.
+    pub fn lenient(&self, dir: &Path, kind: DatasetKind) -> Result<(ReadOptions, Vec<SceneError>)> {
+        let (mut options, failures) =
+            ReadOptions::for_dir_lenient_at(dir, kind, self.maps.as_deref(), self.origin)
+                .with_context(|| format!("loading the maps for {}", dir.display()))?;
+        options.windows = self.window;
+        Ok((options, failures))
+    }
+
+    /// Reader options for `dir`; a map that fails to load is an error naming it.
+    ///
+    /// # Errors
+    /// As [`MapArgs::lenient`], or the first bad map.
+    pub fn options(&self, dir: &Path, kind: DatasetKind) -> Result<ReadOptions> {
+        let (options, failures) = self.lenient(dir, kind)?;
+        match failures.into_iter().next() {
+            None => Ok(options),
+            Some(e) => Err(e).with_context(|| format!("loading the maps for {}", dir.display())),
+        }
+    }
 }
 
 /// The dataset arguments shared by commands that read a dataset folder.
@@ -57,19 +94,18 @@ pub struct DatasetArgs {
     /// Dataset format.
     #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
     pub format: FormatArg,
-    /// Argoverse 1 map folder (default: `map_files` beside or above the data folder).
-    #[arg(long)]
-    pub maps: Option<PathBuf>,
+    #[command(flatten)]
+    pub maps: MapArgs,
 }
 
 impl DatasetArgs {
     /// The resolved format and the reader options (maps loaded).
     ///
     /// # Errors
-    /// As [`FormatArg::resolve`] and [`read_options`].
+    /// As [`FormatArg::resolve`] and [`MapArgs::options`].
     pub fn open(&self) -> Result<(DatasetKind, ReadOptions)> {
         let kind = self.format.resolve(&self.data)?;
-        Ok((kind, read_options(&self.data, kind, self.maps.as_ref())?))
+        Ok((kind, self.maps.options(&self.data, kind)?))
     }
 }
 
@@ -81,9 +117,8 @@ pub struct ScanArgs {
     /// Dataset format.
     #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
     format: FormatArg,
-    /// Argoverse 1 map folder (`*_vector_map.xml`); default: `map_files` beside or above DIR, if any.
-    #[arg(long)]
-    maps: Option<PathBuf>,
+    #[command(flatten)]
+    maps: MapArgs,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -98,8 +133,7 @@ pub fn run(args: &ScanArgs) -> Result<ExitCode> {
     let kind = args.format.resolve(dir)?;
     let start = Instant::now();
     // A bad map file is one more failure in the report, not the end of the scan.
-    let (options, map_failures) = ReadOptions::for_dir_lenient(dir, kind, args.maps.as_deref())
-        .with_context(|| format!("loading the maps for {}", dir.display()))?;
+    let (options, map_failures) = args.maps.lenient(dir, kind)?;
     let mut report = experiment::dataset::scan(dir, kind, &options, !args.json, start)?;
     report
         .failures
@@ -132,6 +166,12 @@ fn print_report(r: &experiment::dataset::ScanReport) -> Result<()> {
         r.scenarios_per_s
     );
     outln!("  tracks {}, maps {}, lanes {}", r.tracks, r.maps, r.lanes);
+    if let (Some(m), Some(p)) = (r.lane_fit_median_m, r.lane_fit_p95_m) {
+        outln!(
+            "  lane fit (focal observed positions to the nearest centerline, {} points): median {m:.2} m, p95 {p:.2} m",
+            r.lane_fit_points
+        );
+    }
     if !r.files_without_scenarios.is_empty() {
         outln!(
             "  {} file(s) hold no scenario (scene shorter than one window):",

@@ -26,9 +26,14 @@ pub struct SplitArgs {
     /// Number of domains.
     #[arg(long, default_value_t = 10)]
     domains: usize,
-    /// Unseen (test) domains, comma separated.
+    /// Unseen (test) domains, comma separated: numbers for geometry domains,
+    /// city or location names with `--domains-by city|location`.
     #[arg(long, value_delimiter = ',', default_value = "7,8,9")]
-    unseen: Vec<usize>,
+    unseen: Vec<String>,
+    /// What a domain is: `geometry` (K-Means on the road features, the paper),
+    /// `location` (INTERACTION) or `city` (Argoverse city codes): every place a domain.
+    #[arg(long, default_value = "geometry", value_parser = ["geometry", "location", "city"])]
+    domains_by: String,
     /// K-Means restarts.
     #[arg(long, default_value_t = 10)]
     restarts: usize,
@@ -61,9 +66,9 @@ pub fn run(args: &SplitArgs) -> Result<()> {
             .with_context(|| format!("{}: not a manifest", manifest_path.display()))?;
         let mut assigned: Vec<serde_json::Value> = records
             .iter()
-            .map(|r| {
-                let (domain, pc) = manifest.assign(&r.features);
-                serde_json::json!({"id": r.id, "file": r.file, "domain": domain, "seen": !manifest.config.unseen.contains(&domain), "pc": pc})
+            .map(|r| match manifest.assign_record(r) {
+                Some((domain, pc)) => serde_json::json!({"id": r.id, "file": r.file, "domain": domain, "seen": !manifest.config.unseen.contains(&domain), "pc": pc}),
+                None => serde_json::json!({"id": r.id, "file": r.file, "domain": null, "seen": false, "city": r.city}),
             })
             .collect();
         assigned.sort_by(|a, b| a["id"].as_str().cmp(&b["id"].as_str()));
@@ -77,13 +82,17 @@ pub fn run(args: &SplitArgs) -> Result<()> {
         );
         return Ok(());
     }
-    let config = SplitConfig {
-        seed: args.seed,
-        domains: args.domains,
-        unseen: args.unseen.clone(),
-        restarts: args.restarts,
-        ..SplitConfig::default()
-    };
+    let config = experiment::dataset::split_config(
+        &records,
+        &args.domains_by,
+        &args.unseen,
+        SplitConfig {
+            seed: args.seed,
+            domains: args.domains,
+            restarts: args.restarts,
+            ..SplitConfig::default()
+        },
+    )?;
     let (manifest, fit_s) = write_bench(records, &config, &args.out)?;
     outln!(
         "{} scenarios from {} -> {} ({:.2} s reading + {} features, {:.2} s standardize + PCA + K-Means)",

@@ -62,6 +62,67 @@ pub fn collect_records(
     Ok((records.into_inner().unwrap_or_default(), failures))
 }
 
+/// The split config for `domains_by` (`geometry`, `location`, `city`) and the
+/// unseen domains as given on the command line (numbers, or place names for a
+/// place split: then `domains` is the number of places), on top of `base`.
+///
+/// # Errors
+/// An unknown `domains_by`, a number that is not one, or a place name that no
+/// record has (the known ones are listed).
+pub fn split_config(
+    records: &[Record],
+    domains_by: &str,
+    unseen: &[String],
+    base: SplitConfig,
+) -> Result<SplitConfig> {
+    let by = match domains_by {
+        "geometry" => shift::DomainsBy::Geometry,
+        "location" => shift::DomainsBy::Location,
+        "city" => shift::DomainsBy::City,
+        other => {
+            return Err(ExperimentError::Usage(format!(
+                "--domains-by {other}: expected geometry, location or city"
+            )));
+        }
+    };
+    let unseen = if by.is_place() {
+        let names = shift::place_names(records);
+        let unseen = unseen
+            .iter()
+            .map(|u| {
+                names.iter().position(|n| n == u.trim()).ok_or_else(|| {
+                    ExperimentError::Usage(format!(
+                        "--unseen {u}: no scenario is from that {domains_by} (there are: {})",
+                        names.join(", ")
+                    ))
+                })
+            })
+            .collect::<Result<Vec<usize>>>()?;
+        return Ok(SplitConfig {
+            domains: names.len(),
+            unseen,
+            domains_by: by,
+            ..base
+        });
+    } else {
+        unseen
+            .iter()
+            .map(|u| {
+                u.trim().parse::<usize>().map_err(|_| {
+                    ExperimentError::Usage(format!(
+                        "--unseen {u}: not a domain number (place names need --domains-by location or city)"
+                    ))
+                })
+            })
+            .collect::<Result<Vec<usize>>>()?
+    };
+    Ok(SplitConfig {
+        unseen,
+        domains_by: by,
+        ..base
+    })
+}
+
 /// Fits the split on `records` and writes `out/manifest.json`, `table1.md`,
 /// `table1.csv`, `city_mix.csv`, `domains.png` and `overlap.png`. Returns the
 /// manifest and the fitting time in seconds.
@@ -165,6 +226,14 @@ pub struct ScanReport {
     pub maps: usize,
     /// Lanes in those maps.
     pub lanes: usize,
+    /// Map–track agreement: median distance (metres, 1 cm bins) from the focal
+    /// agents' observed positions to the nearest lane centerline, over all
+    /// scenarios; `None` without maps. A projection or reader bug shows here.
+    pub lane_fit_median_m: Option<f64>,
+    /// The 95th percentile of the same distances, metres.
+    pub lane_fit_p95_m: Option<f64>,
+    /// Focal positions measured for the lane fit.
+    pub lane_fit_points: u64,
     /// Wall time of reading (maps included), seconds.
     pub seconds: f64,
     /// Scenarios loaded per second of wall time.
@@ -206,7 +275,8 @@ pub fn scan(
         AtomicUsize::new(0),
     );
     let empty = Mutex::new(Vec::new());
-    let per_file_maps = kind != DatasetKind::Av1;
+    let fit = Mutex::new(LaneFit::default());
+    let per_file_maps = !matches!(kind, DatasetKind::Av1 | DatasetKind::Interaction);
     let failures =
         dataset::for_each_file(&files, kind, options, progress, |file: &Path, scenarios| {
             if scenarios.is_empty()
@@ -215,6 +285,13 @@ pub fn scan(
                 e.push(file.display().to_string());
             }
             ok.fetch_add(scenarios.len(), Ordering::Relaxed);
+            let mut local = LaneFit::default();
+            for s in &scenarios {
+                local.add_scenario(s);
+            }
+            if let Ok(mut f) = fit.lock() {
+                f.merge(&local);
+            }
             tracks.fetch_add(
                 scenarios.iter().map(|s| s.tracks.len()).sum(),
                 Ordering::Relaxed,
@@ -242,8 +319,21 @@ pub fn scan(
             Ordering::Relaxed,
         );
     }
+    if let Some(l) = &options.locations {
+        let locations = l.locations();
+        maps.store(locations.len(), Ordering::Relaxed);
+        lanes.store(
+            locations
+                .iter()
+                .filter_map(|c| l.get(c))
+                .map(|m| m.len())
+                .sum(),
+            Ordering::Relaxed,
+        );
+    }
     let seconds = start.elapsed().as_secs_f64();
     let scenarios_ok = ok.into_inner();
+    let fit = fit.into_inner().unwrap_or_default();
     let mut files_without_scenarios = empty.into_inner().unwrap_or_default();
     files_without_scenarios.sort();
     Ok(ScanReport {
@@ -263,7 +353,81 @@ pub fn scan(
         tracks: tracks.into_inner(),
         maps: maps.into_inner(),
         lanes: lanes.into_inner(),
+        lane_fit_median_m: fit.quantile(0.5),
+        lane_fit_p95_m: fit.quantile(0.95),
+        lane_fit_points: fit.points,
         seconds,
         scenarios_per_s: scenarios_ok as f64 / seconds.max(1e-9),
     })
+}
+
+/// Distances from focal positions to the nearest lane, as a histogram of 1 cm
+/// bins up to [`LaneFit::MAX_M`] (farther ones in the last bin): exact quantiles
+/// to a centimetre in constant memory.
+#[derive(Clone, Debug)]
+pub struct LaneFit {
+    bins: Vec<u64>,
+    /// Positions counted.
+    pub points: u64,
+}
+
+impl Default for LaneFit {
+    fn default() -> Self {
+        Self {
+            bins: vec![0; (Self::MAX_M / Self::BIN_M) as usize + 1],
+            points: 0,
+        }
+    }
+}
+
+impl LaneFit {
+    /// Bin width, metres.
+    pub const BIN_M: f64 = 0.01;
+    /// Distances beyond this (metres) count as this far.
+    pub const MAX_M: f64 = 100.0;
+
+    /// Adds one distance, metres.
+    pub fn add(&mut self, distance_m: f64) {
+        let bin = ((distance_m / Self::BIN_M).floor().max(0.0) as usize).min(self.bins.len() - 1);
+        self.bins[bin] += 1;
+        self.points += 1;
+    }
+
+    /// Adds the focal agent's observed positions of `scenario` (nothing without a map).
+    pub fn add_scenario(&mut self, scenario: &scene::Scenario) {
+        let Some(map) = scenario.map.as_ref() else {
+            return;
+        };
+        let focal = scenario.focal_track();
+        for step in 0..scenario.obs_steps.min(scenario.steps()) {
+            if let Some(p) = focal.position(step) {
+                let d = map.nearest_lane_distance(p, Self::MAX_M).unwrap_or(Self::MAX_M);
+                self.add(d);
+            }
+        }
+    }
+
+    /// Adds another histogram's counts.
+    pub fn merge(&mut self, other: &LaneFit) {
+        for (a, b) in self.bins.iter_mut().zip(&other.bins) {
+            *a += b;
+        }
+        self.points += other.points;
+    }
+
+    /// The `q` quantile (upper edge of its bin, metres); `None` when empty.
+    pub fn quantile(&self, q: f64) -> Option<f64> {
+        if self.points == 0 {
+            return None;
+        }
+        let target = ((q.clamp(0.0, 1.0) * self.points as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (k, &n) in self.bins.iter().enumerate() {
+            seen += n;
+            if seen >= target {
+                return Some(((k + 1) as f64 * Self::BIN_M * 100.0).round() / 100.0);
+            }
+        }
+        Some(Self::MAX_M)
+    }
 }

@@ -24,7 +24,8 @@ pub fn table1_markdown(manifest: &Manifest) -> String {
             "seen (train/val)"
         };
         s += &format!(
-            "| {d} | {n} | {:.1}% | {subset} |\n",
+            "| {} | {n} | {:.1}% | {subset} |\n",
+            manifest.domain_label(d),
             100.0 * n as f64 / total
         );
     }

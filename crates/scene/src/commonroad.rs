@@ -48,6 +48,28 @@ impl Default for WindowOptions {
     }
 }
 
+impl std::str::FromStr for WindowOptions {
+    type Err = String;
+    /// Parses `OBS+PRED` in seconds (`2+3`, `1+3`); the stride stays 1 s.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let (obs, pred) = s
+            .split_once('+')
+            .ok_or_else(|| format!("'{s}': expected OBS+PRED in seconds, e.g. 2+3"))?;
+        let secs = |t: &str| {
+            t.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v > 0.0 && *v <= 600.0)
+                .ok_or_else(|| format!("'{s}': '{t}' is not a duration in seconds (0 to 600]"))
+        };
+        Ok(Self {
+            obs_s: secs(obs)?,
+            pred_s: secs(pred)?,
+            ..Self::default()
+        })
+    }
+}
+
 /// A recorded scene before windowing: a CommonRoad file, or an INTERACTION
 /// track file with its location's map.
 #[derive(Debug)]

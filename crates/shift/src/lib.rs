@@ -31,6 +31,9 @@ pub struct SplitConfig {
     pub train_share: f64,
     /// K-Means restarts.
     pub restarts: usize,
+    /// What a domain is: a K-Means cluster of road geometry (the paper), or a
+    /// city / recording location.
+    pub domains_by: DomainsBy,
 }
 
 impl Default for SplitConfig {
@@ -41,8 +44,38 @@ impl Default for SplitConfig {
             unseen: vec![7, 8, 9],
             train_share: 0.8,
             restarts: 10,
+            domains_by: DomainsBy::Geometry,
         }
     }
+}
+
+/// What makes a domain.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DomainsBy {
+    /// K-Means on the 2-D PCA of the road features (the paper's shift).
+    #[default]
+    Geometry,
+    /// One domain per recording location (INTERACTION), sorted by name.
+    Location,
+    /// One domain per city (Argoverse city codes), sorted by name.
+    City,
+}
+
+impl DomainsBy {
+    /// Whether domains are named places rather than clusters.
+    pub fn is_place(self) -> bool {
+        self != DomainsBy::Geometry
+    }
+}
+
+/// The distinct cities (locations) of `records`, sorted: domain `k` of a
+/// place split is the `k`-th.
+pub fn place_names(records: &[Record]) -> Vec<String> {
+    let mut names: Vec<String> = records.iter().map(|r| r.city.clone()).collect();
+    names.sort();
+    names.dedup();
+    names
 }
 
 /// Which subset a scenario belongs to.
@@ -131,8 +164,63 @@ pub struct Manifest {
     /// `near_boundary[a][b]`: share of domain `a`'s scenarios whose distance to
     /// centre `b` is within 10% of the distance to their own centre.
     pub near_boundary: Vec<Vec<f64>>,
+    /// Place splits: the name of each domain (city or location), by index;
+    /// empty for geometry domains.
+    #[serde(default)]
+    pub domain_names: Vec<String>,
     /// Every scenario, sorted by id.
     pub scenarios: Vec<Entry>,
+}
+
+/// K-Means domains on the PCA plane, numbered by centre along PC1 then PC2:
+/// (centres, domain of each point, inertia).
+fn cluster_domains(plane: &[Vec<f64>], config: &SplitConfig) -> (Vec<[f64; 2]>, Vec<usize>, f64) {
+    let km = kmeans::fit(plane, config.domains, config.restarts, config.seed);
+    let mut order: Vec<usize> = (0..km.centers.len()).collect();
+    order.sort_by(|&a, &b| {
+        km.centers[a][0]
+            .total_cmp(&km.centers[b][0])
+            .then(km.centers[a][1].total_cmp(&km.centers[b][1]))
+    });
+    let centers: Vec<[f64; 2]> = order
+        .iter()
+        .map(|&c| [km.centers[c][0], km.centers[c][1]])
+        .collect();
+    let centers_vec: Vec<Vec<f64>> = centers.iter().map(|c| c.to_vec()).collect();
+    let domains = plane
+        .iter()
+        .map(|p| kmeans::nearest(&centers_vec, p))
+        .collect();
+    (centers, domains, km.inertia)
+}
+
+/// One domain per place: the index of each record's city in `names`, centres at
+/// the places' mean PCA positions, and the inertia about them.
+fn place_domains(
+    records: &[Record],
+    names: &[String],
+    plane: &[Vec<f64>],
+) -> (Vec<[f64; 2]>, Vec<usize>, f64) {
+    let domains: Vec<usize> = records
+        .iter()
+        .map(|r| names.binary_search(&r.city).unwrap_or(0))
+        .collect();
+    let mut sums = vec![[0.0f64; 3]; names.len()];
+    for (p, &d) in plane.iter().zip(&domains) {
+        sums[d][0] += p[0];
+        sums[d][1] += p[1];
+        sums[d][2] += 1.0;
+    }
+    let centers: Vec<[f64; 2]> = sums
+        .iter()
+        .map(|s| [s[0] / s[2].max(1.0), s[1] / s[2].max(1.0)])
+        .collect();
+    let inertia = plane
+        .iter()
+        .zip(&domains)
+        .map(|(p, &d)| (p[0] - centers[d][0]).powi(2) + (p[1] - centers[d][1]).powi(2))
+        .sum();
+    (centers, domains, inertia)
 }
 
 /// Why a split could not be built.
@@ -156,6 +244,14 @@ pub enum SplitError {
     NoSeenDomain {
         /// The unseen domains asked for.
         unseen: Vec<usize>,
+        /// Domains asked for.
+        domains: usize,
+    },
+    /// A place split whose number of domains is not the number of places.
+    #[error("{places} places (cities or locations) cannot form {domains} domains")]
+    PlaceCount {
+        /// Distinct places in the records.
+        places: usize,
         /// Domains asked for.
         domains: usize,
     },
@@ -199,23 +295,21 @@ impl Manifest {
         let z: Vec<Vec<f64>> = raw.iter().map(|r| standardizer.apply(r)).collect();
         let pca = pca::Pca::fit(&z, 2);
         let plane: Vec<Vec<f64>> = z.iter().map(|r| pca.project(r)).collect();
-        let km = kmeans::fit(&plane, config.domains, config.restarts, config.seed);
-        // Domain order: centre along PC1, then PC2.
-        let mut order: Vec<usize> = (0..km.centers.len()).collect();
-        order.sort_by(|&a, &b| {
-            km.centers[a][0]
-                .total_cmp(&km.centers[b][0])
-                .then(km.centers[a][1].total_cmp(&km.centers[b][1]))
-        });
-        let centers: Vec<[f64; 2]> = order
-            .iter()
-            .map(|&c| [km.centers[c][0], km.centers[c][1]])
-            .collect();
-        let centers_vec: Vec<Vec<f64>> = centers.iter().map(|c| c.to_vec()).collect();
-        let domains: Vec<usize> = plane
-            .iter()
-            .map(|p| kmeans::nearest(&centers_vec, p))
-            .collect();
+        let names = match config.domains_by.is_place() {
+            true => place_names(&records),
+            false => Vec::new(),
+        };
+        let (centers, domains, inertia) = if config.domains_by.is_place() {
+            if names.len() != config.domains {
+                return Err(SplitError::PlaceCount {
+                    places: names.len(),
+                    domains: config.domains,
+                });
+            }
+            place_domains(&records, &names, &plane)
+        } else {
+            cluster_domains(&plane, config)
+        };
 
         // Train/val: per seen domain, a seeded shuffle of its (id-sorted) members.
         let mut split = vec![Subset::Test; records.len()];
@@ -282,16 +376,42 @@ impl Manifest {
             standardizer,
             pca,
             centers,
-            inertia: km.inertia,
-            domain_order: "domains numbered by their centre along PC1 (ascending), ties by PC2"
-                .into(),
+            inertia,
+            domain_order: match config.domains_by.is_place() {
+                true => "one domain per place, numbered by name (domain_names)".into(),
+                false => {
+                    "domains numbered by their centre along PC1 (ascending), ties by PC2".into()
+                }
+            },
             silhouette,
             near_boundary,
+            domain_names: names,
             scenarios,
         })
     }
 
-    /// The domain and PCA position of a new scenario's features.
+    /// Domain `d` as shown in tables: its number, and its place for place splits.
+    pub fn domain_label(&self, d: usize) -> String {
+        match self.domain_names.get(d) {
+            Some(name) => format!("{d} {name}"),
+            None => d.to_string(),
+        }
+    }
+
+    /// The domain and PCA position of a new record: by its features for geometry
+    /// domains, by its city for place domains (`None`: a place not in the split).
+    pub fn assign_record(&self, record: &Record) -> Option<(usize, [f64; 2])> {
+        let (domain, pc) = self.assign(&record.features);
+        match self.config.domains_by.is_place() {
+            false => Some((domain, pc)),
+            true => {
+                let d = self.domain_names.iter().position(|n| *n == record.city)?;
+                Some((d, pc))
+            }
+        }
+    }
+
+    /// The domain and PCA position of a new scenario's features (geometry domains).
     pub fn assign(&self, features: &[f64; FEATURE_COUNT]) -> (usize, [f64; 2]) {
         let p = self.pca.project(&self.standardizer.apply(features));
         let centers: Vec<Vec<f64>> = self.centers.iter().map(|c| c.to_vec()).collect();
