@@ -17,6 +17,9 @@ pub enum BenchCommand {
     /// Argoverse 1 CSV reading: generated ~90 KB scenario files, read from disk in
     /// parallel, against plain file reading and single-thread parsing in the same run.
     Av1(Av1BenchArgs),
+    /// INTERACTION reading: a generated release (3 locations, ~100 vehicles over
+    /// 5 minutes per file), maps loaded once, against a map parse per file.
+    Interaction(InteractionBenchArgs),
     /// Frenét+ preprocessing (candidates + selection + normalization) on scenes with maps.
     Prep(PrepBenchArgs),
     /// Features + PCA + K-Means of the shift split on many scenarios in memory.
@@ -55,6 +58,23 @@ pub fn run(what: BenchCommand) -> Result<()> {
         }
         BenchCommand::Av1(args) => run_av1(&args),
         BenchCommand::Prep(args) => run_prep(&args),
+        BenchCommand::Interaction(args) => {
+            let dir =
+                std::env::temp_dir().join(format!("frenetshift-bench-int-{}", std::process::id()));
+            let spec = scene::interaction_synth::ReleaseSpec {
+                files_per_location: args.files,
+                seed: args.seed,
+                ..Default::default()
+            };
+            let real = args
+                .map
+                .as_deref()
+                .filter(|m| m.is_file())
+                .map(|m| (m, args.origin));
+            let result = perf::bench_interaction(&dir, &spec, args.repeats, real);
+            let _ = std::fs::remove_dir_all(&dir);
+            print_report(&result?, args.json)
+        }
         BenchCommand::Split(args) => run_split(&args),
         BenchCommand::Nn(args) => {
             let r = perf::bench_nn(args.train, args.queries);
@@ -68,6 +88,29 @@ pub fn run(what: BenchCommand) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// Arguments of `frenetshift bench interaction`.
+#[derive(Debug, Args)]
+pub struct InteractionBenchArgs {
+    /// Track files per location (3 locations).
+    #[arg(long, default_value_t = 4)]
+    files: usize,
+    /// A real Lanelet2 map to time on its own (skipped when absent).
+    #[arg(long, default_value = "../shared/data/lanelet2/mapping_example.osm")]
+    map: Option<PathBuf>,
+    /// That map's origin, `LAT,LON`.
+    #[arg(long, default_value = "49.0,8.42")]
+    origin: scene::lanelet2::GeoOrigin,
+    /// Seed of the generator.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Timed repetitions; the fastest is reported.
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `frenetshift bench frenet`.

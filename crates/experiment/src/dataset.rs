@@ -401,7 +401,9 @@ impl LaneFit {
         let focal = scenario.focal_track();
         for step in 0..scenario.obs_steps.min(scenario.steps()) {
             if let Some(p) = focal.position(step) {
-                let d = map.nearest_lane_distance(p, Self::MAX_M).unwrap_or(Self::MAX_M);
+                let d = map
+                    .nearest_lane_distance(p, Self::MAX_M)
+                    .unwrap_or(Self::MAX_M);
                 self.add(d);
             }
         }

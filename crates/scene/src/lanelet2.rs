@@ -89,6 +89,7 @@ impl std::str::FromStr for GeoOrigin {
 /// UTM projection about an origin, as Lanelet2's `UtmProjector`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct UtmProjector {
+    origin: GeoOrigin,
     zone: u8,
     easting0_m: f64,
     northing0_m: f64,
@@ -112,6 +113,7 @@ impl UtmProjector {
         let zone = utm::lat_lon_to_zone_number(origin.lat_deg, origin.lon_deg);
         let (easting0_m, northing0_m) = raw_utm(origin.lat_deg, origin.lon_deg, zone);
         Ok(Self {
+            origin,
             zone,
             easting0_m,
             northing0_m,
@@ -128,6 +130,39 @@ impl UtmProjector {
     pub fn forward(&self, lat_deg: f64, lon_deg: f64) -> Point2 {
         let (e, n) = raw_utm(lat_deg, lon_deg, self.zone);
         Point2::new(e - self.easting0_m, n - self.northing0_m)
+    }
+}
+
+impl UtmProjector {
+    /// Latitude and longitude (degrees) of local point `p`: the inverse of
+    /// [`UtmProjector::forward`], by Newton steps on it (to well under a
+    /// millimetre within hundreds of kilometres of the origin).
+    pub fn inverse(&self, p: Point2) -> (f64, f64) {
+        let origin_lat = self.origin_lat_lon().0;
+        let mut lat = origin_lat + p.y / 110_574.0;
+        let mut lon = self.origin_lat_lon().1 + p.x / (111_320.0 * origin_lat.to_radians().cos());
+        for _ in 0..6 {
+            let f = self.forward(lat, lon);
+            let (ex, ey) = (p.x - f.x, p.y - f.y);
+            if ex.abs() < 1e-7 && ey.abs() < 1e-7 {
+                break;
+            }
+            let h = 1e-6;
+            let (fa, fo) = (self.forward(lat + h, lon), self.forward(lat, lon + h));
+            let (a, b) = ((fo.x - f.x) / h, (fa.x - f.x) / h);
+            let (c, d) = ((fo.y - f.y) / h, (fa.y - f.y) / h);
+            let det = a * d - b * c;
+            if det.abs() < 1e-12 {
+                break;
+            }
+            lon += (d * ex - b * ey) / det;
+            lat += (a * ey - c * ex) / det;
+        }
+        (lat, lon)
+    }
+
+    fn origin_lat_lon(&self) -> (f64, f64) {
+        (self.origin.lat_deg, self.origin.lon_deg)
     }
 }
 

@@ -31,6 +31,7 @@ mod error;
 pub mod fuzz;
 mod geom;
 pub mod interaction;
+pub mod interaction_synth;
 pub mod lanelet2;
 mod map;
 mod xml;

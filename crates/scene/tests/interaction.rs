@@ -630,3 +630,71 @@ fn bad_inputs_name_file_and_place() {
     assert_eq!(e.kind, ErrorKind::MissingColumn("y".into()));
     let _ = interaction::STEP_HZ;
 }
+
+#[test]
+fn generated_release_reads_back_on_its_lanes() {
+    use scene::interaction_synth::{LOCATIONS, ReleaseSpec, write_release};
+    let dir = tempfile::tempdir().expect("tmp");
+    let spec = ReleaseSpec {
+        vehicles_per_file: 12,
+        duration_s: 60.0,
+        ..ReleaseSpec::default()
+    };
+    let stats = write_release(dir.path(), &spec).expect("writes");
+    assert_eq!(stats.track_files.len(), LOCATIONS.len());
+    // Byte-identical for the same spec.
+    let again = tempfile::tempdir().expect("tmp");
+    write_release(again.path(), &spec).expect("writes");
+    for f in &stats.track_files {
+        let rel = f.strip_prefix(dir.path()).expect("inside");
+        assert_eq!(
+            std::fs::read(f).ok(),
+            std::fs::read(again.path().join(rel)).ok()
+        );
+    }
+    let opts = options(dir.path());
+    let maps = opts.locations.as_ref().expect("maps");
+    assert_eq!(maps.locations().len(), 3);
+    let ring = &maps.summaries()["GEN_CHN_Roundabout"];
+    assert_eq!(ring.lanes, 12);
+    let files = dataset::list_files(dir.path(), DatasetKind::Interaction).expect("list");
+    let mut written = stats.track_files.clone();
+    written.sort();
+    assert_eq!(files, written);
+    let mut total = 0;
+    for f in &files {
+        let scenarios = dataset::read_file(f, DatasetKind::Interaction, &opts).expect("reads");
+        total += scenarios.len();
+        for s in &scenarios {
+            let map = s.map.as_ref().expect("map");
+            for step in 0..s.obs_steps {
+                let p = s.focal_track().position(step).expect("focal observed");
+                let d = map.nearest_lane_distance(p, 50.0).expect("near a lane");
+                // Vehicles keep within 0.3 m of the centerline (plus the
+                // chord of a joined route at lanelet ends).
+                assert!(d < 0.5, "{}: {d} m off the lanes at step {step}", s.id);
+            }
+        }
+    }
+    assert!(total > 0);
+}
+
+#[test]
+fn inverse_projection_round_trips() {
+    for origin in [GeoOrigin::default(), "49.0,8.42".parse().expect("origin")] {
+        let proj = UtmProjector::new(origin).expect("origin");
+        for &(x, y) in &[
+            (0.0, 0.0),
+            (1000.0, -500.0),
+            (-2500.0, 3000.0),
+            (20_000.0, 15_000.0),
+        ] {
+            let (lat, lon) = proj.inverse(Point2::new(x, y));
+            let back = proj.forward(lat, lon);
+            assert!(
+                back.distance(Point2::new(x, y)) < 1e-6,
+                "{origin:?} ({x}, {y}) -> {back:?}"
+            );
+        }
+    }
+}

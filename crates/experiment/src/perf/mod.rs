@@ -3,12 +3,14 @@
 
 mod av1;
 mod frenet;
+mod interaction;
 mod nn;
 mod prep;
 mod split;
 
 pub use av1::{Av1BenchReport, bench_av1};
 pub use frenet::{FrenetBenchReport, bench_frenet};
+pub use interaction::{InteractionBenchReport, bench_interaction};
 pub use nn::{NnBenchReport, bench_nn};
 pub use prep::{PrepBenchReport, bench_prep};
 pub use split::{SplitBenchReport, bench_split};
