@@ -17,6 +17,9 @@ pub enum BenchCommand {
     /// Argoverse 1 CSV reading: generated ~90 KB scenario files, read from disk in
     /// parallel, against plain file reading and single-thread parsing in the same run.
     Av1(Av1BenchArgs),
+    /// Argoverse 2 reading: copies of real scenarios (parquet + map JSON) under new
+    /// ids, with the parquet and map parts timed apart.
+    Av2(Av2BenchArgs),
     /// INTERACTION reading: a generated release (3 locations, ~100 vehicles over
     /// 5 minutes per file), maps loaded once, against a map parse per file.
     Interaction(InteractionBenchArgs),
@@ -58,6 +61,13 @@ pub fn run(what: BenchCommand) -> Result<()> {
         }
         BenchCommand::Av1(args) => run_av1(&args),
         BenchCommand::Prep(args) => run_prep(&args),
+        BenchCommand::Av2(args) => {
+            let dir =
+                std::env::temp_dir().join(format!("frenetshift-bench-av2-{}", std::process::id()));
+            let result = perf::bench_av2(&args.data, &dir, args.scenarios, args.repeats);
+            let _ = std::fs::remove_dir_all(&dir);
+            print_report(&result?, args.json)
+        }
         BenchCommand::Interaction(args) => {
             let dir =
                 std::env::temp_dir().join(format!("frenetshift-bench-int-{}", std::process::id()));
@@ -88,6 +98,23 @@ pub fn run(what: BenchCommand) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// Arguments of `frenetshift bench av2`.
+#[derive(Debug, Args)]
+pub struct Av2BenchArgs {
+    /// Argoverse 2 folder to copy scenarios from.
+    #[arg(long, default_value = "../shared/data/argoverse2")]
+    data: PathBuf,
+    /// Scenarios to read (copies, cycled).
+    #[arg(long, default_value_t = 3000)]
+    scenarios: usize,
+    /// Timed repetitions; the fastest is reported.
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `frenetshift bench interaction`.

@@ -6,17 +6,18 @@
 //! `map_id` and `slice_id` are absent from some; neither is needed here.
 
 use std::collections::HashMap;
-use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use bytes::Bytes;
 use frenet::Point2;
+use parquet::column::reader::ColumnReader;
+use parquet::data_type::ByteArray;
 use parquet::file::reader::{FileReader, SerializedFileReader};
-use parquet::record::Field;
-use serde::Deserialize;
 
 use crate::error::{ErrorKind, Result, SceneError};
 use crate::geom::midline;
+use crate::json::{JResult, Json};
 use crate::map::{LaneMap, LaneType, RawLane};
 use crate::{DatasetKind, ObjectType, Scenario, Track, TrackCategory, TrackState};
 
@@ -68,38 +69,157 @@ const COLUMNS: [&str; 13] = [
 ];
 const EXTRA: [&str; 3] = ["scenario_id", "focal_track_id", "city"];
 
-struct RowValues {
-    track_id: String,
-    object_type: String,
-    category: i64,
-    timestep: i64,
-    x: f64,
-    y: f64,
-    heading: f64,
-    vx: f64,
-    vy: f64,
+/// One column of a file, all row groups appended; nulls are refused by name and row.
+enum Column {
+    Float(Vec<f64>),
+    Int(Vec<i64>),
+    Text(Vec<ByteArray>),
+}
+
+/// What a column must hold.
+#[derive(Clone, Copy)]
+enum Want {
+    Float,
+    Int,
+    Text,
 }
 
 fn parquet_err(path: &Path, e: impl std::fmt::Display) -> SceneError {
     SceneError::in_file(path, ErrorKind::Invalid(format!("parquet: {e}")))
 }
 
-/// Reads the tracks of a scenario parquet file (no map).
+/// Reads column `index` (`name`) of every row group with the typed column reader.
+/// With `first_only`, only the first row is read (the per-scenario columns).
+fn read_column(
+    path: &Path,
+    reader: &SerializedFileReader<Bytes>,
+    index: usize,
+    name: &str,
+    want: Want,
+    first_only: bool,
+) -> Result<Column> {
+    let rows = match first_only {
+        true => 1,
+        false => reader.metadata().file_metadata().num_rows().max(0) as usize,
+    };
+    let mut out = match want {
+        Want::Float => Column::Float(Vec::with_capacity(rows)),
+        Want::Int => Column::Int(Vec::with_capacity(rows)),
+        Want::Text => Column::Text(Vec::with_capacity(rows)),
+    };
+    let wrong = |found: &str| {
+        SceneError::in_file(
+            path,
+            ErrorKind::Invalid(format!("column '{name}' holds {found} values")),
+        )
+    };
+    let mut row0 = 0usize;
+    let groups = match first_only {
+        true => reader.num_row_groups().min(1),
+        false => reader.num_row_groups(),
+    };
+    for g in 0..groups {
+        let group = reader.get_row_group(g).map_err(|e| parquet_err(path, e))?;
+        let n = match first_only {
+            true => group.metadata().num_rows().clamp(0, 1) as usize,
+            false => group.metadata().num_rows().max(0) as usize,
+        };
+        let max_def = group
+            .metadata()
+            .column(index)
+            .column_descr()
+            .max_def_level();
+        let mut defs: Vec<i16> = Vec::with_capacity(n);
+        let column = group
+            .get_column_reader(index)
+            .map_err(|e| parquet_err(path, e))?;
+        macro_rules! read {
+            ($reader:expr, $vec:expr) => {{
+                let mut values = Vec::with_capacity(n);
+                let mut r = $reader;
+                let (records, _, _) = r
+                    .read_records(n, Some(&mut defs), None, &mut values)
+                    .map_err(|e| parquet_err(path, e))?;
+                if records != n {
+                    return Err(SceneError::in_file(
+                        path,
+                        ErrorKind::Truncated(format!(
+                            "column '{name}' has {records} of {n} rows in row group {g}"
+                        )),
+                    ));
+                }
+                values
+            }};
+        }
+        match (&mut out, column) {
+            (Column::Float(v), ColumnReader::DoubleColumnReader(r)) => v.extend(read!(r, v)),
+            (Column::Float(v), ColumnReader::FloatColumnReader(r)) => {
+                v.extend(read!(r, v).into_iter().map(f64::from));
+            }
+            (Column::Float(v), ColumnReader::Int64ColumnReader(r)) => {
+                v.extend(read!(r, v).into_iter().map(|x| x as f64));
+            }
+            (Column::Int(v), ColumnReader::Int64ColumnReader(r)) => v.extend(read!(r, v)),
+            (Column::Int(v), ColumnReader::Int32ColumnReader(r)) => {
+                v.extend(read!(r, v).into_iter().map(i64::from));
+            }
+            (Column::Float(v), ColumnReader::Int32ColumnReader(r)) => {
+                v.extend(read!(r, v).into_iter().map(f64::from));
+            }
+            (Column::Text(v), ColumnReader::ByteArrayColumnReader(r)) => v.extend(read!(r, v)),
+            (_, ColumnReader::BoolColumnReader(_)) => return Err(wrong("boolean")),
+            (_, ColumnReader::ByteArrayColumnReader(_)) => return Err(wrong("text")),
+            (Column::Text(_), _) => return Err(wrong("numeric")),
+            _ => return Err(wrong("other")),
+        }
+        if max_def > 0
+            && let Some(k) = defs.iter().position(|&d| d < max_def)
+        {
+            return Err(SceneError::at_record(
+                path,
+                format!("row {}", row0 + k),
+                ErrorKind::BadNumber {
+                    column: name.to_string(),
+                    value: "null".into(),
+                },
+            ));
+        }
+        row0 += n;
+    }
+    Ok(out)
+}
+
+fn text(b: &ByteArray) -> String {
+    String::from_utf8_lossy(b.data()).into_owned()
+}
+
+/// Reads the tracks of a scenario parquet file (no map), column by column.
 ///
 /// # Errors
 /// As [`read_scenario`], for the parquet part.
 pub fn read_tracks(path: &Path) -> Result<Scenario> {
-    let file = File::open(path).map_err(|e| SceneError::io(path, &e))?;
-    if file.metadata().map(|m| m.len()).unwrap_or(0) == 0 {
+    // One read of the whole file (~100 KB) instead of a seek and read per column chunk.
+    let bytes = Bytes::from(std::fs::read(path).map_err(|e| SceneError::io(path, &e))?);
+    if bytes.is_empty() {
         return Err(SceneError::in_file(path, ErrorKind::Empty));
     }
-    let reader = SerializedFileReader::new(file).map_err(|e| parquet_err(path, e))?;
-    let fields = reader.metadata().file_metadata().schema_descr();
-    let names: Vec<String> = fields
+    let reader = SerializedFileReader::new(bytes).map_err(|e| parquet_err(path, e))?;
+    let names: Vec<String> = reader
+        .metadata()
+        .file_metadata()
+        .schema_descr()
         .columns()
         .iter()
         .map(|c| c.name().to_string())
         .collect();
+    let column_of = |name: &str, want: Want, first_only: bool| -> Result<Column> {
+        let index = names
+            .iter()
+            .position(|n| n == name)
+            .ok_or_else(|| SceneError::in_file(path, ErrorKind::MissingColumn(name.to_string())))?;
+        read_column(path, &reader, index, name, want, first_only)
+    };
+    let column = |name: &str, want: Want| column_of(name, want, false);
     for name in COLUMNS.iter().chain(&EXTRA) {
         if !names.iter().any(|n| n == name) {
             return Err(SceneError::in_file(
@@ -108,107 +228,88 @@ pub fn read_tracks(path: &Path) -> Result<Scenario> {
             ));
         }
     }
-    let mut rows: Vec<RowValues> =
-        Vec::with_capacity(reader.metadata().file_metadata().num_rows().max(0) as usize);
-    let (mut scenario_id, mut focal_id, mut city) = (String::new(), String::new(), String::new());
-    let (mut start_ns, mut end_ns, mut num_timestamps) = (0.0, 0.0, 0i64);
-    let iter = reader
-        .get_row_iter(None)
-        .map_err(|e| parquet_err(path, e))?;
-    for (k, row) in iter.enumerate() {
-        let row = row.map_err(|e| parquet_err(path, e))?;
-        let record = format!("row {k}");
-        let bad = |column: &str, field: &Field| {
-            SceneError::at_record(
+    let float = |name: &str| match column(name, Want::Float)? {
+        Column::Float(v) => Ok(v),
+        _ => unreachable!("asked for floats"),
+    };
+    let int = |name: &str| match column(name, Want::Int)? {
+        Column::Int(v) => Ok(v),
+        _ => unreachable!("asked for integers"),
+    };
+    let texts = |name: &str| match column(name, Want::Text)? {
+        Column::Text(v) => Ok(v),
+        _ => unreachable!("asked for text"),
+    };
+    let track_ids = texts("track_id")?;
+    let object_types = texts("object_type")?;
+    let categories = int("object_category")?;
+    let timesteps = int("timestep")?;
+    let (xs, ys) = (float("position_x")?, float("position_y")?);
+    let (headings, vxs, vys) = (
+        float("heading")?,
+        float("velocity_x")?,
+        float("velocity_y")?,
+    );
+    let first = |name: &str, want: Want| column_of(name, want, true);
+    let first_text = |name: &str| -> Result<String> {
+        match first(name, Want::Text)? {
+            Column::Text(v) => Ok(v.first().map(text).unwrap_or_default()),
+            _ => unreachable!("asked for text"),
+        }
+    };
+    let first_float = |name: &str| -> Result<f64> {
+        match first(name, Want::Float)? {
+            Column::Float(v) => Ok(v.first().copied().unwrap_or(0.0)),
+            _ => unreachable!("asked for floats"),
+        }
+    };
+    let (scenario_id, focal_id, city) = (
+        first_text("scenario_id")?,
+        first_text("focal_track_id")?,
+        first_text("city")?,
+    );
+    let start_ns = first_float("start_timestamp")?;
+    let end_ns = first_float("end_timestamp")?;
+    let num_timestamps = match first("num_timestamps", Want::Int)? {
+        Column::Int(v) => v.first().copied().unwrap_or(0),
+        _ => unreachable!("asked for integers"),
+    };
+    let n = track_ids.len();
+    for (k, v) in [&xs, &ys].into_iter().enumerate() {
+        if let Some(i) = v
+            .iter()
+            .position(|x| !x.is_finite() || x.abs() > frenet::MAX_ABS_COORD_M)
+        {
+            return Err(SceneError::at_record(
                 path,
-                record.clone(),
-                ErrorKind::BadNumber {
-                    column: column.to_string(),
-                    value: field.to_string(),
+                format!("row {i}"),
+                ErrorKind::NonFinite {
+                    column: ["position_x", "position_y"][k].into(),
+                    value: v[i],
                 },
-            )
-        };
-        let mut v = RowValues {
-            track_id: String::new(),
-            object_type: String::new(),
-            category: 0,
-            timestep: -1,
-            x: f64::NAN,
-            y: f64::NAN,
-            heading: f64::NAN,
-            vx: f64::NAN,
-            vy: f64::NAN,
-        };
-        for (name, field) in row.get_column_iter() {
-            let float = || match field {
-                Field::Double(x) => Ok(*x),
-                Field::Float(x) => Ok(f64::from(*x)),
-                Field::Long(x) => Ok(*x as f64),
-                Field::Int(x) => Ok(f64::from(*x)),
-                other => Err(bad(name, other)),
-            };
-            let int = || match field {
-                Field::Long(x) => Ok(*x),
-                Field::Int(x) => Ok(i64::from(*x)),
-                other => Err(bad(name, other)),
-            };
-            let text = || match field {
-                Field::Str(s) => s.clone(),
-                other => other.to_string(),
-            };
-            match name.as_str() {
-                "track_id" => v.track_id = text(),
-                "object_type" => v.object_type = text(),
-                "object_category" => v.category = int()?,
-                "timestep" => v.timestep = int()?,
-                "position_x" => v.x = float()?,
-                "position_y" => v.y = float()?,
-                "heading" => v.heading = float()?,
-                "velocity_x" => v.vx = float()?,
-                "velocity_y" => v.vy = float()?,
-                "scenario_id" if k == 0 => scenario_id = text(),
-                "focal_track_id" if k == 0 => focal_id = text(),
-                "city" if k == 0 => city = text(),
-                "start_timestamp" if k == 0 => start_ns = float()?,
-                "end_timestamp" if k == 0 => end_ns = float()?,
-                "num_timestamps" if k == 0 => num_timestamps = int()?,
-                _ => {}
-            }
+            ));
         }
-        for (column, value) in [("position_x", v.x), ("position_y", v.y)] {
-            if !value.is_finite() || value.abs() > frenet::MAX_ABS_COORD_M {
-                return Err(SceneError::at_record(
-                    path,
-                    record,
-                    ErrorKind::NonFinite {
-                        column: column.into(),
-                        value,
-                    },
-                ));
-            }
-        }
-        for (column, value) in [
-            ("heading", v.heading),
-            ("velocity_x", v.vx),
-            ("velocity_y", v.vy),
-        ] {
-            if !value.is_finite() {
-                return Err(SceneError::at_record(
-                    path,
-                    record,
-                    ErrorKind::NonFinite {
-                        column: column.into(),
-                        value,
-                    },
-                ));
-            }
-        }
-        rows.push(v);
     }
-    if rows.is_empty() {
+    for (name, v) in [
+        ("heading", &headings),
+        ("velocity_x", &vxs),
+        ("velocity_y", &vys),
+    ] {
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(SceneError::at_record(
+                path,
+                format!("row {i}"),
+                ErrorKind::NonFinite {
+                    column: name.into(),
+                    value: v[i],
+                },
+            ));
+        }
+    }
+    if n == 0 {
         return Err(SceneError::in_file(path, ErrorKind::Empty));
     }
-    let steps = rows.iter().map(|r| r.timestep).max().unwrap_or(-1) + 1;
+    let steps = timesteps.iter().copied().max().unwrap_or(-1) + 1;
     let full = (OBS_STEPS + PRED_STEPS) as i64;
     if num_timestamps != full || (steps != full && steps != OBS_STEPS as i64) {
         return Err(SceneError::in_file(
@@ -231,66 +332,75 @@ pub fn read_tracks(path: &Path) -> Result<Scenario> {
         .map(|k| start_ns / 1e9 + k as f64 * step_s)
         .collect();
 
-    let mut index: HashMap<String, usize> = HashMap::new();
+    let mut index: HashMap<&[u8], usize> = HashMap::new();
+    let mut last: Option<(&[u8], usize)> = None;
     let mut tracks: Vec<Track> = Vec::new();
-    for (k, r) in rows.into_iter().enumerate() {
-        let record = || format!("row {k} (track {})", r.track_id);
-        let object_type = object_type(&r.object_type).ok_or_else(|| {
-            SceneError::at_record(
-                path,
-                record(),
-                ErrorKind::Unknown {
-                    what: "object_type",
-                    name: r.object_type.clone(),
-                },
-            )
-        })?;
-        let category = match (r.track_id.as_str(), r.category) {
-            ("AV", _) => TrackCategory::Av,
-            (_, 3) => TrackCategory::Focal,
-            (_, 2) => TrackCategory::Scored,
-            (_, 1) => TrackCategory::Unscored,
-            (_, 0) => TrackCategory::Fragment,
-            (_, c) => {
-                return Err(SceneError::at_record(
-                    path,
-                    record(),
-                    ErrorKind::Invalid(format!("object_category {c} is not 0..3")),
-                ));
-            }
-        };
-        if r.timestep < 0 {
+    for k in 0..n {
+        let track_id = track_ids[k].data();
+        let record = || format!("row {k} (track {})", String::from_utf8_lossy(track_id));
+        let timestep = timesteps[k];
+        if timestep < 0 || timestep >= steps as i64 {
             return Err(SceneError::at_record(
                 path,
                 record(),
-                ErrorKind::MissingColumn("timestep".into()),
+                ErrorKind::Invalid(format!("timestep {timestep} is outside 0..{steps}")),
             ));
         }
+        // Rows come grouped by track: hash only where the track changes.
         let next = tracks.len();
-        let t = *index.entry(r.track_id.clone()).or_insert(next);
+        let t = match last {
+            Some((id, t)) if id == track_id => t,
+            _ => *index.entry(track_id).or_insert(next),
+        };
+        last = Some((track_id, t));
         if t == next {
+            let kind = text(&object_types[k]);
+            let object_type = object_type(&kind).ok_or_else(|| {
+                SceneError::at_record(
+                    path,
+                    record(),
+                    ErrorKind::Unknown {
+                        what: "object_type",
+                        name: kind.clone(),
+                    },
+                )
+            })?;
+            let category = match (track_id, categories[k]) {
+                (b"AV", _) => TrackCategory::Av,
+                (_, 3) => TrackCategory::Focal,
+                (_, 2) => TrackCategory::Scored,
+                (_, 1) => TrackCategory::Unscored,
+                (_, 0) => TrackCategory::Fragment,
+                (_, c) => {
+                    return Err(SceneError::at_record(
+                        path,
+                        record(),
+                        ErrorKind::Invalid(format!("object_category {c} is not 0..3")),
+                    ));
+                }
+            };
             tracks.push(Track {
-                id: r.track_id.clone(),
+                id: text(&track_ids[k]),
                 object_type,
                 category,
                 states: vec![None; steps],
             });
         }
-        let slot = &mut tracks[t].states[r.timestep as usize];
+        let slot = &mut tracks[t].states[timestep as usize];
         if slot.is_some() {
             return Err(SceneError::at_record(
                 path,
                 record(),
-                ErrorKind::Invalid(format!("timestep {} appears twice", r.timestep)),
+                ErrorKind::Invalid(format!("timestep {timestep} appears twice")),
             ));
         }
         *slot = Some(TrackState {
-            position: Point2::new(r.x, r.y),
-            heading_rad: Some(r.heading),
-            velocity_mps: Some((r.vx, r.vy)),
+            position: Point2::new(xs[k], ys[k]),
+            heading_rad: Some(headings[k]),
+            velocity_mps: Some((vxs[k], vys[k])),
         });
     }
-    let focal = index.get(&focal_id).copied().ok_or_else(|| {
+    let focal = index.get(focal_id.as_bytes()).copied().ok_or_else(|| {
         SceneError::in_file(
             path,
             ErrorKind::Invalid(format!("focal_track_id '{focal_id}' has no rows")),
@@ -338,30 +448,100 @@ fn object_type(s: &str) -> Option<ObjectType> {
     })
 }
 
-#[derive(Deserialize)]
-struct MapJson {
-    lane_segments: HashMap<String, LaneSegmentJson>,
-}
-
-#[derive(Deserialize)]
-struct Xyz {
-    x: f64,
-    y: f64,
-}
-
-#[derive(Deserialize)]
+/// One `lane_segments` entry, as read.
+#[derive(Default)]
 struct LaneSegmentJson {
-    id: i64,
+    id: Option<i64>,
     is_intersection: bool,
     lane_type: String,
-    left_lane_boundary: Vec<Xyz>,
-    right_lane_boundary: Vec<Xyz>,
+    left_lane_boundary: Vec<Point2>,
+    right_lane_boundary: Vec<Point2>,
     left_neighbor_id: Option<i64>,
     right_neighbor_id: Option<i64>,
     predecessors: Vec<i64>,
     successors: Vec<i64>,
-    #[serde(default)]
-    centerline: Option<Vec<Xyz>>,
+    centerline: Option<Vec<Point2>>,
+}
+
+/// `[{"x": .., "y": .., "z": ..}, ...]` into points (`z` is not kept).
+fn points(p: &mut Json) -> JResult<Vec<Point2>> {
+    let mut out = Vec::with_capacity(16);
+    p.array(|p| {
+        let (mut x, mut y) = (None, None);
+        p.object(|p, key| {
+            match key {
+                "x" => x = Some(p.number()?),
+                "y" => y = Some(p.number()?),
+                _ => p.skip()?,
+            }
+            Ok(())
+        })?;
+        match (x, y) {
+            (Some(x), Some(y)) => {
+                out.push(Point2::new(x, y));
+                Ok(())
+            }
+            _ => p.error("a boundary point lacks x or y"),
+        }
+    })?;
+    Ok(out)
+}
+
+fn ids(p: &mut Json) -> JResult<Vec<i64>> {
+    let mut out = Vec::new();
+    p.array(|p| {
+        out.push(p.int()?);
+        Ok(())
+    })?;
+    Ok(out)
+}
+
+fn segment(p: &mut Json) -> JResult<LaneSegmentJson> {
+    let mut s = LaneSegmentJson::default();
+    let mut has = (false, false, false, false);
+    p.object(|p, key| {
+        match key {
+            "id" => s.id = Some(p.int()?),
+            "is_intersection" => {
+                s.is_intersection = p.bool()?;
+                has.0 = true;
+            }
+            "lane_type" => {
+                s.lane_type = p.string()?.into_owned();
+                has.1 = true;
+            }
+            "left_lane_boundary" => {
+                s.left_lane_boundary = points(p)?;
+                has.2 = true;
+            }
+            "right_lane_boundary" => {
+                s.right_lane_boundary = points(p)?;
+                has.3 = true;
+            }
+            "left_neighbor_id" => s.left_neighbor_id = if p.null() { None } else { Some(p.int()?) },
+            "right_neighbor_id" => {
+                s.right_neighbor_id = if p.null() { None } else { Some(p.int()?) }
+            }
+            "predecessors" => s.predecessors = ids(p)?,
+            "successors" => s.successors = ids(p)?,
+            "centerline" => s.centerline = if p.null() { None } else { Some(points(p)?) },
+            _ => p.skip()?,
+        }
+        Ok(())
+    })?;
+    let missing = [
+        (s.id.is_some(), "id"),
+        (has.0, "is_intersection"),
+        (has.1, "lane_type"),
+        (has.2, "left_lane_boundary"),
+        (has.3, "right_lane_boundary"),
+    ]
+    .into_iter()
+    .find(|(present, _)| !present);
+    match missing {
+        Some((_, field)) => p.error(format!("a lane segment lacks the field '{field}'")),
+        None => Ok(s),
+    }
 }
 
 /// Reads a `log_map_archive_<id>.json` lane map. Lanes are ordered by id; a
@@ -374,15 +554,38 @@ pub fn read_map(path: &Path, city: &str) -> Result<LaneMap> {
     if text.trim().is_empty() {
         return Err(SceneError::in_file(path, ErrorKind::Empty));
     }
-    let json: MapJson = serde_json::from_str(&text).map_err(|e| {
-        SceneError::at_line(path, e.line(), ErrorKind::Invalid(format!("JSON: {e}")))
-    })?;
-    let mut segments: Vec<LaneSegmentJson> = json.lane_segments.into_values().collect();
+    let mut parser = Json::new(&text);
+    let mut segments: Vec<LaneSegmentJson> = Vec::new();
+    let mut seen_lanes = false;
+    let parsed = parser
+        .object(|p, key| {
+            if key == "lane_segments" {
+                seen_lanes = true;
+                p.object(|p, _| {
+                    segments.push(segment(p)?);
+                    Ok(())
+                })
+            } else {
+                p.skip()
+            }
+        })
+        .and_then(|()| parser.end())
+        .and_then(|()| match seen_lanes {
+            true => Ok(()),
+            false => parser.error("no 'lane_segments' field"),
+        });
+    if let Err(e) = parsed {
+        return Err(SceneError::at_line(
+            path,
+            parser.line_of(e.pos),
+            ErrorKind::Invalid(format!("JSON: {} (byte {})", e.message, e.pos)),
+        ));
+    }
     segments.sort_by_key(|s| s.id);
-    let points = |v: &[Xyz]| -> Vec<Point2> { v.iter().map(|p| Point2::new(p.x, p.y)).collect() };
     let mut lanes = Vec::with_capacity(segments.len());
     for s in segments {
-        let record = || format!("lane segment {}", s.id);
+        let id = s.id.unwrap_or_default();
+        let record = || format!("lane segment {id}");
         let lane_type = match s.lane_type.as_str() {
             "VEHICLE" => LaneType::Vehicle,
             "BIKE" => LaneType::Bike,
@@ -398,10 +601,7 @@ pub fn read_map(path: &Path, city: &str) -> Result<LaneMap> {
                 ));
             }
         };
-        let (left, right) = (
-            points(&s.left_lane_boundary),
-            points(&s.right_lane_boundary),
-        );
+        let (left, right) = (s.left_lane_boundary, s.right_lane_boundary);
         if left.len() < 2 || right.len() < 2 {
             return Err(SceneError::at_record(
                 path,
@@ -409,8 +609,8 @@ pub fn read_map(path: &Path, city: &str) -> Result<LaneMap> {
                 ErrorKind::Invalid("a lane boundary has fewer than 2 points".into()),
             ));
         }
-        let centerline = match &s.centerline {
-            Some(c) => points(c),
+        let centerline = match s.centerline {
+            Some(c) => c,
             None => midline(&left, &right),
         };
         lanes.push(RawLane {
@@ -422,7 +622,7 @@ pub fn read_map(path: &Path, city: &str) -> Result<LaneMap> {
             lane_type,
             left_boundary: Some(left),
             right_boundary: Some(right),
-            ..RawLane::new(s.id, centerline)
+            ..RawLane::new(id, centerline)
         });
     }
     LaneMap::new(city, lanes)

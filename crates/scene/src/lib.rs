@@ -32,6 +32,7 @@ pub mod fuzz;
 mod geom;
 pub mod interaction;
 pub mod interaction_synth;
+mod json;
 pub mod lanelet2;
 mod map;
 mod xml;

@@ -2,6 +2,7 @@
 //! against a baseline in the same run; the CLI prints them.
 
 mod av1;
+mod av2;
 mod frenet;
 mod interaction;
 mod nn;
@@ -9,6 +10,7 @@ mod prep;
 mod split;
 
 pub use av1::{Av1BenchReport, bench_av1};
+pub use av2::{Av2BenchReport, bench_av2};
 pub use frenet::{FrenetBenchReport, bench_frenet};
 pub use interaction::{InteractionBenchReport, bench_interaction};
 pub use nn::{NnBenchReport, bench_nn};
