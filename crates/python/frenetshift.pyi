@@ -58,7 +58,7 @@ class Scenario:
     def city(self) -> str: ...
     @property
     def format(self) -> str:
-        """``av1``, ``av2`` or ``commonroad``."""
+        """``av1``, ``av2``, ``commonroad`` or ``interaction``."""
     @property
     def source_file(self) -> str: ...
     @property
@@ -152,7 +152,8 @@ def read_scenario(
     path: _Path, format: Optional[str] = None, maps: Optional[_Path] = None
 ) -> Scenario:
     """Reads one scenario file; ``format`` defaults from the extension
-    (``.csv`` av1, ``.parquet`` av2, ``.xml`` commonroad). ``maps``: the
+    (``vehicle_tracks_*.csv`` interaction, ``.csv`` av1, ``.parquet`` av2,
+    ``.xml`` commonroad). ``maps``: the
     Argoverse 1 map folder (default: found beside the data)."""
 
 def read_dir(

@@ -1205,3 +1205,100 @@ fn silent_wrong_results_are_refused() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains(".png"), "{}", stderr(&o));
 }
+
+#[test]
+fn interaction_release_scans_and_splits_by_location() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let release = d.join("INTERACTION");
+    let spec = scene::interaction_synth::ReleaseSpec {
+        vehicles_per_file: 40,
+        duration_s: 120.0,
+        ..Default::default()
+    };
+    scene::interaction_synth::write_release(&release, &spec).expect("release");
+
+    let o = frenetshift(&["scan", "INTERACTION", "--json"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(report["format"], "interaction");
+    assert_eq!(report["maps"], 3);
+    assert!(
+        report["scenarios_ok"].as_u64().expect("count") > 100,
+        "{report}"
+    );
+    // The generated vehicles drive within 0.3 m of their lanes' centerlines.
+    let median = report["lane_fit_median_m"].as_f64().expect("lane fit");
+    let p95 = report["lane_fit_p95_m"].as_f64().expect("lane fit");
+    assert!(median <= 0.3 && p95 <= 0.5, "{report}");
+
+    let o = frenetshift(
+        &[
+            "split",
+            "--data",
+            "INTERACTION",
+            "--out",
+            "bench",
+            "--domains-by",
+            "location",
+            "--unseen",
+            "GEN_CHN_Roundabout",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(d.join("bench/manifest.json")).expect("manifest");
+    let manifest: serde_json::Value = serde_json::from_str(&text).expect("json");
+    assert_eq!(manifest["config"]["domains_by"], "location");
+    let names: Vec<&str> = manifest["domain_names"]
+        .as_array()
+        .expect("names")
+        .iter()
+        .filter_map(|n| n.as_str())
+        .collect();
+    assert_eq!(
+        names,
+        ["GEN_CHN_Roundabout", "GEN_DEU_Merge", "GEN_USA_Straight"]
+    );
+    assert_eq!(manifest["config"]["unseen"], serde_json::json!([0]));
+    for e in manifest["scenarios"].as_array().expect("entries") {
+        let unseen = e["city"] == "GEN_CHN_Roundabout";
+        assert_eq!(e["split"] == "test", unseen, "{e}");
+        assert_eq!(e["domain"] == 0, unseen, "{e}");
+    }
+    let table = std::fs::read_to_string(d.join("bench/table1.md")).expect("table");
+    assert!(table.contains("| 0 GEN_CHN_Roundabout |"), "{table}");
+
+    // A place that is not in the data is named with the ones that are.
+    let o = frenetshift(
+        &[
+            "split",
+            "--data",
+            "INTERACTION",
+            "--out",
+            "bench2",
+            "--domains-by",
+            "location",
+            "--unseen",
+            "DR_USA_Roundabout_FT",
+        ],
+        d,
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("GEN_DEU_Merge"), "{}", stderr(&o));
+    // Geometry domains still want numbers.
+    let o = frenetshift(
+        &[
+            "split",
+            "--data",
+            "INTERACTION",
+            "--out",
+            "bench3",
+            "--unseen",
+            "GEN_DEU_Merge",
+        ],
+        d,
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("not a domain number"), "{}", stderr(&o));
+}

@@ -383,7 +383,7 @@ impl PyScenario {
     fn city(&self) -> &str {
         &self.inner.city
     }
-    /// The format it was read from: `av1`, `av2` or `commonroad`.
+    /// The format it was read from: `av1`, `av2`, `commonroad` or `interaction`.
     #[getter]
     fn format(&self) -> &'static str {
         self.inner.dataset.as_str()
@@ -557,7 +557,7 @@ fn kind_of(path: &Path, format: Option<&str>) -> PyResult<DatasetKind> {
         Some(f) => f.parse::<DatasetKind>().map_err(value_error),
         None => DatasetKind::from_path(path).ok_or_else(|| {
             value_error(format!(
-                "{}: unknown file type (pass format='av1', 'av2' or 'commonroad')",
+                "{}: unknown file type (pass format='av1', 'av2', 'commonroad' or 'interaction')",
                 path.display()
             ))
         }),
@@ -578,7 +578,7 @@ fn read_file(
     scene::dataset::read_file(path, kind, &read).map_err(value_error)
 }
 
-/// Reads one scenario file (`format`: `av1`, `av2`, `commonroad`; default from
+/// Reads one scenario file (`format`: `av1`, `av2`, `commonroad`, `interaction`; default from
 /// the extension). A CommonRoad file holding several windows gives the first.
 #[pyfunction]
 #[pyo3(signature = (path, format=None, maps=None))]
@@ -651,7 +651,8 @@ impl PyScenarioIter {
 
 /// Iterates over every scenario of a dataset folder (the CLI's layouts:
 /// Argoverse 1 `DIR/*.csv` or `DIR/data/*.csv`, Argoverse 2
-/// `DIR/*/scenario_*.parquet`, CommonRoad `DIR/*.xml`).
+/// `DIR/*/scenario_*.parquet`, CommonRoad `DIR/*.xml`, INTERACTION
+/// `DIR/recorded_trackfiles/*/vehicle_tracks_*.csv` with `DIR/maps/*.osm`).
 #[pyfunction]
 #[pyo3(signature = (dir, format, maps=None, chunk=64))]
 fn read_dir(

@@ -408,7 +408,8 @@ pub fn read_map(path: &Path) -> Result<LaneMap> {
 /// a way with fewer than two nodes, or a duplicate node or lane id.
 pub fn parse_map(path: &Path, text: &str, city: &str) -> Result<LaneMap> {
     let doc = crate::xml::parse(path, text)?;
-    let line_of = |n: roxmltree::Node| crate::xml::line_of(&doc, n);
+    let lines = crate::xml::Lines::new(text);
+    let line_of = |n: roxmltree::Node| lines.of(n);
     let mut nodes: HashMap<i64, Point2> = HashMap::new();
     let mut lanes: Vec<RawLane> = Vec::new();
     let mut lane_lines: HashMap<i64, usize> = HashMap::new();

@@ -119,19 +119,19 @@ fn children<'a, 'i>(n: Node<'a, 'i>, name: &'static str) -> impl Iterator<Item =
 pub fn read_scene(path: &Path) -> Result<Scene> {
     let text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, &e))?;
     let doc = crate::xml::parse(path, &text)?;
+    let lines = crate::xml::Lines::new(&text);
     let root = doc.root_element();
     if root.tag_name().name() != "commonRoad" {
         return Err(SceneError::at_line(
             path,
-            crate::xml::line_of(&doc, root),
+            lines.of(root),
             ErrorKind::Unknown {
                 what: "root element",
                 name: root.tag_name().name().to_string(),
             },
         ));
     }
-    let err =
-        |n: Node, kind: ErrorKind| SceneError::at_line(path, crate::xml::line_of(&doc, n), kind);
+    let err = |n: Node, kind: ErrorKind| SceneError::at_line(path, lines.of(n), kind);
     let number = |n: Node, field: &str| -> Result<f64> {
         let el =
             child(n, field).ok_or_else(|| err(n, ErrorKind::MissingColumn(field.to_string())))?;

@@ -136,10 +136,13 @@ pub fn location_of(path: &Path) -> String {
         .unwrap_or_default()
 }
 
+/// One track's rows: id, object type, (frame, state) in file order.
+type TrackRows = (String, ObjectType, Vec<(i64, TrackState)>);
+
 /// One parsed track file: tracks keyed by id with their rows.
 struct Rows {
-    /// (track id, object type, [(frame, state)]) in first-seen order.
-    tracks: Vec<(String, ObjectType, Vec<(i64, TrackState)>)>,
+    /// Tracks in first-seen order.
+    tracks: Vec<TrackRows>,
     /// (frame, timestamp_ms, line) of every row.
     times: Vec<(i64, f64, usize)>,
 }

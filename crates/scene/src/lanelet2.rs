@@ -269,9 +269,9 @@ struct DirectedLane {
 pub fn read_map(path: &Path, origin: GeoOrigin, name: &str) -> Result<LaneletMap> {
     let text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, &e))?;
     let doc = crate::xml::parse(path, &text)?;
+    let lines = crate::xml::Lines::new(&text);
     let root = doc.root_element();
-    let at =
-        |n: Node, kind: ErrorKind| SceneError::at_line(path, crate::xml::line_of(&doc, n), kind);
+    let at = |n: Node, kind: ErrorKind| SceneError::at_line(path, lines.of(n), kind);
     if root.tag_name().name() != "osm" {
         return Err(at(
             root,
@@ -442,7 +442,7 @@ pub fn read_map(path: &Path, origin: GeoOrigin, name: &str) -> Result<LaneletMap
     for r in &relations {
         let t = tags(*r);
         let id = id_of(*r, "id")?;
-        let record = || format!("relation {id} (line {})", crate::xml::line_of(&doc, *r));
+        let record = || format!("relation {id} (line {})", lines.of(*r));
         match t.get("type").copied() {
             Some("lanelet") => {}
             Some("multipolygon") => {

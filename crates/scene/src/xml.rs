@@ -26,7 +26,28 @@ pub(crate) fn parse<'i>(path: &Path, text: &'i str) -> Result<roxmltree::Documen
     })
 }
 
-/// 1-based line where `node` starts.
-pub(crate) fn line_of(doc: &roxmltree::Document, node: roxmltree::Node) -> usize {
-    doc.text_pos_at(node.range().start).row as usize
+/// Line numbers of a document's nodes in O(log lines) each (roxmltree's own
+/// `text_pos_at` scans from the start: quadratic over a map's elements).
+pub(crate) struct Lines {
+    /// Byte offset where each line after the first starts.
+    starts: Vec<usize>,
+}
+
+impl Lines {
+    /// Indexes the newlines of `text` (the text the document was parsed from).
+    pub(crate) fn new(text: &str) -> Self {
+        Self {
+            starts: text
+                .bytes()
+                .enumerate()
+                .filter(|&(_, b)| b == b'\n')
+                .map(|(i, _)| i + 1)
+                .collect(),
+        }
+    }
+
+    /// 1-based line where `node` starts.
+    pub(crate) fn of(&self, node: roxmltree::Node) -> usize {
+        1 + self.starts.partition_point(|&s| s <= node.range().start)
+    }
 }

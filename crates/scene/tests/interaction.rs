@@ -78,7 +78,7 @@ impl Osm {
     }
 }
 
-fn lane<'a>(map: &'a LaneMap, id: i64) -> &'a scene::Lane {
+fn lane(map: &LaneMap, id: i64) -> &scene::Lane {
     map.lane(map.index_of(id).unwrap_or_else(|| panic!("lane {id}")))
 }
 
