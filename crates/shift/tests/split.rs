@@ -190,3 +190,35 @@ fn unseen_domains_hold_families_rare_in_the_seen_ones() {
         "no family dominates the unseen domains while rare in the seen ones: seen {seen:?}, unseen {unseen:?}"
     );
 }
+
+#[test]
+fn place_domains_follow_the_cities() {
+    let mut records = synthetic_records(600, 2);
+    for (i, r) in records.iter_mut().enumerate() {
+        r.city = ["MIA", "PIT", "ATX"][i % 3].to_string();
+    }
+    let config = SplitConfig {
+        domains: 3,
+        unseen: vec![1],
+        domains_by: shift::DomainsBy::City,
+        ..SplitConfig::default()
+    };
+    let m = Manifest::build(records.clone(), &config).expect("split");
+    assert_eq!(m.domain_names, ["ATX", "MIA", "PIT"]);
+    for e in &m.scenarios {
+        assert_eq!(m.domain_names[e.domain], e.city);
+        assert_eq!(e.split == Subset::Test, e.city == "MIA", "{}", e.id);
+    }
+    let r = &records[0]; // MIA
+    assert_eq!(m.assign_record(r).map(|a| a.0), Some(1));
+    let mut stranger = r.clone();
+    stranger.city = "WDC".into();
+    assert_eq!(m.assign_record(&stranger), None);
+    assert_eq!(m.domain_label(2), "2 PIT");
+    // The number of domains must be the number of places.
+    let wrong = SplitConfig {
+        domains: 4,
+        ..config
+    };
+    assert!(Manifest::build(records, &wrong).is_err());
+}
