@@ -52,6 +52,18 @@ fn print_report<R: serde::Serialize + std::fmt::Display>(report: &R, json: bool)
     Ok(())
 }
 
+/// Runs `f` on a fresh temporary folder, removed afterwards whatever `f` returns.
+fn in_temp_dir<T>(
+    tag: &str,
+    f: impl FnOnce(&std::path::Path) -> experiment::Result<T>,
+) -> Result<T> {
+    let dir = std::env::temp_dir().join(format!("frenetshift-bench-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let result = f(&dir);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(result?)
+}
+
 /// Runs a benchmark.
 pub fn run(what: BenchCommand) -> Result<()> {
     match what {
@@ -62,15 +74,12 @@ pub fn run(what: BenchCommand) -> Result<()> {
         BenchCommand::Av1(args) => run_av1(&args),
         BenchCommand::Prep(args) => run_prep(&args),
         BenchCommand::Av2(args) => {
-            let dir =
-                std::env::temp_dir().join(format!("frenetshift-bench-av2-{}", std::process::id()));
-            let result = perf::bench_av2(&args.data, &dir, args.scenarios, args.repeats);
-            let _ = std::fs::remove_dir_all(&dir);
-            print_report(&result?, args.json)
+            let report = in_temp_dir("av2", |dir| {
+                perf::bench_av2(&args.data, dir, args.scenarios, args.repeats)
+            })?;
+            print_report(&report, args.json)
         }
         BenchCommand::Interaction(args) => {
-            let dir =
-                std::env::temp_dir().join(format!("frenetshift-bench-int-{}", std::process::id()));
             let spec = scene::interaction_synth::ReleaseSpec {
                 files_per_location: args.files,
                 seed: args.seed,
@@ -81,9 +90,10 @@ pub fn run(what: BenchCommand) -> Result<()> {
                 .as_deref()
                 .filter(|m| m.is_file())
                 .map(|m| (m, args.origin));
-            let result = perf::bench_interaction(&dir, &spec, args.repeats, real);
-            let _ = std::fs::remove_dir_all(&dir);
-            print_report(&result?, args.json)
+            let report = in_temp_dir("int", |dir| {
+                perf::bench_interaction(dir, &spec, args.repeats, real)
+            })?;
+            print_report(&report, args.json)
         }
         BenchCommand::Split(args) => run_split(&args),
         BenchCommand::Nn(args) => {
@@ -178,24 +188,15 @@ pub struct Av1BenchArgs {
 }
 
 fn run_av1(args: &Av1BenchArgs) -> Result<()> {
-    let tmp;
-    let dir = match &args.dir {
+    let bench =
+        |dir: &std::path::Path| perf::bench_av1(dir, args.scenarios, args.seed, args.repeats);
+    let report = match &args.dir {
         Some(d) => {
             std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
-            d.clone()
+            bench(d)?
         }
-        None => {
-            tmp =
-                std::env::temp_dir().join(format!("frenetshift-bench-av1-{}", std::process::id()));
-            std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-            tmp
-        }
+        None => in_temp_dir("av1", bench)?,
     };
-    let result = perf::bench_av1(&dir, args.scenarios, args.seed, args.repeats);
-    if args.dir.is_none() {
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-    let report = result?;
     print_report(&report, args.json)
 }
 

@@ -30,10 +30,47 @@ pub struct SynthArgs {
     /// (default: refuse; only `data/`, `map_files/` and `synth.json` are removed).
     #[arg(long)]
     overwrite: bool,
+    /// Write an INTERACTION-format release instead (`maps/*.osm`,
+    /// `recorded_trackfiles/*/`): this many track files per location (3
+    /// locations, ~100 vehicles over 5 minutes per file).
+    #[arg(long)]
+    interaction_files: Option<usize>,
+}
+
+/// Writes a generated INTERACTION release (`synth --interaction-files N`).
+fn run_interaction(args: &SynthArgs, files: usize) -> Result<()> {
+    let tracks = args.out.join("recorded_trackfiles");
+    if tracks.exists() && !args.overwrite {
+        return Err(crate::usage(format!(
+            "{} exists: pass --overwrite to replace it",
+            tracks.display()
+        )));
+    }
+    let spec = scene::interaction_synth::ReleaseSpec {
+        files_per_location: files.max(1),
+        seed: args.seed,
+        ..Default::default()
+    };
+    let start = Instant::now();
+    let stats = scene::interaction_synth::write_release(&args.out, &spec)
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    outln!(
+        "{}: {} track files ({} rows, {:.1} MB) at {} locations in {:.2} s",
+        args.out.display(),
+        stats.track_files.len(),
+        stats.rows,
+        stats.bytes as f64 / 1e6,
+        scene::interaction_synth::LOCATIONS.len(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 /// Runs `synth`.
 pub fn run_synth(args: &SynthArgs) -> Result<()> {
+    if let Some(files) = args.interaction_files {
+        return run_interaction(args, files);
+    }
     let families = match &args.families {
         None => Family::ALL.to_vec(),
         Some(list) => list
@@ -99,9 +136,14 @@ pub fn run_motion_stats(args: &MotionStatsArgs) -> Result<()> {
     for dir in &args.dirs {
         let kind = args.format.resolve(dir)?;
         let files = dataset::list_files(dir, kind)?;
+        // Maps where the format needs them to read at all (INTERACTION).
+        let read = match kind {
+            scene::DatasetKind::Interaction => ReadOptions::for_dir(dir, kind, None)?,
+            _ => ReadOptions::default(),
+        };
         let mut scenarios = Vec::new();
         for f in &files {
-            scenarios.extend(dataset::read_file(f, kind, &ReadOptions::default())?);
+            scenarios.extend(dataset::read_file(f, kind, &read)?);
         }
         let m = synth::stats::motion_stats(&scenarios);
         outln!(
