@@ -302,3 +302,25 @@ def test_bring_your_own_model_scores_as_the_cli(tmp_path):
         text=True,
     )
     assert out.returncode == 1 and test_ids[0] in out.stderr
+
+
+@needs_cli
+def test_interaction_release_reads_with_its_maps(tmp_path):
+    """A generated INTERACTION release (the CLI writes it) reads from Python as the CLI scans it."""
+    run = lambda *a: subprocess.run([BIN, *a], cwd=tmp_path, check=True, capture_output=True, text=True)
+    run("synth", "--out", "INT", "--interaction-files", "1")
+    scan = run("scan", "INT", "--json")
+    report = json.loads(scan.stdout)
+    it = fs.read_dir(str(tmp_path / "INT"), "interaction", chunk=2)
+    assert it.files == 3
+    scenarios = list(it)
+    assert len(scenarios) == report["scenarios_ok"] > 0
+    vehicle = tmp_path / "INT/recorded_trackfiles/GEN_CHN_Roundabout/vehicle_tracks_000.csv"
+    sc = fs.read_scenario(str(vehicle))
+    assert sc.format == "interaction"
+    assert sc.city == "GEN_CHN_Roundabout"
+    # Pedestrians come from pedestrian_tracks_000.csv and are never focal.
+    types = sc.object_types
+    assert types[sc.focal] != "pedestrian"
+    assert all(s.object_types[s.focal] != "pedestrian" for s in scenarios)
+    assert any("pedestrian" in s.object_types for s in scenarios)
