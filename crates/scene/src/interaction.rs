@@ -296,10 +296,10 @@ pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
         None => {
             return Err(SceneError::in_file(
                 path,
-                ErrorKind::NoMap {
-                    location: location.clone(),
-                    expected: PathBuf::from(format!("maps/{location}.osm")),
-                },
+                ErrorKind::Invalid(format!(
+                    "no maps folder: INTERACTION needs maps/{location}.osm in the release root \
+                     beside recorded_trackfiles/ (or pass --maps DIR)"
+                )),
             ));
         }
     };
