@@ -52,18 +52,6 @@ fn print_report<R: serde::Serialize + std::fmt::Display>(report: &R, json: bool)
     Ok(())
 }
 
-/// Runs `f` on a fresh temporary folder, removed afterwards whatever `f` returns.
-fn in_temp_dir<T>(
-    tag: &str,
-    f: impl FnOnce(&std::path::Path) -> experiment::Result<T>,
-) -> Result<T> {
-    let dir = std::env::temp_dir().join(format!("frenetshift-bench-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let result = f(&dir);
-    let _ = std::fs::remove_dir_all(&dir);
-    Ok(result?)
-}
-
 /// Runs a benchmark.
 pub fn run(what: BenchCommand) -> Result<()> {
     match what {
@@ -74,7 +62,7 @@ pub fn run(what: BenchCommand) -> Result<()> {
         BenchCommand::Av1(args) => run_av1(&args),
         BenchCommand::Prep(args) => run_prep(&args),
         BenchCommand::Av2(args) => {
-            let report = in_temp_dir("av2", |dir| {
+            let report = perf::in_temp_dir("av2", |dir| {
                 perf::bench_av2(&args.data, dir, args.scenarios, args.repeats)
             })?;
             print_report(&report, args.json)
@@ -90,7 +78,7 @@ pub fn run(what: BenchCommand) -> Result<()> {
                 .as_deref()
                 .filter(|m| m.is_file())
                 .map(|m| (m, args.origin));
-            let report = in_temp_dir("int", |dir| {
+            let report = perf::in_temp_dir("int", |dir| {
                 perf::bench_interaction(dir, &spec, args.repeats, real)
             })?;
             print_report(&report, args.json)
@@ -195,7 +183,7 @@ fn run_av1(args: &Av1BenchArgs) -> Result<()> {
             std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
             bench(d)?
         }
-        None => in_temp_dir("av1", bench)?,
+        None => perf::in_temp_dir("av1", bench)?,
     };
     print_report(&report, args.json)
 }

@@ -5,10 +5,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use shift::{FEATURES, Manifest, SplitConfig};
+use shift::{FEATURES, SplitConfig};
 
 use crate::scan::DatasetArgs;
-use common::write_atomic;
 use experiment::dataset::{collect_records, write_bench};
 
 /// Arguments of `frenetshift split`.
@@ -60,20 +59,7 @@ pub fn run(args: &SplitArgs) -> Result<()> {
         }
     }
     if let Some(manifest_path) = &args.assign {
-        let text = std::fs::read_to_string(manifest_path)
-            .with_context(|| format!("reading {}", manifest_path.display()))?;
-        let manifest: Manifest = serde_json::from_str(&text)
-            .with_context(|| format!("{}: not a manifest", manifest_path.display()))?;
-        let mut assigned: Vec<serde_json::Value> = records
-            .iter()
-            .map(|r| match manifest.assign_record(r) {
-                Some((domain, pc)) => serde_json::json!({"id": r.id, "file": r.file, "domain": domain, "seen": !manifest.config.unseen.contains(&domain), "pc": pc}),
-                None => serde_json::json!({"id": r.id, "file": r.file, "domain": null, "seen": false, "city": r.city}),
-            })
-            .collect();
-        assigned.sort_by(|a, b| a["id"].as_str().cmp(&b["id"].as_str()));
-        let out = args.out.join("assigned.json");
-        write_atomic(&out, serde_json::to_string_pretty(&serde_json::json!({"manifest": manifest_path.display().to_string(), "scenarios": assigned}))?.as_bytes())?;
+        let out = experiment::dataset::write_assignment(&records, manifest_path, &args.out)?;
         outln!(
             "{} scenarios assigned to the domains of {} -> {}",
             records.len(),

@@ -39,21 +39,13 @@ pub struct SynthArgs {
 
 /// Writes a generated INTERACTION release (`synth --interaction-files N`).
 fn run_interaction(args: &SynthArgs, files: usize) -> Result<()> {
-    let tracks = args.out.join("recorded_trackfiles");
-    if tracks.exists() && !args.overwrite {
-        return Err(crate::usage(format!(
-            "{} exists: pass --overwrite to replace it",
-            tracks.display()
-        )));
-    }
-    let spec = scene::interaction_synth::ReleaseSpec {
-        files_per_location: files.max(1),
-        seed: args.seed,
-        ..Default::default()
-    };
     let start = Instant::now();
-    let stats = scene::interaction_synth::write_release(&args.out, &spec)
-        .with_context(|| format!("writing {}", args.out.display()))?;
+    let stats = experiment::dataset::write_interaction_release(
+        &args.out,
+        files,
+        args.seed,
+        args.overwrite,
+    )?;
     outln!(
         "{}: {} track files ({} rows, {:.1} MB) at {} locations in {:.2} s",
         args.out.display(),

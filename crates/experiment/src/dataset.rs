@@ -62,6 +62,62 @@ pub fn collect_records(
     Ok((records.into_inner().unwrap_or_default(), failures))
 }
 
+/// Writes a generated INTERACTION release into `out` ([`scene::interaction_synth`]):
+/// `files` track files per location; refuses to replace an earlier one unless
+/// `overwrite`.
+///
+/// # Errors
+/// `out/recorded_trackfiles` exists without `overwrite`, or a file cannot be written.
+pub fn write_interaction_release(
+    out: &Path,
+    files: usize,
+    seed: u64,
+    overwrite: bool,
+) -> Result<scene::interaction_synth::ReleaseStats> {
+    let tracks = out.join("recorded_trackfiles");
+    if tracks.exists() && !overwrite {
+        return Err(ExperimentError::Usage(format!(
+            "{} exists: pass --overwrite to replace it",
+            tracks.display()
+        )));
+    }
+    let spec = scene::interaction_synth::ReleaseSpec {
+        files_per_location: files.max(1),
+        seed,
+        ..Default::default()
+    };
+    Ok(scene::interaction_synth::write_release(out, &spec)?)
+}
+
+/// Assigns `records` to the domains of the manifest at `manifest_path` (by
+/// features, or by place for a place split: `domain: null` for a place it does
+/// not have) and writes `out/assigned.json`, sorted by id. Returns its path.
+///
+/// # Errors
+/// The manifest cannot be read or parsed, or the file cannot be written.
+pub fn write_assignment(
+    records: &[Record],
+    manifest_path: &Path,
+    out: &Path,
+) -> Result<std::path::PathBuf> {
+    let manifest: Manifest = crate::read_json(manifest_path, "a shift manifest")?;
+    let mut assigned: Vec<serde_json::Value> = records
+        .iter()
+        .map(|r| match manifest.assign_record(r) {
+            Some((domain, pc)) => serde_json::json!({"id": r.id, "file": r.file, "domain": domain, "seen": !manifest.config.unseen.contains(&domain), "pc": pc}),
+            None => serde_json::json!({"id": r.id, "file": r.file, "domain": null, "seen": false, "city": r.city}),
+        })
+        .collect();
+    assigned.sort_by(|a, b| a["id"].as_str().cmp(&b["id"].as_str()));
+    create_dir(out)?;
+    let path = out.join("assigned.json");
+    write_json(
+        &path,
+        &serde_json::json!({"manifest": manifest_path.display().to_string(), "scenarios": assigned}),
+    )?;
+    Ok(path)
+}
+
 /// The split config for `domains_by` (`geometry`, `location`, `city`) and the
 /// unseen domains as given on the command line (numbers, or place names for a
 /// place split: then `domains` is the number of places), on top of `base`.
@@ -85,7 +141,7 @@ pub fn split_config(
             )));
         }
     };
-    let unseen = if by.is_place() {
+    if by.is_place() {
         let names = shift::place_names(records);
         let unseen = unseen
             .iter()
@@ -104,18 +160,17 @@ pub fn split_config(
             domains_by: by,
             ..base
         });
-    } else {
-        unseen
-            .iter()
-            .map(|u| {
-                u.trim().parse::<usize>().map_err(|_| {
-                    ExperimentError::Usage(format!(
-                        "--unseen {u}: not a domain number (place names need --domains-by location or city)"
-                    ))
-                })
+    }
+    let unseen = unseen
+        .iter()
+        .map(|u| {
+            u.trim().parse::<usize>().map_err(|_| {
+                ExperimentError::Usage(format!(
+                    "--unseen {u}: not a domain number (place names need --domains-by location or city)"
+                ))
             })
-            .collect::<Result<Vec<usize>>>()?
-    };
+        })
+        .collect::<Result<Vec<usize>>>()?;
     Ok(SplitConfig {
         unseen,
         domains_by: by,
@@ -185,6 +240,7 @@ pub fn draw_domain_figures(manifest: &Manifest, dir: &Path) -> Result<[std::path
     let labels = report::DomainLabels {
         explained,
         unseen: &manifest.config.unseen,
+        names: &manifest.domain_names,
     };
     let domains = dir.join("domains.png");
     report::plot_domains(&points, &manifest.centers, &labels, &domains, 50_000)?;

@@ -465,6 +465,9 @@ pub struct DomainLabels<'a> {
     pub explained: [f64; 2],
     /// The unseen (held-out) domains: their centres are drawn as squares.
     pub unseen: &'a [usize],
+    /// Place splits: each domain's city or location, listed in a key; empty for
+    /// geometry domains.
+    pub names: &'a [String],
 }
 
 /// The 2-D PCA scatter coloured by domain ([`DOMAIN_COLOURS`]), each domain's
@@ -488,10 +491,16 @@ pub fn plot_domains(
         let mut chart = ChartBuilder::on(root)
             .margin(16)
             .caption(
-                format!(
-                    "Road-geometry domains: {} scenarios in the PCA plane of 21 features",
-                    points.len()
-                ),
+                match labels.names.is_empty() {
+                    true => format!(
+                        "Road-geometry domains: {} scenarios in the PCA plane of 21 features",
+                        points.len()
+                    ),
+                    false => format!(
+                        "Domains by place: {} scenarios in the PCA plane of 21 road features",
+                        points.len()
+                    ),
+                },
                 ("sans-serif", 22),
             )
             .x_label_area_size(45)
@@ -553,6 +562,18 @@ pub fn plot_domains(
             }))
             .map_err(|e| e.to_string())?;
         draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        if !labels.names.is_empty() {
+            let key: Vec<String> = labels
+                .names
+                .iter()
+                .enumerate()
+                .map(|(d, n)| match labels.unseen.contains(&d) {
+                    true => format!("{d}  {n} (unseen)"),
+                    false => format!("{d}  {n}"),
+                })
+                .collect();
+            draw_text_box(root, "domain  place", &key, SeriesLabelPosition::LowerLeft)?;
+        }
         Ok(())
     })
 }

@@ -91,6 +91,7 @@ fn the_domain_scatter_is_drawn() {
     let labels = report::DomainLabels {
         explained: [0.6, 0.2],
         unseen: &[2],
+        names: &[],
     };
     report::plot_domains(&points, &centers, &labels, &out, 1_000).expect("draw");
     let bytes = std::fs::read(&out).expect("png");
@@ -171,6 +172,7 @@ fn the_overlap_grid_labels_rows_and_marks_unseen() {
     let labels = report::DomainLabels {
         explained: [0.5, 0.3],
         unseen: &[1],
+        names: &[],
     };
     let names = report::plot_overlap(&points, 3, &labels, &out, 100).expect("draw");
     assert_eq!(names, vec!["0", "1*", "2"]);

@@ -134,7 +134,7 @@ fn read_column(
             .get_column_reader(index)
             .map_err(|e| parquet_err(path, e))?;
         macro_rules! read {
-            ($reader:expr, $vec:expr) => {{
+            ($reader:expr) => {{
                 let mut values = Vec::with_capacity(n);
                 let mut r = $reader;
                 let (records, _, _) = r
@@ -152,21 +152,21 @@ fn read_column(
             }};
         }
         match (&mut out, column) {
-            (Column::Float(v), ColumnReader::DoubleColumnReader(r)) => v.extend(read!(r, v)),
+            (Column::Float(v), ColumnReader::DoubleColumnReader(r)) => v.extend(read!(r)),
             (Column::Float(v), ColumnReader::FloatColumnReader(r)) => {
-                v.extend(read!(r, v).into_iter().map(f64::from));
+                v.extend(read!(r).into_iter().map(f64::from));
             }
             (Column::Float(v), ColumnReader::Int64ColumnReader(r)) => {
-                v.extend(read!(r, v).into_iter().map(|x| x as f64));
+                v.extend(read!(r).into_iter().map(|x| x as f64));
             }
-            (Column::Int(v), ColumnReader::Int64ColumnReader(r)) => v.extend(read!(r, v)),
+            (Column::Int(v), ColumnReader::Int64ColumnReader(r)) => v.extend(read!(r)),
             (Column::Int(v), ColumnReader::Int32ColumnReader(r)) => {
-                v.extend(read!(r, v).into_iter().map(i64::from));
+                v.extend(read!(r).into_iter().map(i64::from));
             }
             (Column::Float(v), ColumnReader::Int32ColumnReader(r)) => {
-                v.extend(read!(r, v).into_iter().map(f64::from));
+                v.extend(read!(r).into_iter().map(f64::from));
             }
-            (Column::Text(v), ColumnReader::ByteArrayColumnReader(r)) => v.extend(read!(r, v)),
+            (Column::Text(v), ColumnReader::ByteArrayColumnReader(r)) => v.extend(read!(r)),
             (_, ColumnReader::BoolColumnReader(_)) => return Err(wrong("boolean")),
             (_, ColumnReader::ByteArrayColumnReader(_)) => return Err(wrong("text")),
             (Column::Text(_), _) => return Err(wrong("numeric")),

@@ -33,6 +33,9 @@ impl Osm {
             .push((self.next, y * DEG_PER_M_LAT, x * DEG_PER_M_LON));
         self.next
     }
+    fn nodes<const N: usize>(&mut self, points: [(f64, f64); N]) -> Vec<i64> {
+        points.iter().map(|&(x, y)| self.node(x, y)).collect()
+    }
     fn way(&mut self, id: i64, nodes: Vec<i64>, kind: &'static str) -> i64 {
         self.ways.push((id, nodes, kind));
         id
@@ -276,40 +279,16 @@ fn roundabout() -> Osm {
         let (u, v) = ((a.cos(), a.sin()), (-a.sin(), a.cos()));
         let pt = |r: f64, lateral: f64| (r * u.0 + lateral * v.0, r * u.1 + lateral * v.1);
         // Entry, driving inward: its left is clockwise (−v).
-        let e_l: Vec<i64> = [(57.0, -4.0), (37.0, -4.0)]
-            .iter()
-            .map(|&(r, s)| {
-                let (x, y) = pt(r, s);
-                m.node(x, y)
-            })
-            .collect();
-        let e_r: Vec<i64> = [(57.0, -0.5), (37.0, -0.5)]
-            .iter()
-            .map(|&(r, s)| {
-                let (x, y) = pt(r, s);
-                m.node(x, y)
-            })
-            .collect();
+        let e_l = m.nodes([(57.0, -4.0), (37.0, -4.0)].map(|(r, s)| pt(r, s)));
+        let e_r = m.nodes([(57.0, -0.5), (37.0, -0.5)].map(|(r, s)| pt(r, s)));
         way_id += 1;
         let el = m.way(way_id, [e_l, vec![arm_inner[k]]].concat(), "line_thin");
         way_id += 1;
         let er = m.way(way_id, [e_r, vec![arm_outer[k]]].concat(), "line_thin");
         m.lanelet(50 + k as i64, el, er, "");
         // Exit, driving outward: its left is counter-clockwise (+v).
-        let x_l: Vec<i64> = [(37.0, 4.0), (57.0, 4.0)]
-            .iter()
-            .map(|&(r, s)| {
-                let (x, y) = pt(r, s);
-                m.node(x, y)
-            })
-            .collect();
-        let x_r: Vec<i64> = [(37.0, 0.5), (57.0, 0.5)]
-            .iter()
-            .map(|&(r, s)| {
-                let (x, y) = pt(r, s);
-                m.node(x, y)
-            })
-            .collect();
+        let x_l = m.nodes([(37.0, 4.0), (57.0, 4.0)].map(|(r, s)| pt(r, s)));
+        let x_r = m.nodes([(37.0, 0.5), (57.0, 0.5)].map(|(r, s)| pt(r, s)));
         way_id += 1;
         let xl = m.way(way_id, [vec![arm_inner[k]], x_l].concat(), "line_thin");
         way_id += 1;
@@ -395,20 +374,8 @@ fn projection_matches_proj() {
     );
 }
 
-fn shared(sub: &str) -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data")
-        .join(sub);
-    if dir.exists() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "SKIP: {} not found (real sample data is outside the repository)",
-            dir.display()
-        );
-        None
-    }
-}
+mod common;
+use common::shared_data as shared;
 
 #[test]
 fn lanelet2_example_map_loads() {

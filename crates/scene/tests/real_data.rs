@@ -2,26 +2,12 @@
 //! values computed independently (pandas / ElementTree on the same files). Skips
 //! with a message when the folder is absent (a user's fresh clone); CI has it.
 
-use std::path::PathBuf;
-
 use scene::commonroad::WindowOptions;
 use scene::dataset::{self, ReadOptions};
 use scene::{DatasetKind, ObjectType, TrackCategory, av1, av2, commonroad};
 
-fn data_dir(sub: &str) -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data")
-        .join(sub);
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "SKIP: {} not found (real sample data is outside the repository)",
-            dir.display()
-        );
-        None
-    }
-}
+mod common;
+use common::shared_data as data_dir;
 
 /// (file, rows, tracks, city, AGENT track id, AV rows) from pandas.
 const AV1: [(&str, usize, usize, &str, &str, usize); 24] = [

@@ -29,3 +29,19 @@ pub fn fastest<F: FnMut()>(repeats: usize, mut f: F) -> f64 {
         })
         .fold(f64::INFINITY, f64::min)
 }
+
+/// Runs `f` on a fresh temporary folder for generated bench files, removed
+/// afterwards whatever `f` returns.
+///
+/// # Errors
+/// The folder cannot be created, or `f`'s error.
+pub fn in_temp_dir<T>(
+    tag: &str,
+    f: impl FnOnce(&std::path::Path) -> crate::Result<T>,
+) -> crate::Result<T> {
+    let dir = std::env::temp_dir().join(format!("frenetshift-bench-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| crate::io_error(&dir, e))?;
+    let result = f(&dir);
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
