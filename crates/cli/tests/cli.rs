@@ -882,7 +882,7 @@ fn models_lists_the_registry_and_bad_configs_are_usage_errors() {
         .iter()
         .filter_map(|m| m["name"].as_str())
         .collect();
-    assert_eq!(names, vec!["nn", "lstm-ed"]);
+    assert_eq!(names, vec!["nn", "lstm-ed", "hivt"]);
     let lstm = &v[1]["presets"][0];
     // 2→8 embedding, LSTM 8→16, twice, and the 16→2 head.
     let lstm_params = (2 * 8 + 8) * 2 + 2 * 4 * (8 * 16 + 16 * 16 + 2 * 16) + (16 * 2 + 2);

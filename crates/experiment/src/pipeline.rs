@@ -145,6 +145,64 @@ fn run_pair(
     Ok((row, Some(unseen_predictions)))
 }
 
+/// Pairs trained at once: one per core, at most [`MAX_PAIR_WORKERS`]. Every
+/// model's training is single-threaded on the CPU backend (burn `flex` without
+/// rayon), so a second core trains a second pair instead of idling.
+pub fn pair_workers() -> usize {
+    std::thread::available_parallelism()
+        .map_or(1, std::num::NonZeroUsize::get)
+        .clamp(1, MAX_PAIR_WORKERS)
+}
+
+/// Upper bound of [`pair_workers`] (each pair holds its samples in memory).
+pub const MAX_PAIR_WORKERS: usize = 4;
+
+type PairOutcome = Result<(TableRow, Option<SplitPrediction>)>;
+
+/// Runs `pairs` on [`pair_workers`] threads, in order of the list, and returns
+/// their outcomes in that order. After a failure no new pair starts. Each pair is
+/// deterministic on its own (seeded initialisation under a lock, our own dropout
+/// generator), so the results do not depend on the interleaving.
+fn run_pairs(
+    bench: &Benchmark,
+    spec: &ExperimentSpec,
+    pairs: &[(&str, Frame)],
+    log: Log<'_>,
+) -> Vec<PairOutcome> {
+    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let outcomes: Mutex<Vec<Option<PairOutcome>>> =
+        Mutex::new((0..pairs.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..pair_workers().min(pairs.len()) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    if i >= pairs.len() || failed.load(Ordering::SeqCst) {
+                        break;
+                    }
+                    let (m, f) = pairs[i];
+                    let outcome = run_pair(bench, spec, m, f, log);
+                    if outcome.is_err() {
+                        failed.store(true, Ordering::SeqCst);
+                    }
+                    outcomes
+                        .lock()
+                        .unwrap_or_else(std::sync::PoisonError::into_inner)[i] = Some(outcome);
+                }
+            });
+        }
+    });
+    outcomes
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .into_iter()
+        .map_while(|o| o)
+        .collect()
+}
+
 fn points(v: &[[f64; 2]]) -> Vec<Point2> {
     v.iter().map(|p| Point2::new(p[0], p[1])).collect()
 }
@@ -353,15 +411,18 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
     let started = Instant::now();
     let bench = Benchmark::open(&spec.bench)?;
     create_dir(&spec.out)?;
+    let pairs: Vec<(&str, Frame)> = spec
+        .models
+        .iter()
+        .flat_map(|m| spec.frames.iter().map(move |&f| (m.as_str(), f)))
+        .collect();
     let mut rows = Vec::new();
     let mut unseen: HashMap<(String, Frame), SplitPrediction> = HashMap::new();
-    for m in &spec.models {
-        for &f in &spec.frames {
-            let (r, p) = run_pair(&bench, spec, m, f, log)?;
-            rows.push(r);
-            if let Some(p) = p {
-                unseen.insert((m.clone(), f), p);
-            }
+    for ((m, f), outcome) in pairs.iter().zip(run_pairs(&bench, spec, &pairs, log)) {
+        let (r, p) = outcome?;
+        rows.push(r);
+        if let Some(p) = p {
+            unseen.insert(((*m).to_string(), *f), p);
         }
     }
     let trained_now = unseen.len();

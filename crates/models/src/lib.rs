@@ -22,6 +22,7 @@
 pub mod batch;
 pub mod data;
 pub mod forecast;
+pub mod hivt;
 pub mod lstm_ed;
 pub mod network;
 pub mod nn;

@@ -63,6 +63,10 @@ pub trait ModelConfig:
 
     /// Named configs (`frenetshift models` lists them): name, what it is for, config.
     fn presets() -> Vec<(&'static str, &'static str, Self)>;
+
+    /// Sets this model's training defaults (learning rate, schedule, batch size)
+    /// where they differ from the shared ones; a training config's fields override them.
+    fn training_defaults(_train: &mut crate::train::TrainConfig<Self>) {}
 }
 
 /// Per-sample errors of a validation pass in the sample frame.

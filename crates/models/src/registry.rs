@@ -72,6 +72,10 @@ pub fn registry() -> &'static [ModelEntry] {
             "lstm-ed",
             "LSTM ED+map: the Argoverse LSTM encoder-decoder, one mode per reference path",
         ),
+        neural::<crate::hivt::Hivt>(
+            "hivt",
+            "HiVT: local agent-agent and lane-actor attention, temporal transformer, global interactor, 6 Laplace modes",
+        ),
     ];
     MODELS
 }

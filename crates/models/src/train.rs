@@ -36,8 +36,10 @@ pub struct TrainConfig<C> {
     pub batch_size: usize,
     /// Initial learning rate.
     pub learning_rate: f64,
-    /// Learning rate multiplier per epoch.
+    /// Learning rate multiplier per epoch ([`LrSchedule::Exponential`]).
     pub lr_decay: f64,
+    /// How the learning rate changes over the epochs.
+    pub lr_schedule: LrSchedule,
     /// Decoupled weight decay (AdamW) when above 0, else Adam.
     pub weight_decay: f64,
     /// Gradients are clipped to this global norm.
@@ -46,18 +48,47 @@ pub struct TrainConfig<C> {
     pub seed: u64,
 }
 
+/// The learning rate of each epoch.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LrSchedule {
+    /// `learning_rate · lr_decay^epoch`.
+    #[default]
+    Exponential,
+    /// Cosine annealing from `learning_rate` to 0 over `epochs` (PyTorch's
+    /// `CosineAnnealingLR` with `T_max = epochs`, stepped per epoch).
+    Cosine,
+}
+
+impl<C> TrainConfig<C> {
+    /// The learning rate of epoch `epoch` (from 0).
+    pub fn learning_rate_at(&self, epoch: usize) -> f64 {
+        match self.lr_schedule {
+            LrSchedule::Exponential => self.learning_rate * self.lr_decay.powi(epoch as i32),
+            LrSchedule::Cosine => {
+                let x = epoch as f64 / self.epochs.max(1) as f64;
+                0.5 * self.learning_rate * (1.0 + (std::f64::consts::PI * x).cos())
+            }
+        }
+    }
+}
+
 impl<C: ModelConfig> Default for TrainConfig<C> {
+    /// The shared defaults, then the model's own ([`ModelConfig::training_defaults`]).
     fn default() -> Self {
-        Self {
+        let mut config = Self {
             model: C::default(),
             epochs: 20,
             batch_size: 64,
             learning_rate: 1e-3,
             lr_decay: 0.95,
+            lr_schedule: LrSchedule::Exponential,
             weight_decay: 0.0,
             grad_clip_norm: 1.0,
             seed: 1,
-        }
+        };
+        C::training_defaults(&mut config);
+        config
     }
 }
 
@@ -375,7 +406,7 @@ pub fn train<N: Network>(
     let val_indices: Vec<usize> = (0..n_val).collect();
     for epoch in state.epochs_done..config.epochs {
         let start = Instant::now();
-        let lr = config.learning_rate * config.lr_decay.powi(epoch as i32);
+        let lr = config.learning_rate_at(epoch);
         bar.set_message(format!("{}", epoch + 1));
         let (mut loss_sum, mut count) = (0.0, 0usize);
         for (step, indices) in epoch_batches(n_train, config.batch_size, config.seed, epoch)

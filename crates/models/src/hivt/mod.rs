@@ -1,0 +1,704 @@
+//! HiVT (Zhou et al., CVPR 2022, "HiVT: Hierarchical Vector Transformer for
+//! Multi-Agent Motion Prediction"), after the public reference code
+//! (ZikangZhou/HiVT: `models/local_encoder.py`, `global_interactor.py`,
+//! `decoder.py`, `hivt.py`, `losses/`).
+//!
+//! * **Local encoder.** Per agent and observed step, its displacement in its own
+//!   frame (rotated by its heading θᵢ) is embedded, replaced by a learned BOS token
+//!   where the agent appears; an agent–agent attention block (AAEncoder) over the
+//!   neighbours within the local radius at that step, all steps at once (HiVT's
+//!   `parallel` form); a pre-LN temporal transformer with a causal mask, learned
+//!   padding tokens and a cls token read out last; then a lane → actor attention
+//!   block (ALEncoder) over the lane vectors near the agent at the last step, with
+//!   the intersection / turn / traffic-control embeddings.
+//! * **Global interactor.** Attention over all agent pairs at the last step, the
+//!   keys and values augmented with the relative pose `(R(−θᵢ)Δp, cos Δθ, sin Δθ)`;
+//!   LayerNorm, then one linear to `K` mode embeddings per agent.
+//! * **Decoder.** `K` modes × `P` steps of Laplace parameters (location, and scale
+//!   = ELU + 1 + 1e-3) and a mode score per agent, in the agent's own frame.
+//! * **Loss.** Laplace NLL of the best mode (least summed L2 over the observed
+//!   target steps) plus soft-target cross-entropy of the scores against
+//!   `softmax(−l2 / steps)` (detached), over every agent observed at the last step
+//!   with any future step; validation and prediction use the focal agent.
+//!
+//! Any frame: the model sees only the sample's coordinates. In the Frenét frame
+//! the headings are those of the Frenét displacements and the same per-agent
+//! rotation applies; predictions are rotated back and denormalized exactly by the
+//! sample's transform.
+//!
+//! Differences from the reference code, all deliberate: dropout masks come from
+//! our own seeded generator (burn's is global, so concurrent runs would not be
+//! reproducible) and the temporal layers' attention weights get no dropout; lane →
+//! actor edges go only to agents observed at the last step; linear layers keep
+//! burn's default (PyTorch-style Kaiming-uniform) initialisation.
+
+pub mod graph;
+pub mod layers;
+
+use burn::module::{Module, Param};
+use burn::nn::attention::generate_autoregressive_mask;
+use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
+use burn::tensor::{Device, Tensor, activation};
+use common::SplitMix64;
+use prep::Sample;
+use serde::{Deserialize, Serialize};
+
+use crate::network::{DataShape, ModelConfig, Network, ValidError};
+use crate::{ConfigError, Forecast, Mode, ModelError};
+pub use graph::SceneBatch;
+use layers::{Dropper, GraphAttention, Keys, MultiEmbedding, SingleEmbedding, TemporalLayer};
+
+/// The decoder's Laplace locations and scales are in units of this, metres: the
+/// loss is HiVT's in those units (the same optimum, a constant apart), and the
+/// heads start at the scale of a 3 s future instead of 1 m.
+pub const OUTPUT_SCALE_M: f32 = 10.0;
+
+/// Samples per forward pass at validation and prediction.
+const PREDICT_CHUNK: usize = 64;
+
+/// Sizes of the network and of its scene graph.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HivtConfig {
+    /// Embedding width `D`.
+    pub hidden: usize,
+    /// Attention heads (must divide `hidden`).
+    pub heads: usize,
+    /// Temporal transformer layers.
+    pub temporal_layers: usize,
+    /// Global interactor layers.
+    pub global_layers: usize,
+    /// Predicted modes `K`.
+    pub modes: usize,
+    /// Agent–agent and lane → actor edges are kept within this distance, metres.
+    pub local_radius_m: f32,
+    /// Agents per scene (focal included), nearest first.
+    pub max_agents: usize,
+    /// Lane vectors per scene, nearest lanes first.
+    pub max_lane_vectors: usize,
+    /// Dropout probability.
+    pub dropout: f64,
+}
+
+impl HivtConfig {
+    /// HiVT-64, the reference `hparams.yaml` (653k parameters).
+    pub fn hivt64() -> Self {
+        Self {
+            hidden: 64,
+            heads: 8,
+            temporal_layers: 4,
+            global_layers: 3,
+            modes: 6,
+            local_radius_m: 50.0,
+            max_agents: 128,
+            max_lane_vectors: 100_000,
+            dropout: 0.1,
+        }
+    }
+}
+
+impl Default for HivtConfig {
+    /// The CPU-sized config of the demos (see the crate README for how it was chosen).
+    fn default() -> Self {
+        Self {
+            hidden: 32,
+            heads: 4,
+            temporal_layers: 2,
+            global_layers: 1,
+            modes: 6,
+            local_radius_m: 20.0,
+            max_agents: 16,
+            max_lane_vectors: 100,
+            dropout: 0.0,
+        }
+    }
+}
+
+impl ModelConfig for HivtConfig {
+    fn check(&self) -> Result<(), ConfigError> {
+        ConfigError::positive("hidden", self.hidden)?;
+        ConfigError::positive("heads", self.heads)?;
+        if !self.hidden.is_multiple_of(self.heads) {
+            return Err(ConfigError::new(
+                "heads",
+                format!("{} heads do not divide hidden {}", self.heads, self.hidden),
+            ));
+        }
+        ConfigError::positive("temporal_layers", self.temporal_layers)?;
+        ConfigError::positive("global_layers", self.global_layers)?;
+        ConfigError::positive("modes", self.modes)?;
+        ConfigError::finite_positive("local_radius_m", f64::from(self.local_radius_m))?;
+        ConfigError::positive("max_agents", self.max_agents)?;
+        if !(self.dropout.is_finite() && (0.0..1.0).contains(&self.dropout)) {
+            return Err(ConfigError::new(
+                "dropout",
+                format!("{} must be in [0, 1)", self.dropout),
+            ));
+        }
+        Ok(())
+    }
+
+    fn presets() -> Vec<(&'static str, &'static str, Self)> {
+        vec![
+            (
+                "cpu",
+                "CPU-sized (the default): hidden 32, 4 heads, 2 temporal + 1 global layers, 20 m, 16 agents, 100 lane vectors, no dropout",
+                Self::default(),
+            ),
+            (
+                "hivt-64",
+                "the paper's HiVT-64: hidden 64, 8 heads, 4 temporal + 3 global layers, 50 m, dropout 0.1 (train it as the paper: learning_rate 5e-4, batch_size 32, 64 epochs)",
+                Self::hivt64(),
+            ),
+        ]
+    }
+
+    fn training_defaults(train: &mut crate::train::TrainConfig<Self>) {
+        // HiVT's optimiser: AdamW, weight decay 1e-4, cosine schedule. The paper's
+        // 5e-4 at batch 32 is for 64 epochs (~400k steps); the CPU budget is a few
+        // hundred to a few thousand steps, where 3e-3 at batch 16 learns several
+        // times faster (measured: validation FDE 3.4 m against 17 m after the
+        // same 3 epochs on 1,100 synthetic scenes).
+        train.learning_rate = 3e-3;
+        train.weight_decay = 1e-4;
+        train.lr_schedule = crate::train::LrSchedule::Cosine;
+        train.batch_size = 16;
+    }
+}
+
+fn linear(i: usize, o: usize, device: &Device) -> Linear {
+    LinearConfig::new(i, o).init(device)
+}
+
+fn norm(d: usize, device: &Device) -> LayerNorm {
+    LayerNormConfig::new(d).init(device)
+}
+
+/// The network.
+#[derive(Module, Debug)]
+pub struct Hivt {
+    center: SingleEmbedding,
+    neighbour: MultiEmbedding,
+    bos: Param<Tensor<2>>,
+    aa: GraphAttention,
+    padding: Param<Tensor<2>>,
+    cls: Param<Tensor<2>>,
+    position: Param<Tensor<2>>,
+    temporal: Vec<TemporalLayer>,
+    temporal_norm: LayerNorm,
+    lane: MultiEmbedding,
+    intersection: Param<Tensor<2>>,
+    turn: Param<Tensor<2>>,
+    control: Param<Tensor<2>>,
+    al: GraphAttention,
+    relative: MultiEmbedding,
+    global: Vec<GraphAttention>,
+    global_norm: LayerNorm,
+    multihead: Linear,
+    aggregate: Linear,
+    aggregate_norm: LayerNorm,
+    loc1: Linear,
+    loc_norm: LayerNorm,
+    loc2: Linear,
+    scale1: Linear,
+    scale_norm: LayerNorm,
+    scale2: Linear,
+    pi1: Linear,
+    pi_norm1: LayerNorm,
+    pi2: Linear,
+    pi_norm2: LayerNorm,
+    pi3: Linear,
+    hidden: usize,
+    modes: usize,
+    obs_steps: usize,
+    pred_steps: usize,
+    local_radius_m: f32,
+    max_agents: usize,
+    max_lane_vectors: usize,
+    dropout: f64,
+}
+
+/// The decoder's output for some agents: `[n, K, P, 2]` locations and scales in
+/// each agent's frame (metres) and `[n, K]` mode scores.
+pub struct Decoded {
+    /// Laplace locations.
+    pub loc: Tensor<4>,
+    /// Laplace scales (> 0).
+    pub scale: Tensor<4>,
+    /// Mode scores (logits).
+    pub pi: Tensor<2>,
+}
+
+impl Hivt {
+    /// The graph config this network was built with.
+    pub fn graph_config(&self) -> HivtConfig {
+        HivtConfig {
+            local_radius_m: self.local_radius_m,
+            max_agents: self.max_agents,
+            max_lane_vectors: self.max_lane_vectors,
+            ..HivtConfig::default()
+        }
+    }
+
+    /// Builds the scene graph of `samples` for this network.
+    pub fn scene(&self, samples: &[&Sample]) -> SceneBatch {
+        SceneBatch::build(
+            samples,
+            &self.graph_config(),
+            self.obs_steps,
+            self.pred_steps,
+        )
+    }
+
+    /// The local encoder: `[N, D]` per agent.
+    fn local(&self, b: &SceneBatch, device: &Device, drop: &mut Dropper) -> Tensor<2> {
+        let (n, t, d) = (b.nodes, b.obs, self.hidden);
+        let nt = n * t;
+        let x = layers::floats(b.displacement.clone(), [nt, 2], device);
+        let embedded = self.center.forward(x);
+        let bos = self
+            .bos
+            .val()
+            .unsqueeze::<3>()
+            .expand([n, t, d])
+            .reshape([nt, d]);
+        let bos_mask = layers::bools(b.bos.clone(), [nt, 1], device).expand([nt, d]);
+        let c = embedded.mask_where(bos_mask, bos);
+        let aa_edges = b.aa_dst.len();
+        let keys = (aa_edges > 0).then(|| {
+            let nbr = self.neighbour.forward(
+                vec![
+                    layers::floats(b.aa_source.clone(), [aa_edges, 2], device),
+                    layers::floats(b.aa_relative.clone(), [aa_edges, 2], device),
+                ],
+                None,
+            );
+            (Keys::Edges(nbr), layers::ints(&b.aa_dst, device))
+        });
+        let c = self.aa.forward(c, keys, drop);
+
+        // Temporal transformer over each agent's steps, cls token last.
+        let x = c.reshape([n, t, d]);
+        let pad = layers::bools(b.padding.clone(), [n, t, 1], device).expand([n, t, d]);
+        let x = x.mask_where(pad, self.padding.val().unsqueeze::<3>().expand([n, t, d]));
+        let cls = self.cls.val().unsqueeze::<3>().expand([n, 1, d]);
+        let mut x = Tensor::cat(vec![x, cls], 1) + self.position.val().unsqueeze::<3>();
+        let mask = generate_autoregressive_mask(n, t + 1, device);
+        for layer in &self.temporal {
+            x = layer.forward(x, mask.clone(), drop);
+        }
+        let x = self
+            .temporal_norm
+            .forward(x)
+            .slice([0..n, t..t + 1, 0..d])
+            .reshape([n, d]);
+
+        // Lane → actor.
+        let lanes = b.al_dst.len();
+        let keys = (lanes > 0).then(|| {
+            let categorical = self
+                .intersection
+                .val()
+                .select(0, layers::ints(&b.al_intersection, device))
+                + self.turn.val().select(0, layers::ints(&b.al_turn, device))
+                + self
+                    .control
+                    .val()
+                    .select(0, layers::ints(&b.al_control, device));
+            let e = self.lane.forward(
+                vec![
+                    layers::floats(b.al_vector.clone(), [lanes, 2], device),
+                    layers::floats(b.al_relative.clone(), [lanes, 2], device),
+                ],
+                Some(categorical),
+            );
+            (Keys::Edges(e), layers::ints(&b.al_dst, device))
+        });
+        self.al.forward(x, keys, drop)
+    }
+
+    /// The global interactor: `[N, K, D]` mode embeddings per agent.
+    fn global(
+        &self,
+        local: Tensor<2>,
+        b: &SceneBatch,
+        device: &Device,
+        drop: &mut Dropper,
+    ) -> Tensor<3> {
+        let [n, d] = local.dims();
+        let g = b.gl_dst.len();
+        let edges = (g > 0).then(|| {
+            self.relative.forward(
+                vec![
+                    layers::floats(b.gl_relative.clone(), [g, 2], device),
+                    layers::floats(b.gl_heading.clone(), [g, 2], device),
+                ],
+                None,
+            )
+        });
+        let (src, dst) = (
+            layers::ints(&b.gl_src, device),
+            layers::ints(&b.gl_dst, device),
+        );
+        let mut x = local;
+        for layer in &self.global {
+            let keys = edges.clone().map(|e| {
+                (
+                    Keys::NodesAndEdges {
+                        src: src.clone(),
+                        edges: e,
+                    },
+                    dst.clone(),
+                )
+            });
+            x = layer.forward(x, keys, drop);
+        }
+        self.multihead
+            .forward(self.global_norm.forward(x))
+            .reshape([n, self.modes, d])
+    }
+
+    /// The decoder on agents' local `[n, D]` and global `[n, K, D]` embeddings.
+    fn decode(&self, local: Tensor<2>, global: Tensor<3>) -> Decoded {
+        let [n, k, d] = global.dims();
+        let p = self.pred_steps;
+        let local = local.unsqueeze_dim::<3>(1).expand([n, k, d]);
+        let pi = self.pi3.forward(activation::relu(
+            self.pi_norm2.forward(
+                self.pi2.forward(activation::relu(
+                    self.pi_norm1.forward(
+                        self.pi1
+                            .forward(Tensor::cat(vec![local.clone(), global.clone()], 2)),
+                    ),
+                )),
+            ),
+        ));
+        let out = activation::relu(
+            self.aggregate_norm
+                .forward(self.aggregate.forward(Tensor::cat(vec![global, local], 2))),
+        );
+        let loc = self
+            .loc2
+            .forward(activation::relu(
+                self.loc_norm.forward(self.loc1.forward(out.clone())),
+            ))
+            .reshape([n, k, p, 2])
+            * OUTPUT_SCALE_M;
+        let scale = activation::elu(
+            self.scale2.forward(activation::relu(
+                self.scale_norm.forward(self.scale1.forward(out)),
+            )),
+            1.0,
+        )
+        .reshape([n, k, p, 2])
+        .add_scalar(1.0 + 1e-3)
+            * OUTPUT_SCALE_M;
+        Decoded {
+            loc,
+            scale,
+            pi: pi.reshape([n, k]),
+        }
+    }
+
+    /// The whole network; decodes every agent, or only the rows `only` (e.g. the
+    /// focal agents).
+    pub fn forward(
+        &self,
+        b: &SceneBatch,
+        only: Option<&[u32]>,
+        device: &Device,
+        drop: &mut Dropper,
+    ) -> Decoded {
+        let local = self.local(b, device, drop);
+        let global = self.global(local.clone(), b, device, drop);
+        match only {
+            Some(rows) => {
+                let idx = layers::ints(rows, device);
+                self.decode(local.select(0, idx.clone()), global.select(0, idx))
+            }
+            None => self.decode(local, global),
+        }
+    }
+
+    /// HiVT's training loss on a batch (a one-element tensor with a graph).
+    pub fn batch_loss(&self, b: &SceneBatch, device: &Device, drop: &mut Dropper) -> Tensor<1> {
+        let out = self.forward(b, None, device, drop);
+        let (n, k, p) = (b.nodes, self.modes, self.pred_steps);
+        let y = layers::floats(b.target.clone(), [n, p, 2], device);
+        let mask_values: Vec<f32> = b
+            .target_mask
+            .iter()
+            .map(|&m| f32::from(u8::from(m)))
+            .collect();
+        let count: f32 = mask_values.iter().sum();
+        let mask = layers::floats(mask_values, [n, p], device);
+        // Summed L2 per mode, on detached locations (argmin and soft targets only).
+        let l2 = ((out.loc.clone().detach() - y.clone().unsqueeze_dim::<4>(1))
+            .powi_scalar(2)
+            .sum_dim(3)
+            .reshape([n, k, p])
+            .sqrt()
+            * mask.clone().unsqueeze_dim::<3>(1))
+        .sum_dim(2)
+        .reshape([n, k]);
+        let l2_host: Vec<f32> = l2
+            .clone()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap_or_default();
+        let best: Vec<u32> = (0..n)
+            .map(|i| {
+                let row = &l2_host[i * k..(i + 1) * k];
+                let m = (0..k)
+                    .min_by(|&a, &c| row[a].total_cmp(&row[c]))
+                    .unwrap_or(0);
+                (i * k + m) as u32
+            })
+            .collect();
+        let best = layers::ints(&best, device);
+        let loc = out.loc.reshape([n * k, p, 2]).select(0, best.clone());
+        let scale = out.scale.reshape([n * k, p, 2]).select(0, best);
+        let nll =
+            ((scale.clone() * 2.0).log() + (y - loc).abs() / scale) * mask.unsqueeze_dim::<3>(2);
+        let reg = nll.sum() / (2.0 * count.max(1.0));
+        let (nodes, steps) = b.predicted_nodes();
+        if nodes.is_empty() {
+            return reg;
+        }
+        let sel = layers::ints(&nodes, device);
+        let m = nodes.len();
+        let steps = layers::floats(steps, [m, 1], device);
+        let target = activation::softmax(-(l2.select(0, sel.clone()) / steps), 1);
+        let cls = -(target * activation::log_softmax(out.pi.select(0, sel), 1))
+            .sum_dim(1)
+            .mean();
+        reg + cls
+    }
+}
+
+/// The focal rows of a decoded batch on the host: `[B, K, P, 2]` locations and
+/// scales, `[B, K]` scores.
+struct FocalHost {
+    loc: Vec<f32>,
+    scale: Vec<f32>,
+    pi: Vec<f32>,
+}
+
+fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().unwrap_or_default()
+}
+
+impl Hivt {
+    fn focal_host(&self, samples: &[&Sample], device: &Device) -> (SceneBatch, FocalHost) {
+        let plain = self.valid();
+        let b = plain.scene(samples);
+        let out = plain.forward(&b, Some(&b.focal), device, &mut Dropper::off());
+        let host = FocalHost {
+            loc: to_host(out.loc),
+            scale: to_host(out.scale),
+            pi: to_host(out.pi),
+        };
+        (b, host)
+    }
+}
+
+fn softmax(x: &[f32]) -> Vec<f64> {
+    let max = x.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let e: Vec<f64> = x.iter().map(|&v| f64::from(v - max).exp()).collect();
+    let s: f64 = e.iter().sum();
+    e.iter().map(|v| v / s).collect()
+}
+
+fn check_steps(sample: &Sample, shape: DataShape) -> Result<(), ModelError> {
+    if sample.focal_history.len() != shape.obs_steps {
+        return Err(ModelError::Data(format!(
+            "sample {} has {} observed steps, the model {}",
+            sample.scenario_id,
+            sample.focal_history.len(),
+            shape.obs_steps
+        )));
+    }
+    Ok(())
+}
+
+impl Network for Hivt {
+    type Config = HivtConfig;
+    type Data = Vec<Sample>;
+
+    fn init(config: &HivtConfig, shape: DataShape, device: &Device) -> Self {
+        let d = config.hidden;
+        let (t, k, p) = (shape.obs_steps, config.modes, shape.pred_steps);
+        Hivt {
+            center: SingleEmbedding::new(2, d, device),
+            neighbour: MultiEmbedding::new(&[2, 2], d, device),
+            bos: layers::token([t, d], device),
+            aa: GraphAttention::new(d, config.heads, false, device),
+            padding: layers::token([t, d], device),
+            cls: layers::token([1, d], device),
+            position: layers::token([t + 1, d], device),
+            temporal: (0..config.temporal_layers)
+                .map(|_| TemporalLayer::new(d, config.heads, device))
+                .collect(),
+            temporal_norm: norm(d, device),
+            lane: MultiEmbedding::new(&[2, 2], d, device),
+            intersection: layers::token([2, d], device),
+            turn: layers::token([3, d], device),
+            control: layers::token([2, d], device),
+            al: GraphAttention::new(d, config.heads, false, device),
+            relative: MultiEmbedding::new(&[2, 2], d, device),
+            global: (0..config.global_layers)
+                .map(|_| GraphAttention::new(d, config.heads, true, device))
+                .collect(),
+            global_norm: norm(d, device),
+            multihead: linear(d, k * d, device),
+            aggregate: linear(2 * d, d, device),
+            aggregate_norm: norm(d, device),
+            loc1: linear(d, d, device),
+            loc_norm: norm(d, device),
+            loc2: linear(d, p * 2, device),
+            scale1: linear(d, d, device),
+            scale_norm: norm(d, device),
+            scale2: linear(d, p * 2, device),
+            pi1: linear(2 * d, d, device),
+            pi_norm1: norm(d, device),
+            pi2: linear(d, d, device),
+            pi_norm2: norm(d, device),
+            pi3: linear(d, 1, device),
+            hidden: d,
+            modes: k,
+            obs_steps: t,
+            pred_steps: p,
+            local_radius_m: config.local_radius_m,
+            max_agents: config.max_agents,
+            max_lane_vectors: config.max_lane_vectors,
+            dropout: config.dropout,
+        }
+    }
+
+    fn touch(&self, device: &Device) {
+        let b = SceneBatch::touch(self.obs_steps, self.pred_steps);
+        let _ = self
+            .forward(&b, None, device, &mut Dropper::off())
+            .loc
+            .into_data();
+    }
+
+    fn prepare(samples: &[Sample], shape: DataShape) -> Result<Vec<Sample>, ModelError> {
+        let kept: Vec<Sample> = samples
+            .iter()
+            .filter(|s| s.focal_future.is_some())
+            .cloned()
+            .collect();
+        for s in &kept {
+            check_steps(s, shape)?;
+        }
+        Ok(kept)
+    }
+
+    fn len(data: &Vec<Sample>) -> usize {
+        data.len()
+    }
+
+    fn loss(&self, data: &Vec<Sample>, indices: &[usize], device: &Device) -> Tensor<1> {
+        let samples: Vec<&Sample> = indices.iter().map(|&i| &data[i]).collect();
+        let b = self.scene(&samples);
+        // Dropout seeded by the batch's content: reproducible, different per batch.
+        let mut h = SplitMix64::new(0x4869_5654).next_u64();
+        for &i in indices {
+            h = SplitMix64::new(h ^ i as u64).next_u64();
+        }
+        let mut drop = Dropper::train(self.dropout, h);
+        self.batch_loss(&b, device, &mut drop)
+    }
+
+    fn validate(&self, data: &Vec<Sample>, indices: &[usize], device: &Device) -> Vec<ValidError> {
+        let samples: Vec<&Sample> = indices.iter().map(|&i| &data[i]).collect();
+        let mut out = Vec::with_capacity(samples.len());
+        for chunk in samples.chunks(PREDICT_CHUNK) {
+            let (b, h) = self.focal_host(chunk, &device.clone().inner());
+            let (k, p) = (self.modes, self.pred_steps);
+            for (i, &node) in b.focal.iter().enumerate() {
+                let n = node as usize;
+                let target = &b.target[n * p * 2..(n + 1) * p * 2];
+                let mask = &b.target_mask[n * p..(n + 1) * p];
+                let steps = mask.iter().filter(|&&m| m).count().max(1);
+                // Distances per mode and step.
+                let dist = |m: usize, t: usize| {
+                    let o = ((i * k + m) * p + t) * 2;
+                    f64::from((h.loc[o] - target[2 * t]).hypot(h.loc[o + 1] - target[2 * t + 1]))
+                };
+                let l2: Vec<f64> = (0..k)
+                    .map(|m| (0..p).filter(|&t| mask[t]).map(|t| dist(m, t)).sum())
+                    .collect();
+                let best = (0..k).min_by(|&a, &c| l2[a].total_cmp(&l2[c])).unwrap_or(0);
+                let last = (0..p).rev().find(|&t| mask[t]).unwrap_or(p - 1);
+                let mut nll = 0.0;
+                for t in (0..p).filter(|&t| mask[t]) {
+                    for c in 0..2 {
+                        let o = ((i * k + best) * p + t) * 2 + c;
+                        let (mu, s) = (f64::from(h.loc[o]), f64::from(h.scale[o]));
+                        nll += (2.0 * s).ln() + (f64::from(target[2 * t + c]) - mu).abs() / s;
+                    }
+                }
+                let pi = &h.pi[i * k..(i + 1) * k];
+                let logp: Vec<f64> = softmax(pi).iter().map(|v| v.max(1e-300).ln()).collect();
+                let soft: Vec<f32> = l2.iter().map(|v| (-v / steps as f64) as f32).collect();
+                let cls: f64 = softmax(&soft).iter().zip(&logp).map(|(q, l)| -q * l).sum();
+                out.push(ValidError {
+                    loss: nll / (2 * steps) as f64 + cls,
+                    ade_m: l2[best] / steps as f64,
+                    fde_m: dist(best, last),
+                });
+            }
+        }
+        out
+    }
+
+    fn forecast(
+        &self,
+        samples: &[&Sample],
+        k: usize,
+        device: &Device,
+    ) -> Result<Vec<Forecast>, ModelError> {
+        let shape = DataShape {
+            obs_steps: self.obs_steps,
+            pred_steps: self.pred_steps,
+        };
+        for s in samples {
+            check_steps(s, shape)?;
+        }
+        let (modes, p) = (self.modes, self.pred_steps);
+        let mut out = Vec::with_capacity(samples.len());
+        for chunk in samples.chunks(PREDICT_CHUNK) {
+            let (b, h) = self.focal_host(chunk, &device.clone().inner());
+            for (i, &node) in b.focal.iter().enumerate() {
+                let n = node as usize;
+                let (cs, last) = (b.heading[n], b.last[n]);
+                let pi = &h.pi[i * modes..(i + 1) * modes];
+                let mut order: Vec<usize> = (0..modes).collect();
+                order.sort_by(|&a, &c| pi[c].total_cmp(&pi[a]));
+                order.truncate(k.min(modes));
+                let kept: Vec<f32> = order.iter().map(|&m| pi[m]).collect();
+                let probabilities = softmax(&kept);
+                let modes_out = order
+                    .iter()
+                    .map(|&m| Mode {
+                        path: 0,
+                        points_sample: (0..p)
+                            .map(|t| {
+                                let o = ((i * modes + m) * p + t) * 2;
+                                let q = graph::rotate_out([h.loc[o], h.loc[o + 1]], cs);
+                                [last[0] + q[0], last[1] + q[1]]
+                            })
+                            .collect(),
+                    })
+                    .collect();
+                out.push(Forecast {
+                    modes: modes_out,
+                    probabilities: Some(probabilities),
+                });
+            }
+        }
+        Ok(out)
+    }
+}

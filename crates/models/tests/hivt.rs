@@ -1,0 +1,342 @@
+//! HiVT: parameter count of HiVT-64, its scene graph, rotation and padding
+//! invariance, gradients reaching every weight, overfitting one batch, and
+//! deterministic training with dropout.
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::Tensor;
+use models::hivt::{Hivt, HivtConfig, SceneBatch};
+use models::network::{DataShape, Network};
+use models::train::{TrainConfig, seeded_init, train, training_device};
+use prep::{LaneAttributes, Sample};
+
+mod support;
+use support::sample;
+
+const OBS: usize = 6;
+const PRED: usize = 4;
+
+/// A focal agent driving along +x at `speed`, a leader and a follower on its lane,
+/// an oncoming car at y = 3.5 m and a lane under each of them.
+fn scene(id: usize, speed: f32, turn: f32) -> Sample {
+    let path = |x0: f32, y: f32, v: f32, steps: std::ops::Range<usize>| -> Vec<[f32; 2]> {
+        steps
+            .map(|t| {
+                let x = x0 + v * t as f32;
+                [x, y + turn * x * x * 0.01]
+            })
+            .collect()
+    };
+    let mut s = sample(
+        format!("s{id}"),
+        path(0.0, 0.0, speed, 0..OBS),
+        path(0.0, 0.0, speed, OBS..OBS + PRED),
+    );
+    for (k, (x0, y, v)) in [
+        (12.0, 0.0, speed),
+        (-10.0, 0.0, speed * 1.1),
+        (40.0, 3.5, -8.0),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        s.neighbour_ids.push(format!("n{k}"));
+        s.neighbour_history.push(path(x0, y, v, 0..OBS));
+        let mut mask = vec![true; OBS];
+        if k == 1 {
+            mask[0] = false; // appears at step 1
+        }
+        s.neighbour_history_mask.push(mask);
+        s.neighbour_future.push(path(x0, y, v, OBS..OBS + PRED));
+        s.neighbour_future_mask.push(vec![true; PRED]);
+    }
+    for (lane, y) in [0.0f32, 3.5].into_iter().enumerate() {
+        for v in 0..10 {
+            let x = -20.0 + 8.0 * v as f32;
+            s.lane_vectors.push([x, y, x + 8.0, y]);
+            s.lane_of_vector.push(lane as u32);
+        }
+        s.lane_attributes.push(LaneAttributes {
+            lane_id: lane as i64,
+            is_intersection: lane == 1,
+            turn: if lane == 1 { 1 } else { 0 },
+            has_traffic_control: false,
+        });
+    }
+    s
+}
+
+fn rotated(s: &Sample, angle: f32, shift: [f32; 2]) -> Sample {
+    let (c, si) = (angle.cos(), angle.sin());
+    let r = |p: [f32; 2]| {
+        [
+            c * p[0] - si * p[1] + shift[0],
+            si * p[0] + c * p[1] + shift[1],
+        ]
+    };
+    let mut out = s.clone();
+    out.focal_history = s.focal_history.iter().map(|&p| r(p)).collect();
+    out.focal_future = s
+        .focal_future
+        .as_ref()
+        .map(|f| f.iter().map(|&p| r(p)).collect());
+    out.neighbour_history = s
+        .neighbour_history
+        .iter()
+        .map(|h| h.iter().map(|&p| r(p)).collect())
+        .collect();
+    out.neighbour_future = s
+        .neighbour_future
+        .iter()
+        .map(|h| h.iter().map(|&p| r(p)).collect())
+        .collect();
+    out.lane_vectors = s
+        .lane_vectors
+        .iter()
+        .map(|v| {
+            let (a, b) = (r([v[0], v[1]]), r([v[2], v[3]]));
+            [a[0], a[1], b[0], b[1]]
+        })
+        .collect();
+    out
+}
+
+fn small() -> HivtConfig {
+    HivtConfig {
+        hidden: 16,
+        heads: 2,
+        temporal_layers: 1,
+        global_layers: 1,
+        ..HivtConfig::default()
+    }
+}
+
+const SHAPE: DataShape = DataShape {
+    obs_steps: OBS,
+    pred_steps: PRED,
+};
+
+#[test]
+fn hivt64_has_the_reference_parameter_count() {
+    let entry = models::find("hivt").expect("registered");
+    let presets = (entry.presets)();
+    let p = presets
+        .iter()
+        .find(|p| p.name == "hivt-64")
+        .expect("hivt-64 preset");
+    // The reference HiVT-64 has 653,369 parameters (Argoverse 1: 20 + 30 steps).
+    let reference = 653_369.0;
+    let rel = (p.parameters as f64 - reference).abs() / reference;
+    assert!(rel < 0.02, "hivt-64 has {} parameters", p.parameters);
+    let cpu = presets
+        .iter()
+        .find(|p| p.name == "cpu")
+        .expect("cpu preset");
+    assert!(cpu.parameters < p.parameters / 3, "{}", cpu.parameters);
+}
+
+#[test]
+fn the_scene_graph_follows_hivt() {
+    let s = scene(0, 5.0, 0.0);
+    let config = HivtConfig {
+        local_radius_m: 30.0,
+        ..HivtConfig::default()
+    };
+    let b = SceneBatch::build(&[&s], &config, OBS, PRED);
+    assert_eq!(b.nodes, 4);
+    // The focal agent moves along its heading: displacement (5, 0) in its frame.
+    let d = &b.displacement[2..4];
+    assert!((d[0] - 5.0).abs() < 1e-5 && d[1].abs() < 1e-5, "{d:?}");
+    assert_eq!(&b.displacement[0..2], &[0.0, 0.0], "first step has none");
+    // The oncoming car has heading π: its own displacement is (8, 0) too.
+    let oncoming = 3 * OBS + 2;
+    let d = &b.displacement[2 * oncoming..2 * oncoming + 2];
+    assert!((d[0] - 8.0).abs() < 1e-4 && d[1].abs() < 1e-4, "{d:?}");
+    // Neighbour 1 appears at step 1: padding at 0, BOS at 1.
+    assert!(b.padding[2 * OBS] && b.bos[2 * OBS + 1] && !b.bos[2 * OBS + 2]);
+    // Agent–agent edges only within the radius and where both are observed.
+    for (e, &dst) in b.aa_dst.iter().enumerate() {
+        let rel = &b.aa_relative[2 * e..2 * e + 2];
+        assert!(rel[0].hypot(rel[1]) <= 30.0 + 1e-4);
+        assert!(!b.padding[dst as usize]);
+    }
+    // At step 0, the oncoming car (40 m ahead) is out of the focal agent's radius.
+    let focal_step0: Vec<usize> = (0..b.aa_dst.len()).filter(|&e| b.aa_dst[e] == 0).collect();
+    assert_eq!(focal_step0.len(), 1, "only the leader at step 0");
+    // Global edges: every ordered pair observed at the last step, with cos/sin Δθ.
+    assert_eq!(b.gl_dst.len(), 4 * 3);
+    let e = (0..b.gl_dst.len())
+        .find(|&e| b.gl_dst[e] == 0 && b.gl_src[e] == 3)
+        .expect("oncoming → focal");
+    let h = &b.gl_heading[2 * e..2 * e + 2];
+    assert!((h[0] + 1.0).abs() < 1e-4 && h[1].abs() < 1e-3, "{h:?}");
+    // Lane edges: starts within the radius of observed agents, with categoricals.
+    assert!(!b.al_dst.is_empty());
+    for (e, &t) in b.al_turn.iter().enumerate() {
+        let rel = &b.al_relative[2 * e..2 * e + 2];
+        assert!(rel[0].hypot(rel[1]) < 30.0);
+        assert!(t <= 2);
+    }
+    // Targets in the agent frame: the focal agent goes straight on.
+    let t0 = &b.target[0..2];
+    assert!((t0[0] - 5.0).abs() < 1e-4 && t0[1].abs() < 1e-4, "{t0:?}");
+    assert!(b.target_mask[..PRED].iter().all(|&m| m));
+}
+
+fn forecast_points(model: &Hivt, samples: &[&Sample]) -> Vec<Vec<[f32; 2]>> {
+    model
+        .forecast(samples, 6, &training_device())
+        .expect("forecast")
+        .into_iter()
+        .map(|f| f.modes.into_iter().flat_map(|m| m.points_sample).collect())
+        .collect()
+}
+
+#[test]
+fn predictions_rotate_with_the_scene_and_ignore_batch_mates() {
+    let device = training_device();
+    let model = seeded_init::<Hivt>(&small(), SHAPE, 3, &device);
+    let s = scene(1, 4.0, 1.0);
+    let angle = 1.1f32;
+    let shift = [30.0, -12.0];
+    let r = rotated(&s, angle, shift);
+    let a = forecast_points(&model, &[&s]);
+    let b = forecast_points(&model, &[&r]);
+    let (c, si) = (angle.cos(), angle.sin());
+    for (p, q) in a[0].iter().zip(&b[0]) {
+        let expect = [
+            c * p[0] - si * p[1] + shift[0],
+            si * p[0] + c * p[1] + shift[1],
+        ];
+        assert!(
+            (expect[0] - q[0]).abs() < 1e-3 && (expect[1] - q[1]).abs() < 1e-3,
+            "{expect:?} vs {q:?}"
+        );
+    }
+    // The same sample in a batch with a bigger one predicts the same.
+    let mut big = scene(2, 7.0, -1.0);
+    for k in 0..5 {
+        big.neighbour_ids.push(format!("x{k}"));
+        big.neighbour_history
+            .push((0..OBS).map(|t| [t as f32, 7.0 + k as f32]).collect());
+        big.neighbour_history_mask.push(vec![true; OBS]);
+        big.neighbour_future.push(vec![[0.0, 0.0]; PRED]);
+        big.neighbour_future_mask.push(vec![false; PRED]);
+    }
+    let together = forecast_points(&model, &[&big, &s]);
+    for (p, q) in a[0].iter().zip(&together[1]) {
+        assert!((p[0] - q[0]).abs() < 1e-4 && (p[1] - q[1]).abs() < 1e-4);
+    }
+}
+
+struct GradCheck<'a> {
+    grads: &'a burn::tensor::Gradients,
+    zero: Vec<String>,
+    count: usize,
+}
+
+impl ModuleVisitor for GradCheck<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        self.count += 1;
+        let g = param.val().grad(self.grads);
+        let nonzero = g.is_some_and(|g| {
+            g.into_data()
+                .try_to_vec::<f32>()
+                .unwrap_or_default()
+                .iter()
+                .any(|v| *v != 0.0)
+        });
+        if !nonzero {
+            self.zero.push(format!("{:?}", param.val().dims()));
+        }
+    }
+}
+
+#[test]
+fn every_parameter_gets_a_gradient() {
+    let device = training_device();
+    let model = seeded_init::<Hivt>(&small(), SHAPE, 1, &device);
+    let data: Vec<Sample> = (0..4).map(|i| scene(i, 3.0 + i as f32, 0.5)).collect();
+    let loss = model.loss(&data, &[0, 1, 2, 3], &device);
+    let grads = loss.backward();
+    let mut check = GradCheck {
+        grads: &grads,
+        zero: Vec::new(),
+        count: 0,
+    };
+    model.visit(&mut check);
+    assert!(check.count > 50, "{} parameters", check.count);
+    assert!(check.zero.is_empty(), "no gradient for {:?}", check.zero);
+}
+
+#[test]
+fn overfits_one_batch() {
+    let device = training_device();
+    let mut model = seeded_init::<Hivt>(&small(), SHAPE, 2, &device);
+    let data: Vec<Sample> = (0..8)
+        .map(|i| scene(i, 1.0 + 0.2 * i as f32, if i % 2 == 0 { 1.0 } else { -1.0 }))
+        .collect();
+    let idx: Vec<usize> = (0..8).collect();
+    let before: f64 = model
+        .validate(&data, &idx, &device)
+        .iter()
+        .map(|e| e.ade_m)
+        .sum();
+    let mut optim = AdamConfig::new().init();
+    for step in 0..300 {
+        let loss = model.loss(&data, &idx, &device);
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(if step < 200 { 3e-3 } else { 1e-3 }, model, grads);
+    }
+    let after: Vec<f64> = model
+        .validate(&data, &idx, &device)
+        .iter()
+        .map(|e| e.ade_m)
+        .collect();
+    let mean = after.iter().sum::<f64>() / 8.0;
+    assert!(
+        mean < 0.15,
+        "minADE after overfitting {mean} m (before {})",
+        before / 8.0
+    );
+}
+
+#[test]
+fn training_with_dropout_is_deterministic() {
+    let train_set: Vec<Sample> = (0..12)
+        .map(|i| scene(i, 3.0 + 0.5 * i as f32, 0.3))
+        .collect();
+    let val_set: Vec<Sample> = (0..4).map(|i| scene(50 + i, 4.0, -0.3)).collect();
+    let config = TrainConfig {
+        model: HivtConfig {
+            dropout: 0.1,
+            ..small()
+        },
+        epochs: 2,
+        batch_size: 4,
+        ..TrainConfig::default()
+    };
+    let run = |dir: &std::path::Path| {
+        train::<Hivt>(dir, &config, &train_set, &val_set, false)
+            .expect("train")
+            .into_iter()
+            .map(|m| (m.train_loss, m.val_ade_m))
+            .collect::<Vec<_>>()
+    };
+    let (a, b) = (
+        tempfile::tempdir().expect("tmp"),
+        tempfile::tempdir().expect("tmp"),
+    );
+    let first = run(a.path());
+    assert_eq!(first, run(b.path()));
+    assert!(first.iter().all(|(l, v)| l.is_finite() && v.is_finite()));
+    // HiVT's own training defaults: AdamW, weight decay 1e-4, cosine.
+    let defaults = TrainConfig::<HivtConfig>::default();
+    assert_eq!(defaults.weight_decay, 1e-4);
+    let half = defaults.learning_rate_at(defaults.epochs / 2);
+    assert!(
+        (half - 0.5 * defaults.learning_rate).abs() < 1e-12,
+        "{half}"
+    );
+    assert_eq!(defaults.learning_rate_at(0), defaults.learning_rate);
+}
