@@ -569,7 +569,7 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
         serde_json::from_slice(&std::fs::read(r.join("results.json")).expect("results"))
             .expect("json");
     let rows = results["rows"].as_array().expect("rows");
-    assert_eq!(rows.len(), 6, "2 models x 3 frames");
+    assert_eq!(rows.len(), 9, "3 models x 3 frames");
     for row in rows {
         for key in ["model", "frame", "k"] {
             assert!(!row[key].is_null(), "row lacks {key}");
@@ -579,6 +579,10 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
                 assert!(row[part][key].is_number(), "{part}.{key} in {row}");
             }
             assert!(row[part].get("brier_min_fde").is_some());
+            if row["model"] == "hivt" {
+                // HiVT's mode probabilities feed brier-minFDE.
+                assert!(row[part]["brier_min_fde"].is_number(), "{row}");
+            }
         }
     }
     let fig5 = std::fs::read_dir(r.join("figures"))
@@ -600,7 +604,7 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
     let o = frenetshift(&["demo", "--out", "demo", "--profile", "tiny"], d);
     assert!(o.status.success(), "{}", stderr(&o));
     let again = String::from_utf8_lossy(&o.stdout).into_owned();
-    assert_eq!(again.matches("already done").count(), 6, "{again}");
+    assert_eq!(again.matches("already done").count(), 9, "{again}");
     // Another seed into the same folder is refused, naming the difference.
     let o = frenetshift(
         &["demo", "--out", "demo", "--profile", "tiny", "--seed", "2"],

@@ -33,7 +33,9 @@ pub struct ExperimentSpec {
     pub models: Vec<String>,
     /// Frames, in table order.
     pub frames: Vec<Frame>,
-    /// Training config (JSON) for every model; absent fields default.
+    /// Training config (JSON) for every model; absent fields default. A
+    /// `"per_model": {"<model>": {...}}` section overrides fields for one model
+    /// ([`model_config`]).
     pub config: serde_json::Value,
     /// Rebuild a pair whose folder was made by another config (else refuse).
     pub overwrite: bool,
@@ -53,6 +55,46 @@ pub struct ExperimentOutcome {
     pub page: PathBuf,
     /// Fig. 6: the largest |Frenét error − Cartesian error| on its grid, metres.
     pub fig6_max_difference_m: f64,
+}
+
+/// The training config of `model` in an experiment config: the shared fields,
+/// then the fields of `per_model.<model>` over them (a nested `model` section is
+/// merged field by field).
+///
+/// # Errors
+/// `per_model` or one of its entries is not a JSON object.
+pub fn model_config(config: &serde_json::Value, model: &str) -> Result<serde_json::Value> {
+    let mut shared = config.clone();
+    let per_model = shared.as_object_mut().and_then(|o| o.remove("per_model"));
+    let Some(per_model) = per_model else {
+        return Ok(shared);
+    };
+    let bad = |what: &str| {
+        ExperimentError::Usage(format!(
+            "training config: `per_model{what}` must be a JSON object"
+        ))
+    };
+    let per_model = per_model.as_object().ok_or_else(|| bad(""))?;
+    let Some(own) = per_model.get(model) else {
+        return Ok(shared);
+    };
+    let own = own.as_object().ok_or_else(|| bad(&format!(".{model}")))?;
+    let out = shared
+        .as_object_mut()
+        .ok_or_else(|| ExperimentError::Usage("training config must be a JSON object".into()))?;
+    for (key, value) in own {
+        match (out.get_mut(key), value) {
+            (Some(serde_json::Value::Object(a)), serde_json::Value::Object(b)) => {
+                for (k, v) in b {
+                    a.insert(k.clone(), v.clone());
+                }
+            }
+            _ => {
+                out.insert(key.clone(), value.clone());
+            }
+        }
+    }
+    Ok(shared)
 }
 
 /// The name of a (model, frame) pair: its run and prediction folders.
@@ -106,7 +148,8 @@ fn run_pair(
     let name = pair_name(model, frame);
     let dir = spec.out.join("runs").join(&name);
     let done = dir.join("result.json");
-    let resolved = (models::find(model)?.resolve)(&spec.config)?;
+    let config = model_config(&spec.config, model)?;
+    let resolved = (models::find(model)?.resolve)(&config)?;
     let stamp = Stamp::new(
         "pair",
         serde_json::json!({
@@ -123,7 +166,7 @@ fn run_pair(
         return Ok((row, None));
     }
     let start = Instant::now();
-    train_run(bench, model, frame, &spec.config, &dir, false, false)?;
+    train_run(bench, model, frame, &config, &dir, false, false)?;
     let predictions_root = spec.out.join("predictions");
     let evaluate = |subset| -> Result<(SplitPrediction, SplitMetrics)> {
         let p = predict_split(&dir, bench, subset)?;
@@ -401,7 +444,7 @@ fn write_page(
 /// An unknown model (usage), or any step's failure.
 pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentOutcome> {
     for m in &spec.models {
-        models::find(m)?;
+        (models::find(m)?.resolve)(&model_config(&spec.config, m)?)?;
     }
     if spec.models.is_empty() || spec.frames.is_empty() {
         return Err(ExperimentError::Usage(
@@ -562,10 +605,31 @@ impl Profile {
             Profile::Full => (40_000, 30),
         }
     }
+
+    /// HiVT's epochs: fewer than the others'. It is supervised on every agent of
+    /// a scene (about 8 per synthetic scene, not 1), and one of its epochs costs
+    /// as much as about 13 of LSTM ED's (quick profile, 2 cores: 104–117 s
+    /// against 8 s).
+    pub fn hivt_epochs(self) -> usize {
+        match self {
+            Profile::Tiny => 1,
+            Profile::Quick => 4,
+            Profile::Full => 12,
+        }
+    }
+
+    /// The demo's training config: the shared epochs and seed, HiVT's epochs.
+    pub fn train_config(self, seed: u64) -> serde_json::Value {
+        serde_json::json!({
+            "epochs": self.size().1,
+            "seed": seed,
+            "per_model": {"hivt": {"epochs": self.hivt_epochs()}},
+        })
+    }
 }
 
 /// The models and frames of the demo.
-pub const DEMO_MODELS: [&str; 2] = ["nn", "lstm-ed"];
+pub const DEMO_MODELS: [&str; 3] = ["nn", "lstm-ed", "hivt"];
 
 /// The whole pipeline on the built-in synthetic benchmark: generate it into
 /// `out/synth`, split it into 10 domains in `out/bench`, train and evaluate
@@ -647,7 +711,7 @@ pub fn run_demo(
         out: out.join("report"),
         models: DEMO_MODELS.iter().map(|m| (*m).to_string()).collect(),
         frames: Frame::ALL.to_vec(),
-        config: serde_json::json!({"epochs": epochs, "seed": seed}),
+        config: profile.train_config(seed),
         overwrite,
         about: vec![
             (
@@ -658,9 +722,48 @@ pub fn run_demo(
             ("seed".to_string(), seed.to_string()),
             (
                 "synthetic benchmark".to_string(),
-                format!("{scenarios} scenarios, {epochs} epochs"),
+                format!(
+                    "{scenarios} scenarios, {epochs} epochs (HiVT {})",
+                    profile.hivt_epochs()
+                ),
             ),
         ],
     };
     run_experiment(&spec, log)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn per_model_fields_override_the_shared_ones() {
+        let config = serde_json::json!({
+            "epochs": 10,
+            "seed": 3,
+            "model": {"hidden": 16},
+            "per_model": {"hivt": {"epochs": 4, "model": {"heads": 2}}},
+        });
+        let hivt = model_config(&config, "hivt").expect("hivt");
+        assert_eq!(
+            hivt,
+            serde_json::json!({"epochs": 4, "seed": 3, "model": {"hidden": 16, "heads": 2}})
+        );
+        let nn = model_config(&config, "nn").expect("nn");
+        assert_eq!(
+            nn,
+            serde_json::json!({"epochs": 10, "seed": 3, "model": {"hidden": 16}})
+        );
+        let bad = serde_json::json!({"per_model": {"hivt": 4}});
+        let err = model_config(&bad, "hivt").expect_err("not an object");
+        assert!(err.to_string().contains("per_model.hivt"), "{err}");
+        // The demo's config resolves for every demo model.
+        for profile in [Profile::Tiny, Profile::Quick, Profile::Full] {
+            let config = profile.train_config(1);
+            for m in DEMO_MODELS {
+                let c = model_config(&config, m).expect("config");
+                (models::find(m).expect("model").resolve)(&c).expect("resolves");
+            }
+        }
+    }
 }

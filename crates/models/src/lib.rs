@@ -13,6 +13,10 @@
 //!   the futures of the nearest training samples.
 //! * [`lstm_ed::LstmEd`]: LSTM ED+map, the Argoverse baseline, one trajectory per
 //!   reference path.
+//! * [`hivt::Hivt`]: HiVT (local agent–agent and lane → actor graph attention,
+//!   temporal transformer, global interactor, 6 Laplace modes with scores),
+//!   supervised on every agent; `hivt-64` is the paper's size, the default a
+//!   CPU-sized one.
 //! * [`batch`]: the batch builders the graph models share (agents, futures, lanes,
 //!   edge lists of one disjoint batch graph).
 //!

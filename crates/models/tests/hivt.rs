@@ -140,6 +140,7 @@ fn the_scene_graph_follows_hivt() {
     let s = scene(0, 5.0, 0.0);
     let config = HivtConfig {
         local_radius_m: 30.0,
+        lane_radius_m: 30.0,
         ..HivtConfig::default()
     };
     let b = SceneBatch::build(&[&s], &config, OBS, PRED);
@@ -209,10 +210,20 @@ fn predictions_rotate_with_the_scene_and_ignore_batch_mates() {
             si * p[0] + c * p[1] + shift[1],
         ];
         assert!(
-            (expect[0] - q[0]).abs() < 1e-3 && (expect[1] - q[1]).abs() < 1e-3,
+            (expect[0] - q[0]).abs() < 1e-4 && (expect[1] - q[1]).abs() < 1e-4,
             "{expect:?} vs {q:?}"
         );
     }
+    // A neighbour never observed and a lane vector beyond every radius change nothing.
+    let mut padded = s.clone();
+    padded.neighbour_ids.push("ghost".into());
+    padded.neighbour_history.push(vec![[3.0, 3.0]; OBS]);
+    padded.neighbour_history_mask.push(vec![false; OBS]);
+    padded.neighbour_future.push(vec![[3.0, 3.0]; PRED]);
+    padded.neighbour_future_mask.push(vec![true; PRED]);
+    padded.lane_vectors.push([900.0, 900.0, 901.0, 900.0]);
+    padded.lane_of_vector.push(0);
+    assert_eq!(forecast_points(&model, &[&padded]), a);
     // The same sample in a batch with a bigger one predicts the same.
     let mut big = scene(2, 7.0, -1.0);
     for k in 0..5 {
@@ -277,28 +288,30 @@ fn overfits_one_batch() {
         .map(|i| scene(i, 1.0 + 0.2 * i as f32, if i % 2 == 0 { 1.0 } else { -1.0 }))
         .collect();
     let idx: Vec<usize> = (0..8).collect();
-    let before: f64 = model
-        .validate(&data, &idx, &device)
-        .iter()
-        .map(|e| e.ade_m)
-        .sum();
     let mut optim = AdamConfig::new().init();
+    let (mut first_loss, mut last_loss) = (f64::NAN, f64::NAN);
     for step in 0..300 {
         let loss = model.loss(&data, &idx, &device);
+        let value = f64::from(loss.clone().into_data().to_vec::<f32>().expect("loss")[0]);
+        if step == 0 {
+            first_loss = value;
+        }
+        last_loss = value;
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(if step < 200 { 3e-3 } else { 1e-3 }, model, grads);
     }
+    // The loss (Laplace NLL + soft-target CE) falls by more than 90%.
+    assert!(
+        last_loss < 0.1 * first_loss,
+        "loss {first_loss} -> {last_loss}"
+    );
     let after: Vec<f64> = model
         .validate(&data, &idx, &device)
         .iter()
         .map(|e| e.ade_m)
         .collect();
     let mean = after.iter().sum::<f64>() / 8.0;
-    assert!(
-        mean < 0.15,
-        "minADE after overfitting {mean} m (before {})",
-        before / 8.0
-    );
+    assert!(mean < 0.15, "minADE after overfitting {mean} m");
 }
 
 #[test]

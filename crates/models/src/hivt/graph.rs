@@ -10,7 +10,7 @@
 //!   carries `x_j(t)` (agent `j`'s displacement) and `p_j(t) − p_i(t)`, both rotated
 //!   by `R(−θᵢ)`;
 //! * lane → actor edge `l → i` (actor observed at the last step, the lane vector's
-//!   start within the local radius of it) carries the vector `e_l − s_l` and
+//!   start within the lane radius of it) carries the vector `e_l − s_l` and
 //!   `s_l − p_i(T)`, rotated by `R(−θᵢ)`, and the lane's three categoricals;
 //! * global edge `j → i` (both observed at the last step, any distance) carries
 //!   `p_j(T) − p_i(T)` rotated by `R(−θᵢ)` and `(cos, sin)(θ_j − θᵢ)`.
@@ -145,6 +145,7 @@ impl SceneBatch {
     /// Builds the graph of `samples` (all of `obs` + `pred` steps).
     pub fn build(samples: &[&Sample], config: &HivtConfig, obs: usize, pred: usize) -> Self {
         let r2 = config.local_radius_m * config.local_radius_m;
+        let lane_r2 = config.lane_radius_m * config.lane_radius_m;
         let mut b = SceneBatch {
             obs,
             pred,
@@ -247,7 +248,7 @@ impl SceneBatch {
                 {
                     let start = [seg[0], seg[1]];
                     let rel = sub(start, pi);
-                    if norm2(rel) >= r2 {
+                    if norm2(rel) >= lane_r2 {
                         continue;
                     }
                     let attrs = sample

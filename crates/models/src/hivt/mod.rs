@@ -70,8 +70,11 @@ pub struct HivtConfig {
     pub global_layers: usize,
     /// Predicted modes `K`.
     pub modes: usize,
-    /// Agent–agent and lane → actor edges are kept within this distance, metres.
+    /// Agent–agent edges are kept within this distance, metres.
     pub local_radius_m: f32,
+    /// Lane → actor edges are kept where the lane vector starts within this
+    /// distance of the actor, metres (HiVT uses its local radius for both).
+    pub lane_radius_m: f32,
     /// Agents per scene (focal included), nearest first.
     pub max_agents: usize,
     /// Lane vectors per scene, nearest lanes first.
@@ -90,6 +93,7 @@ impl HivtConfig {
             global_layers: 3,
             modes: 6,
             local_radius_m: 50.0,
+            lane_radius_m: 50.0,
             max_agents: 128,
             max_lane_vectors: 100_000,
             dropout: 0.1,
@@ -98,7 +102,13 @@ impl HivtConfig {
 }
 
 impl Default for HivtConfig {
-    /// The CPU-sized config of the demos (see the crate README for how it was chosen).
+    /// The CPU-sized config of the demos, chosen by measurement (README, "HiVT"):
+    /// on 1,100 synthetic training scenes, one run alone, 30 m radii with 200
+    /// lane vectors trained at 41 samples/s, 20 m at 55 and 100 vectors at 56
+    /// (each with 8 agents). On the quick profile, lanes within 50 m instead of
+    /// 20 m gave no better validation FDE after 2 epochs (3.50 against 3.45 m
+    /// Cartesian, 1.48 against 1.41 m Frenét+) and trained at 41 against 45
+    /// samples/s.
     fn default() -> Self {
         Self {
             hidden: 32,
@@ -107,6 +117,7 @@ impl Default for HivtConfig {
             global_layers: 1,
             modes: 6,
             local_radius_m: 20.0,
+            lane_radius_m: 20.0,
             max_agents: 16,
             max_lane_vectors: 100,
             dropout: 0.0,
@@ -128,6 +139,7 @@ impl ModelConfig for HivtConfig {
         ConfigError::positive("global_layers", self.global_layers)?;
         ConfigError::positive("modes", self.modes)?;
         ConfigError::finite_positive("local_radius_m", f64::from(self.local_radius_m))?;
+        ConfigError::finite_positive("lane_radius_m", f64::from(self.lane_radius_m))?;
         ConfigError::positive("max_agents", self.max_agents)?;
         if !(self.dropout.is_finite() && (0.0..1.0).contains(&self.dropout)) {
             return Err(ConfigError::new(
@@ -142,7 +154,7 @@ impl ModelConfig for HivtConfig {
         vec![
             (
                 "cpu",
-                "CPU-sized (the default): hidden 32, 4 heads, 2 temporal + 1 global layers, 20 m, 16 agents, 100 lane vectors, no dropout",
+                "CPU-sized (the default): hidden 32, 4 heads, 2 temporal + 1 global layers, agents and lanes within 20 m, 16 agents, 100 lane vectors, no dropout",
                 Self::default(),
             ),
             (
@@ -213,6 +225,7 @@ pub struct Hivt {
     obs_steps: usize,
     pred_steps: usize,
     local_radius_m: f32,
+    lane_radius_m: f32,
     max_agents: usize,
     max_lane_vectors: usize,
     dropout: f64,
@@ -234,6 +247,7 @@ impl Hivt {
     pub fn graph_config(&self) -> HivtConfig {
         HivtConfig {
             local_radius_m: self.local_radius_m,
+            lane_radius_m: self.lane_radius_m,
             max_agents: self.max_agents,
             max_lane_vectors: self.max_lane_vectors,
             ..HivtConfig::default()
@@ -569,6 +583,7 @@ impl Network for Hivt {
             obs_steps: t,
             pred_steps: p,
             local_radius_m: config.local_radius_m,
+            lane_radius_m: config.lane_radius_m,
             max_agents: config.max_agents,
             max_lane_vectors: config.max_lane_vectors,
             dropout: config.dropout,
