@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use experiment::perf;
 
+use crate::prep_cmd::FrameArg;
 use crate::scan::{FormatArg, MapArgs};
 
 /// What to benchmark.
@@ -29,6 +30,38 @@ pub enum BenchCommand {
     Split(SplitBenchArgs),
     /// NN+map exact search: query time against a large training set.
     Nn(NnBenchArgs),
+    /// Training steps of a model on synthetic scenes against LSTM ED+map's on the
+    /// same samples, with the peak memory.
+    Train(TrainBenchArgs),
+}
+
+/// Arguments of `frenetshift bench train`.
+#[derive(Debug, Args)]
+pub struct TrainBenchArgs {
+    /// Model (`frenetshift models` lists them).
+    #[arg(long, default_value = "hivt")]
+    model: String,
+    /// Sample frame.
+    #[arg(long, value_enum, default_value_t = FrameArg::Cartesian)]
+    frame: FrameArg,
+    /// Training config (JSON: `{"model": {...}, ...}`; absent fields default).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Synthetic scenarios to generate.
+    #[arg(long, default_value_t = 1000)]
+    scenarios: usize,
+    /// Samples per step.
+    #[arg(long, default_value_t = 32)]
+    batch: usize,
+    /// Steps timed.
+    #[arg(long, default_value_t = 20)]
+    steps: usize,
+    /// Seed of the generator and of the models.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `frenetshift bench nn`.
@@ -84,6 +117,22 @@ pub fn run(what: BenchCommand) -> Result<()> {
             print_report(&report, args.json)
         }
         BenchCommand::Split(args) => run_split(&args),
+        BenchCommand::Train(args) => {
+            let mut config = experiment::run::load_train_config(args.config.as_deref(), None)?;
+            if let Some(o) = config.as_object_mut() {
+                o.entry("seed").or_insert(args.seed.into());
+            }
+            let report = perf::bench_train(
+                &args.model,
+                args.frame.into(),
+                &config,
+                args.scenarios,
+                args.batch,
+                args.steps,
+                args.seed,
+            )?;
+            print_report(&report, args.json)
+        }
         BenchCommand::Nn(args) => {
             let r = perf::bench_nn(args.train, args.queries);
             outln!(

@@ -546,6 +546,48 @@ fn train_and_predict_both_baselines_on_a_tiny_benchmark() {
 }
 
 #[test]
+fn bench_train_times_hivt_against_lstm_ed() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let o = frenetshift(
+        &[
+            "bench",
+            "train",
+            "--model",
+            "hivt",
+            "--frame",
+            "frenet",
+            "--scenarios",
+            "40",
+            "--steps",
+            "2",
+            "--batch",
+            "4",
+            "--json",
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["model"], "hivt");
+    assert!(v["scenarios"].as_u64().is_some_and(|n| n > 0), "{v}");
+    for part in ["timing", "baseline"] {
+        assert_eq!(v[part]["steps"], 2, "{v}");
+        assert!(
+            v[part]["samples_per_s"].as_f64().is_some_and(|x| x > 0.0),
+            "{v}"
+        );
+    }
+    assert!(
+        v["timing"]["parameters"]
+            .as_u64()
+            .is_some_and(|p| p > 100_000)
+    );
+    // A model without training is a usage error.
+    let o = frenetshift(&["bench", "train", "--model", "nn"], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
 fn tiny_demo_runs_end_to_end_and_resumes() {
     let dir = tempfile::tempdir().expect("tempdir");
     let d = dir.path();
@@ -1007,6 +1049,16 @@ fn a_closed_stdout_never_panics() {
         &["bench", "frenet", "--points", "2000", "--repeats", "1"],
         &["bench", "av1", "--scenarios", "10", "--repeats", "1"],
         &["bench", "split", "--scenarios", "200", "--distinct", "20"],
+        &[
+            "bench",
+            "train",
+            "--scenarios",
+            "20",
+            "--steps",
+            "1",
+            "--batch",
+            "4",
+        ],
     ];
     cases.extend(
         more.iter()

@@ -9,7 +9,7 @@ use prep::Sample;
 use serde::Serialize;
 
 use crate::network::{DataShape, ModelConfig, Network};
-use crate::train::{EpochMetrics, TrainConfig, Trained, seeded_init, training_device};
+use crate::train::{EpochMetrics, StepTiming, TrainConfig, Trained, seeded_init, training_device};
 use crate::{ConfigError, Forecaster, ModelError};
 
 /// What training a model needs.
@@ -55,7 +55,14 @@ pub struct ModelEntry {
     pub train: fn(&TrainJob<'_>) -> Result<Vec<EpochMetrics>, ModelError>,
     /// Loads a trained run for prediction.
     pub load: fn(&Path) -> Result<Box<dyn Forecaster>, ModelError>,
+    /// Times training steps (`config`, samples, batch size, steps); `None` for
+    /// models without training.
+    pub time_steps: Option<TimeSteps>,
 }
+
+/// [`crate::train::time_steps`] of one network.
+pub type TimeSteps =
+    fn(&serde_json::Value, &[Sample], usize, usize) -> Result<StepTiming, ModelError>;
 
 /// Every registered model, in table order.
 pub fn registry() -> &'static [ModelEntry] {
@@ -67,6 +74,7 @@ pub fn registry() -> &'static [ModelEntry] {
             resolve: resolve::<crate::nn::NnConfig>,
             train: crate::nn::train,
             load: crate::nn::load,
+            time_steps: None,
         },
         neural::<crate::lstm_ed::LstmEd>(
             "lstm-ed",
@@ -89,6 +97,7 @@ pub const fn neural<N: Network>(name: &'static str, about: &'static str) -> Mode
         resolve: resolve::<N::Config>,
         train: train_neural::<N>,
         load: load_neural::<N>,
+        time_steps: Some(crate::train::time_steps::<N>),
     }
 }
 

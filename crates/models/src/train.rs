@@ -472,3 +472,78 @@ pub fn train<N: Network>(
     bar.finish_and_clear();
     Ok(history)
 }
+
+/// The timing of training steps of one model on one batch size.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StepTiming {
+    /// Trainable parameters.
+    pub parameters: usize,
+    /// Training items (samples with a future).
+    pub items: usize,
+    /// Samples per step.
+    pub batch_size: usize,
+    /// Steps timed (after one untimed warm-up step).
+    pub steps: usize,
+    /// Wall time per step (forward, backward, optimizer), seconds.
+    pub seconds_per_step: f64,
+    /// Training samples per second.
+    pub samples_per_s: f64,
+    /// Loss of the first and of the last timed step.
+    pub loss_first_last: (f64, f64),
+}
+
+/// Times `steps` training steps of network `N` at `batch_size` on `samples`
+/// (shuffled batches, cycled), after one untimed warm-up step.
+///
+/// # Errors
+/// A config that fails its check, or samples the model cannot use.
+pub fn time_steps<N: Network>(
+    config: &serde_json::Value,
+    samples: &[Sample],
+    batch_size: usize,
+    steps: usize,
+) -> Result<StepTiming, ModelError> {
+    let config = crate::registry::parse_config::<N::Config>(config)?;
+    ConfigError::positive("batch_size", batch_size)?;
+    let shape = DataShape::of(samples)?;
+    let device = training_device();
+    let data = N::prepare(samples, shape)?;
+    let items = N::len(&data);
+    if items == 0 {
+        return Err(ModelError::Data("no training sample".into()));
+    }
+    let mut model = seeded_init::<N>(&config.model, shape, config.seed, &device);
+    let parameters = model.num_params();
+    let mut optim = optimizer(&config);
+    let batches: Vec<Vec<usize>> = (0..)
+        .flat_map(|epoch| epoch_batches(items, batch_size, config.seed, epoch))
+        .filter(|b| b.len() == batch_size.min(items))
+        .take(steps.max(1) + 1)
+        .collect();
+    let mut losses = Vec::with_capacity(batches.len());
+    let mut started = Instant::now();
+    for (i, indices) in batches.iter().enumerate() {
+        if i == 1 {
+            started = Instant::now();
+        }
+        let loss = model.loss(&data, indices, &device);
+        losses.push(scalar(loss.clone()));
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(config.learning_rate, model, grads);
+    }
+    let timed = batches.len() - 1;
+    let seconds = started.elapsed().as_secs_f64();
+    let per_step = seconds / timed.max(1) as f64;
+    Ok(StepTiming {
+        parameters,
+        items,
+        batch_size: batch_size.min(items),
+        steps: timed,
+        seconds_per_step: per_step,
+        samples_per_s: batch_size.min(items) as f64 / per_step.max(1e-12),
+        loss_first_last: (
+            losses.get(1).copied().unwrap_or(f64::NAN),
+            losses.last().copied().unwrap_or(f64::NAN),
+        ),
+    })
+}

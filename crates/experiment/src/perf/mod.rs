@@ -8,6 +8,7 @@ mod interaction;
 mod nn;
 mod prep;
 mod split;
+mod train;
 
 pub use av1::{Av1BenchReport, bench_av1};
 pub use av2::{Av2BenchReport, bench_av2};
@@ -16,6 +17,7 @@ pub use interaction::{InteractionBenchReport, bench_interaction};
 pub use nn::{NnBenchReport, bench_nn};
 pub use prep::{PrepBenchReport, bench_prep};
 pub use split::{SplitBenchReport, bench_split};
+pub use train::{TrainBenchReport, bench_train, peak_rss_mib};
 
 use std::time::Instant;
 

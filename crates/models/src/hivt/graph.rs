@@ -25,18 +25,22 @@ use super::HivtConfig;
 /// Agents of a sample that HiVT uses: the focal agent (index 0), then each
 /// neighbour observed at some historical step, in sample order, at most `cap`.
 /// One agent's positions over the observed steps and over the future steps.
-type AgentSteps = (Vec<Option<[f32; 2]>>, Vec<Option<[f32; 2]>>);
+type AgentSteps = (Vec<Option<[f64; 2]>>, Vec<Option<[f64; 2]>>);
 
 fn agents_of(sample: &Sample, cap: usize) -> Vec<AgentSteps> {
     let obs = sample.obs_steps;
     let pred = sample.pred_steps;
     let mut out = Vec::new();
-    let focal_future: Vec<Option<[f32; 2]>> = match &sample.focal_future {
-        Some(f) => f.iter().map(|p| Some(*p)).collect(),
+    let focal_future: Vec<Option<[f64; 2]>> = match &sample.focal_future {
+        Some(f) => f.iter().map(|p| Some(wide(*p))).collect(),
         None => vec![None; pred],
     };
     out.push((
-        sample.focal_history.iter().map(|p| Some(*p)).collect(),
+        sample
+            .focal_history
+            .iter()
+            .map(|p| Some(wide(*p)))
+            .collect(),
         focal_future,
     ));
     for (n, history) in sample.neighbour_history.iter().enumerate() {
@@ -44,9 +48,10 @@ fn agents_of(sample: &Sample, cap: usize) -> Vec<AgentSteps> {
             break;
         }
         let mask = &sample.neighbour_history_mask[n];
-        let h: Vec<Option<[f32; 2]>> = (0..obs)
+        let h: Vec<Option<[f64; 2]>> = (0..obs)
             .map(|t| {
-                (mask.get(t).copied().unwrap_or(false) && t < history.len()).then(|| history[t])
+                (mask.get(t).copied().unwrap_or(false) && t < history.len())
+                    .then(|| wide(history[t]))
             })
             .collect();
         if h.iter().all(Option::is_none) {
@@ -54,10 +59,10 @@ fn agents_of(sample: &Sample, cap: usize) -> Vec<AgentSteps> {
         }
         let future = sample.neighbour_future.get(n);
         let fmask = sample.neighbour_future_mask.get(n);
-        let f: Vec<Option<[f32; 2]>> = (0..pred)
+        let f: Vec<Option<[f64; 2]>> = (0..pred)
             .map(|t| match (future, fmask) {
                 (Some(f), Some(m)) if t < f.len() && m.get(t).copied().unwrap_or(false) => {
-                    Some(f[t])
+                    Some(wide(f[t]))
                 }
                 _ => None,
             })
@@ -67,21 +72,33 @@ fn agents_of(sample: &Sample, cap: usize) -> Vec<AgentSteps> {
     out
 }
 
-/// `v` rotated by `−θ` (into a frame whose x axis has heading `θ`), given `(cos θ, sin θ)`.
-fn rotate_into(v: [f32; 2], (c, s): (f32, f32)) -> [f32; 2] {
-    [c * v[0] + s * v[1], -s * v[0] + c * v[1]]
+// The geometry is done in f64 and stored in f32: the rotations then add no
+// rounding of their own, so rotating a scene rotates the predictions to 1e-4 m.
+
+fn wide(p: [f32; 2]) -> [f64; 2] {
+    [f64::from(p[0]), f64::from(p[1])]
+}
+
+fn narrow(p: [f64; 2]) -> [f32; 2] {
+    [p[0] as f32, p[1] as f32]
+}
+
+/// `v` rotated by `−θ` (into a frame whose x axis has heading `θ`), given
+/// `(cos θ, sin θ)`, stored in f32.
+fn rotate_into(v: [f64; 2], (c, s): (f64, f64)) -> [f32; 2] {
+    narrow([c * v[0] + s * v[1], -s * v[0] + c * v[1]])
 }
 
 /// `v` rotated by `+θ` (back out of that frame).
-pub(crate) fn rotate_out(v: [f32; 2], (c, s): (f32, f32)) -> [f32; 2] {
+pub(crate) fn rotate_out(v: [f64; 2], (c, s): (f64, f64)) -> [f64; 2] {
     [c * v[0] - s * v[1], s * v[0] + c * v[1]]
 }
 
-fn sub(a: [f32; 2], b: [f32; 2]) -> [f32; 2] {
+fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
     [a[0] - b[0], a[1] - b[1]]
 }
 
-fn norm2(v: [f32; 2]) -> f32 {
+fn norm2(v: [f64; 2]) -> f64 {
     v[0] * v[0] + v[1] * v[1]
 }
 
@@ -132,9 +149,9 @@ pub struct SceneBatch {
     /// `[N, P]` the target step is observed (and the agent is predicted).
     pub target_mask: Vec<bool>,
     /// `[N]` `(cos θ, sin θ)` of each agent's heading in the sample frame.
-    pub heading: Vec<(f32, f32)>,
+    pub heading: Vec<(f64, f64)>,
     /// `[N]` each agent's last observed position in the sample frame (0 if unobserved there).
-    pub last: Vec<[f32; 2]>,
+    pub last: Vec<[f64; 2]>,
     /// `[B]` the focal agent's node of each sample.
     pub focal: Vec<u32>,
     /// Agents left out by the cap.
@@ -144,8 +161,8 @@ pub struct SceneBatch {
 impl SceneBatch {
     /// Builds the graph of `samples` (all of `obs` + `pred` steps).
     pub fn build(samples: &[&Sample], config: &HivtConfig, obs: usize, pred: usize) -> Self {
-        let r2 = config.local_radius_m * config.local_radius_m;
-        let lane_r2 = config.lane_radius_m * config.lane_radius_m;
+        let r2 = f64::from(config.local_radius_m).powi(2);
+        let lane_r2 = f64::from(config.lane_radius_m).powi(2);
         let mut b = SceneBatch {
             obs,
             pred,
@@ -190,7 +207,7 @@ impl SceneBatch {
                 for t in 0..obs {
                     let d = match (t.checked_sub(1).and_then(|p| history[p]), history[t]) {
                         (Some(p), Some(q)) => rotate_into(sub(q, p), cs[a]),
-                        _ => [0.0, 0.0],
+                        _ => [0.0f32, 0.0],
                     };
                     b.displacement.extend(d);
                     b.padding.push(history[t].is_none());
@@ -246,7 +263,7 @@ impl SceneBatch {
                     .take(config.max_lane_vectors)
                     .enumerate()
                 {
-                    let start = [seg[0], seg[1]];
+                    let start = wide([seg[0], seg[1]]);
                     let rel = sub(start, pi);
                     if norm2(rel) >= lane_r2 {
                         continue;
@@ -257,7 +274,7 @@ impl SceneBatch {
                         .and_then(|&l| sample.lane_attributes.get(l as usize));
                     b.al_dst.push((base + i) as u32);
                     b.al_vector
-                        .extend(rotate_into(sub([seg[2], seg[3]], start), cs[i]));
+                        .extend(rotate_into(sub(wide([seg[2], seg[3]]), start), cs[i]));
                     b.al_relative.extend(rotate_into(rel, cs[i]));
                     b.al_intersection
                         .push(u32::from(attrs.is_some_and(|a| a.is_intersection)));
@@ -287,7 +304,8 @@ impl SceneBatch {
                     b.gl_relative.extend(rotate_into(sub(pj, pi), cs[i]));
                     // cos/sin of θ_j − θ_i.
                     let ((ci, si), (cj, sj)) = (cs[i], cs[j]);
-                    b.gl_heading.extend([cj * ci + sj * si, sj * ci - cj * si]);
+                    b.gl_heading
+                        .extend(narrow([cj * ci + sj * si, sj * ci - cj * si]));
                 }
             }
             b.heading.extend(cs);

@@ -702,8 +702,11 @@ impl Network for Hivt {
                         points_sample: (0..p)
                             .map(|t| {
                                 let o = ((i * modes + m) * p + t) * 2;
-                                let q = graph::rotate_out([h.loc[o], h.loc[o + 1]], cs);
-                                [last[0] + q[0], last[1] + q[1]]
+                                let q = graph::rotate_out(
+                                    [f64::from(h.loc[o]), f64::from(h.loc[o + 1])],
+                                    cs,
+                                );
+                                [(last[0] + q[0]) as f32, (last[1] + q[1]) as f32]
                             })
                             .collect(),
                     })
