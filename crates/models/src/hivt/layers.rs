@@ -75,11 +75,13 @@ pub fn bools<const D: usize>(
     Tensor::from_data(TensorData::new(values, shape), device)
 }
 
-fn linear(i: usize, o: usize, device: &Device) -> Linear {
+/// A linear layer `i → o` (burn's default initialisation).
+pub fn linear(i: usize, o: usize, device: &Device) -> Linear {
     LinearConfig::new(i, o).init(device)
 }
 
-fn norm(d: usize, device: &Device) -> LayerNorm {
+/// A LayerNorm over `d` features.
+pub fn norm(d: usize, device: &Device) -> LayerNorm {
     LayerNormConfig::new(d).init(device)
 }
 

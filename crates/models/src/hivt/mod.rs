@@ -37,7 +37,7 @@ pub mod layers;
 
 use burn::module::{Module, Param};
 use burn::nn::attention::generate_autoregressive_mask;
-use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
+use burn::nn::{LayerNorm, Linear};
 use burn::tensor::{Device, Tensor, activation};
 use common::SplitMix64;
 use prep::Sample;
@@ -46,7 +46,9 @@ use serde::{Deserialize, Serialize};
 use crate::network::{DataShape, ModelConfig, Network, ValidError};
 use crate::{ConfigError, Forecast, Mode, ModelError};
 pub use graph::SceneBatch;
-use layers::{Dropper, GraphAttention, Keys, MultiEmbedding, SingleEmbedding, TemporalLayer};
+use layers::{
+    Dropper, GraphAttention, Keys, MultiEmbedding, SingleEmbedding, TemporalLayer, linear, norm,
+};
 
 /// The decoder's Laplace locations and scales are in units of this, metres: the
 /// loss is HiVT's in those units (the same optimum, a constant apart), and the
@@ -176,14 +178,6 @@ impl ModelConfig for HivtConfig {
         train.lr_schedule = crate::train::LrSchedule::Cosine;
         train.batch_size = 16;
     }
-}
-
-fn linear(i: usize, o: usize, device: &Device) -> Linear {
-    LinearConfig::new(i, o).init(device)
-}
-
-fn norm(d: usize, device: &Device) -> LayerNorm {
-    LayerNormConfig::new(d).init(device)
 }
 
 /// The network.
