@@ -118,10 +118,7 @@ pub fn run(what: BenchCommand) -> Result<()> {
         }
         BenchCommand::Split(args) => run_split(&args),
         BenchCommand::Train(args) => {
-            let mut config = experiment::run::load_train_config(args.config.as_deref(), None)?;
-            if let Some(o) = config.as_object_mut() {
-                o.entry("seed").or_insert(args.seed.into());
-            }
+            let config = experiment::run::load_train_config(args.config.as_deref(), None)?;
             let report = perf::bench_train(
                 &args.model,
                 args.frame.into(),

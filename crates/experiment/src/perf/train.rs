@@ -37,8 +37,9 @@ pub fn peak_rss_mib() -> Option<f64> {
 }
 
 /// Generates `scenarios` synthetic scenes (seed `seed`), normalizes them into
-/// `frame`, and times `steps` training steps of `model` (default config, or
-/// `config`) at `batch_size`, then LSTM ED+map's on the same samples.
+/// `frame`, and times `steps` training steps of `model` (its default config
+/// under `config`'s fields; the seed is `seed` unless `config` sets one) at
+/// `batch_size`, then LSTM ED+map's on the same samples.
 ///
 /// # Errors
 /// An unknown or untrainable model, a bad config, generation, reading or
@@ -60,6 +61,10 @@ pub fn bench_train(
     let baseline_time = baseline_entry
         .time_steps
         .ok_or_else(|| ExperimentError::Usage("lstm-ed has no training steps".into()))?;
+    let mut config = config.clone();
+    if let Some(o) = config.as_object_mut() {
+        o.entry("seed").or_insert(seed.into());
+    }
     let samples = super::in_temp_dir("train", |dir| {
         let synth_config = synth::SynthConfig {
             scenarios,
@@ -102,7 +107,7 @@ pub fn bench_train(
         }
         Ok(samples)
     })?;
-    let timing = time(config, &samples, batch_size, steps)?;
+    let timing = time(&config, &samples, batch_size, steps)?;
     let baseline = baseline_time(&serde_json::json!({}), &samples, batch_size, steps)?;
     Ok(TrainBenchReport {
         model: model.to_string(),

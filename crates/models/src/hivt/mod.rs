@@ -497,10 +497,11 @@ fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
 }
 
 impl Hivt {
+    /// Decodes the focal agents of `samples`; `self` is the inference copy
+    /// (`Module::valid`, made once per call) and `device` its plain device.
     fn focal_host(&self, samples: &[&Sample], device: &Device) -> (SceneBatch, FocalHost) {
-        let plain = self.valid();
-        let b = plain.scene(samples);
-        let out = plain.forward(&b, Some(&b.focal), device, &mut Dropper::off());
+        let b = self.scene(samples);
+        let out = self.forward(&b, Some(&b.focal), device, &mut Dropper::off());
         let host = FocalHost {
             loc: to_host(out.loc),
             scale: to_host(out.scale),
@@ -623,8 +624,9 @@ impl Network for Hivt {
     fn validate(&self, data: &Vec<Sample>, indices: &[usize], device: &Device) -> Vec<ValidError> {
         let samples: Vec<&Sample> = indices.iter().map(|&i| &data[i]).collect();
         let mut out = Vec::with_capacity(samples.len());
+        let (plain, plain_device) = (self.valid(), device.clone().inner());
         for chunk in samples.chunks(PREDICT_CHUNK) {
-            let (b, h) = self.focal_host(chunk, &device.clone().inner());
+            let (b, h) = plain.focal_host(chunk, &plain_device);
             let (k, p) = (self.modes, self.pred_steps);
             for (i, &node) in b.focal.iter().enumerate() {
                 let n = node as usize;
@@ -678,8 +680,9 @@ impl Network for Hivt {
         }
         let (modes, p) = (self.modes, self.pred_steps);
         let mut out = Vec::with_capacity(samples.len());
+        let (plain, plain_device) = (self.valid(), device.clone().inner());
         for chunk in samples.chunks(PREDICT_CHUNK) {
-            let (b, h) = self.focal_host(chunk, &device.clone().inner());
+            let (b, h) = plain.focal_host(chunk, &plain_device);
             for (i, &node) in b.focal.iter().enumerate() {
                 let n = node as usize;
                 let (cs, last) = (b.heading[n], b.last[n]);
