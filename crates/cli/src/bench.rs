@@ -28,6 +28,9 @@ pub enum BenchCommand {
     Prep(PrepBenchArgs),
     /// Features + PCA + K-Means of the shift split on many scenarios in memory.
     Split(SplitBenchArgs),
+    /// Synthetic benchmark generation in memory: the default generator (realism
+    /// layer on) against the clean one in the same run.
+    Synth(SynthBenchArgs),
     /// NN+map exact search: query time against a large training set.
     Nn(NnBenchArgs),
     /// Training steps of a model on synthetic scenes against LSTM ED+map's on the
@@ -117,6 +120,9 @@ pub fn run(what: BenchCommand) -> Result<()> {
             print_report(&report, args.json)
         }
         BenchCommand::Split(args) => run_split(&args),
+        BenchCommand::Synth(args) => {
+            print_report(&perf::bench_synth(args.scenarios, args.seed), args.json)
+        }
         BenchCommand::Train(args) => {
             let config = experiment::run::load_train_config(args.config.as_deref(), None)?;
             let report = perf::bench_train(
@@ -265,6 +271,20 @@ fn run_prep(args: &PrepBenchArgs) -> Result<()> {
     let read = args.maps.options(&args.data, kind)?;
     let report = perf::bench_prep(&args.data, kind, &read, args.scenarios, args.repeats)?;
     print_report(&report, args.json)
+}
+
+/// Arguments of `frenetshift bench synth`.
+#[derive(Debug, Args)]
+pub struct SynthBenchArgs {
+    /// Scenarios to generate with each generator (at least).
+    #[arg(long, default_value_t = 10_000)]
+    scenarios: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `frenetshift bench split`.

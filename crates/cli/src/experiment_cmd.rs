@@ -105,6 +105,10 @@ pub struct DemoArgs {
     /// Rebuild steps whose folder was made by another profile or seed (default: refuse).
     #[arg(long)]
     overwrite: bool,
+    /// Generate the synthetic benchmark without tracking noise, irregular timing,
+    /// broken tracks and other road users (the benchmark before they were added).
+    #[arg(long)]
+    clean: bool,
 }
 
 /// Runs `demo`: synthetic benchmark → domain split → Frenét+ / Cartesian /
@@ -116,7 +120,14 @@ pub fn run_demo_cmd(args: &DemoArgs) -> Result<()> {
         ProfileArg::Quick => Profile::Quick,
         ProfileArg::Full => Profile::Full,
     };
-    let outcome = run_demo(&args.out, profile, args.seed, args.overwrite, &log)?;
+    let outcome = run_demo(
+        &args.out,
+        profile,
+        args.seed,
+        args.overwrite,
+        args.clean,
+        &log,
+    )?;
     print_outcome(&outcome)?;
     outln!(
         "[4/4] done in {:.0} s; open the report: {}",

@@ -80,6 +80,9 @@ enum Command {
     Synth(synth_cmd::SynthArgs),
     /// Motion statistics (speed, acceleration, heading rate) of focal tracks, per folder.
     MotionStats(synth_cmd::MotionStatsArgs),
+    /// Fit the synthetic benchmark's realism layer (tracking noise, timing,
+    /// visibility) to real scenarios; prints the parameters and the comparison.
+    SynthFit(synth_cmd::SynthFitArgs),
 }
 
 /// A usage error: bad arguments or config values (exit status 2).
@@ -134,6 +137,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Evaluate(args) => train_cmd::run_evaluate(&args).map(|()| ExitCode::SUCCESS),
         Command::Split(args) => split_cmd::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Synth(args) => synth_cmd::run_synth(&args).map(|()| ExitCode::SUCCESS),
+        Command::SynthFit(args) => synth_cmd::run_synth_fit(&args).map(|()| ExitCode::SUCCESS),
         Command::MotionStats(args) => {
             synth_cmd::run_motion_stats(&args).map(|()| ExitCode::SUCCESS)
         }

@@ -35,6 +35,11 @@ pub struct SynthArgs {
     /// locations, ~100 vehicles over 5 minutes per file).
     #[arg(long)]
     interaction_files: Option<usize>,
+    /// No tracking noise model (3 cm white noise instead), exact 10 Hz timestamps,
+    /// every object seen whenever it exists, and vehicles only: the benchmark
+    /// before its realism layer.
+    #[arg(long)]
+    clean: bool,
 }
 
 /// Writes a generated INTERACTION release (`synth --interaction-files N`).
@@ -77,6 +82,11 @@ pub fn run_synth(args: &SynthArgs) -> Result<()> {
         scenarios: args.scenarios,
         seed: args.seed,
         families,
+        realism: if args.clean {
+            synth::Realism::clean()
+        } else {
+            synth::Realism::default()
+        },
         ..SynthConfig::default()
     };
     // The folder then holds exactly what synth.json describes, never a mix.
@@ -105,6 +115,21 @@ pub fn run_synth(args: &SynthArgs) -> Result<()> {
             c.scenarios
         );
     }
+    let others: Vec<String> = report
+        .others
+        .iter()
+        .map(|(k, n)| format!("{n} {k}"))
+        .collect();
+    outln!(
+        "  OTHERS tracks: {} ({}); {}",
+        report.others.values().sum::<usize>(),
+        others.join(", "),
+        if report.clean {
+            "clean (--clean)"
+        } else {
+            "realism layer on (synth.json lists its parameters)"
+        }
+    );
     Ok(())
 }
 
@@ -119,29 +144,32 @@ pub struct MotionStatsArgs {
     format: FormatArg,
 }
 
-/// Runs `motion-stats`: medians and 95th percentiles of the focal tracks' motion.
-pub fn run_motion_stats(args: &MotionStatsArgs) -> Result<()> {
-    outln!(
-        "| data | scenarios | speed m/s median | p95 | accel m/s² median | p95 | heading rate °/s median | p95 |"
-    );
-    outln!("|---|---|---|---|---|---|---|---|");
-    for dir in &args.dirs {
-        let kind = args.format.resolve(dir)?;
-        let files = dataset::list_files(dir, kind)?;
-        // Maps where the format needs them to read at all (INTERACTION).
-        let read = match kind {
-            scene::DatasetKind::Interaction => ReadOptions::for_dir(dir, kind, None)?,
-            _ => ReadOptions::default(),
-        };
-        let mut scenarios = Vec::new();
-        for f in &files {
-            scenarios.extend(dataset::read_file(f, kind, &read)?);
-        }
-        let m = synth::stats::motion_stats(&scenarios);
+/// Reads every scenario of `dir` (maps only where the format needs them).
+fn read_all(dir: &std::path::Path, format: FormatArg) -> Result<Vec<scene::Scenario>> {
+    let kind = format.resolve(dir)?;
+    let files = dataset::list_files(dir, kind)?;
+    let read = match kind {
+        scene::DatasetKind::Interaction => ReadOptions::for_dir(dir, kind, None)?,
+        _ => ReadOptions::default(),
+    };
+    let mut scenarios = Vec::new();
+    for f in &files {
+        scenarios.extend(dataset::read_file(f, kind, &read)?);
+    }
+    Ok(scenarios)
+}
+
+/// Prints one markdown row per (data, horizon).
+fn motion_rows(
+    data: &str,
+    tracks: usize,
+    rows: &[synth::stats::MotionStats],
+    step_s: f64,
+) -> Result<()> {
+    for m in rows {
         outln!(
-            "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} |",
-            dir.display(),
-            scenarios.len(),
+            "| {data} | {tracks} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} |",
+            m.baseline_steps as f64 * step_s,
             m.speed_mps.median,
             m.speed_mps.p95,
             m.accel_mps2.median,
@@ -149,6 +177,125 @@ pub fn run_motion_stats(args: &MotionStatsArgs) -> Result<()> {
             m.heading_rate_dps.median,
             m.heading_rate_dps.p95
         );
+    }
+    Ok(())
+}
+
+const MOTION_HEADER: &str = "| data | tracks | baseline s | speed m/s median | p95 | accel m/s² median | p95 | heading rate °/s median | p95 |\n|---|---|---|---|---|---|---|---|---|";
+
+/// Runs `motion-stats`: medians and 95th percentiles of the focal tracks' motion
+/// over baselines of 1, 5 and 10 frames.
+pub fn run_motion_stats(args: &MotionStatsArgs) -> Result<()> {
+    outln!("{MOTION_HEADER}");
+    for dir in &args.dirs {
+        let scenarios = read_all(dir, args.format)?;
+        let step_s = scenarios.first().map_or(0.1, |s| 1.0 / s.step_hz);
+        let rows: Vec<_> = synth::stats::HORIZONS
+            .iter()
+            .map(|&k| synth::stats::motion_stats_at(&scenarios, k))
+            .collect();
+        motion_rows(&dir.display().to_string(), scenarios.len(), &rows, step_s)?;
+    }
+    Ok(())
+}
+
+/// Arguments of `frenetshift synth-fit`.
+#[derive(Debug, Args)]
+pub struct SynthFitArgs {
+    /// Folder of real scenarios to fit to.
+    dir: PathBuf,
+    /// Dataset format.
+    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
+    format: FormatArg,
+    /// Synthetic networks simulated for the fit (about 11 scenes each).
+    #[arg(long, default_value_t = 90)]
+    networks: usize,
+    /// Seed of the synthetic sample.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Also write the whole report (parameters and comparison tables) as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+/// Runs `synth-fit`: fits the realism layer to real data and prints the parameters
+/// and the comparison tables.
+pub fn run_synth_fit(args: &SynthFitArgs) -> Result<()> {
+    if args.networks == 0 {
+        return Err(crate::usage("--networks must be at least 1"));
+    }
+    let scenarios = read_all(&args.dir, args.format)?;
+    if scenarios.is_empty() {
+        return Err(crate::usage(format!(
+            "no scenarios in {}",
+            args.dir.display()
+        )));
+    }
+    let start = Instant::now();
+    let r = synth::fit::fit(&scenarios, args.networks, args.seed, true);
+    outln!(
+        "fitted to {} real scenarios with {} synthetic scenes in {:.1} s",
+        r.real_scenarios,
+        r.synthetic_scenes,
+        start.elapsed().as_secs_f64()
+    );
+    outln!(
+        "\nparameters:\n{}",
+        serde_json::to_string_pretty(&r.realism)?
+    );
+    outln!(
+        "\nnoise loss (sum of squared log ratios, 12 figures): clean {:.3}, fitted {:.3}",
+        r.noise_loss.0,
+        r.noise_loss.1
+    );
+    outln!("\n{MOTION_HEADER}");
+    for row in &r.motion {
+        motion_rows(&row.data, row.tracks, &row.horizons, 0.1)?;
+    }
+    outln!("\n| timing | interval p5 | p25 | p50 | p75 | p95 | p99 | duration median | p95 |");
+    outln!("|---|---|---|---|---|---|---|---|---|");
+    for t in &r.timing {
+        let q = t.interval_quantiles_s;
+        outln!(
+            "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {:.2} |",
+            t.data,
+            q[0],
+            q[1],
+            q[2],
+            q[3],
+            q[4],
+            q[5],
+            t.duration_s.0,
+            t.duration_s.1
+        );
+    }
+    outln!(
+        "\nvisibility distance (chi-square): clean {:.1}, fitted {:.1}",
+        r.visibility_loss.0,
+        r.visibility_loss.1
+    );
+    outln!(
+        "| OTHERS | tracks | per scenario | complete | start late | end early | gap | <5 frames | 5–19 | ≥20 partial |"
+    );
+    outln!("|---|---|---|---|---|---|---|---|---|---|");
+    for (name, v) in &r.visibility {
+        outln!(
+            "| {name} | {} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            v.tracks,
+            v.per_scenario,
+            v.complete,
+            v.starts_late,
+            v.ends_early,
+            v.with_gap,
+            v.short,
+            v.medium,
+            v.long
+        );
+    }
+    if let Some(path) = &args.json {
+        let json = serde_json::to_string_pretty(&r)?;
+        common::write_atomic(path, json.as_bytes())
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
     }
     Ok(())
 }

@@ -284,7 +284,7 @@ fn scan_reports_failures_and_exit_codes() {
 
 #[test]
 fn scan_reads_the_real_sample_folders() {
-    let shared = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    let shared = common::manifest_dir(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
     if !shared.is_dir() {
         eprintln!("SKIP: {} not found", shared.display());
         return;
@@ -307,8 +307,8 @@ fn scan_reads_the_real_sample_folders() {
 
 #[test]
 fn preprocess_resumes_and_plot_selection_writes_a_png() {
-    let av2 = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/argoverse2");
+    let av2 =
+        common::manifest_dir(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/argoverse2");
     if !av2.is_dir() {
         eprintln!("SKIP: {} not found", av2.display());
         return;
@@ -445,8 +445,8 @@ fn synth_then_split_then_assign() {
         assert_eq!(&e["domain"], domain_of[e["id"].as_str().expect("id")]);
     }
     // Too few scenarios for 10 domains is a clear error.
-    let av2 = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/argoverse2");
+    let av2 =
+        common::manifest_dir(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/argoverse2");
     if av2.is_dir() {
         let data = av2.to_str().expect("utf8");
         let o = frenetshift(&["split", "--data", data, "--out", "av2"], d);
@@ -977,7 +977,8 @@ fn a_closed_stdout_never_panics() {
         .chain((0..5000).map(|i| format!("{},{}\n", i % 20, 1)))
         .collect();
     write(d, "points.csv", &points);
-    let shared = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/argoverse1");
+    let shared =
+        common::manifest_dir(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/argoverse1");
     let mut cases: Vec<Vec<String>> = vec![
         vec!["models".into()],
         vec!["models".into(), "--json".into()],

@@ -24,3 +24,15 @@ mod rng;
 
 pub use atomic::{AtomicWriteError, write_atomic, write_atomic_with};
 pub use rng::SplitMix64;
+
+/// The package folder of a running test: the `CARGO_MANIFEST_DIR` that cargo
+/// sets when it runs the test, else `compiled` (pass
+/// `env!("CARGO_MANIFEST_DIR")`). The runtime value is right even when the test
+/// binary was built from a clone at another path and reused from a shared
+/// target folder, where the compile-time one points at that other clone.
+pub fn manifest_dir(compiled: &str) -> std::path::PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR").map_or_else(
+        || std::path::PathBuf::from(compiled),
+        std::path::PathBuf::from,
+    )
+}

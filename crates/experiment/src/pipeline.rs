@@ -635,7 +635,8 @@ pub const DEMO_MODELS: [&str; 3] = ["nn", "lstm-ed", "hivt"];
 /// `out/synth`, split it into 10 domains in `out/bench`, train and evaluate
 /// [`DEMO_MODELS`] in every frame into `out/report`. Each step is reused only
 /// when its folder was made by the same config ([`crate::stamp`]); a different
-/// one is refused, or rebuilt with `overwrite`.
+/// one is refused, or rebuilt with `overwrite`. `clean` generates the benchmark
+/// without its realism layer ([`synth::Realism::clean`]).
 ///
 /// # Errors
 /// A folder made by another config (without `overwrite`), or any step's failure.
@@ -644,6 +645,7 @@ pub fn run_demo(
     profile: Profile,
     seed: u64,
     overwrite: bool,
+    clean: bool,
     log: Log<'_>,
 ) -> Result<ExperimentOutcome> {
     let (scenarios, epochs) = profile.size();
@@ -651,6 +653,11 @@ pub fn run_demo(
     let synth_config = synth::SynthConfig {
         scenarios,
         seed,
+        realism: if clean {
+            synth::Realism::clean()
+        } else {
+            synth::Realism::default()
+        },
         ..synth::SynthConfig::default()
     };
     let synth_stamp = stamp::synth_stamp(&synth_config);

@@ -172,6 +172,7 @@ pub fn synth_stamp(config: &synth::SynthConfig) -> Stamp {
             "seed": config.seed,
             "families": format!("{:?}", config.families),
             "scenarios_per_network": config.scenarios_per_network,
+            "realism": config.realism,
         }),
     )
 }

@@ -10,7 +10,7 @@ use scene::DatasetKind;
 use scene::dataset::{self, ReadOptions};
 
 fn data_dir(sub: &str) -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    let dir = common::manifest_dir(env!("CARGO_MANIFEST_DIR"))
         .join("../../../shared/data")
         .join(sub);
     if dir.is_dir() {

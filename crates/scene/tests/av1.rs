@@ -8,7 +8,7 @@ use scene::dataset::{self, ReadOptions};
 use scene::{DatasetKind, ErrorKind, Location, Point2, TrackCategory, TurnDirection};
 
 fn fixtures() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
+    common::manifest_dir(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
 }
 
 /// 1-based line of the first line of `file` containing `marker`.

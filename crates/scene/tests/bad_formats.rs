@@ -7,7 +7,7 @@ use scene::commonroad::{self, WindowOptions};
 use scene::{ErrorKind, Location, av2};
 
 fn data_dir(sub: &str) -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    let dir = common::manifest_dir(env!("CARGO_MANIFEST_DIR"))
         .join("../../../shared/data")
         .join(sub);
     if dir.is_dir() {

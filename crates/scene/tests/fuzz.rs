@@ -1,11 +1,10 @@
 //! The fixed-seed fuzzing budget CI runs: mutations of every shared real file,
 //! read by every reader. No panic, no hang, every error names its file.
 
-use std::path::Path;
 
 #[test]
 fn mutated_real_files_fail_cleanly() {
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    let data = common::manifest_dir(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
     if !data.is_dir() {
         eprintln!("skipped: {} is absent", data.display());
         return;

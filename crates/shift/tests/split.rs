@@ -24,7 +24,7 @@ fn synthetic_records(n: usize, seed: u64) -> Vec<Record> {
             scene::av1::parse_map(std::path::Path::new(&net.map_file), &net.map_xml, &net.city)
                 .expect("map"),
         );
-        for (j, csv) in net.scenarios.iter().enumerate() {
+        for (j, (csv, _)) in net.scenarios.iter().enumerate() {
             let mut s =
                 scene::av1::parse_scenario(std::path::Path::new("x.csv"), csv.as_bytes(), None)
                     .expect("scenario");

@@ -7,12 +7,21 @@
 //! 10 Hz ([`traffic`]); each scenario is 50 steps (20 observed + 30 to predict)
 //! with one `AGENT` chosen so that its window drives through the family's road
 //! feature (curve, connector, ring, ramp), an `AV` (the nearest vehicle present
-//! throughout) and `OTHERS`. Recorded positions get Gaussian tracking noise of
-//! [`TRACKING_NOISE_M`]. The same seed gives byte-identical output.
+//! throughout) and `OTHERS`: the other vehicles and the road users of
+//! [`users`] (pedestrians, cyclists, parked vehicles).
+//!
+//! What a real tracker adds is modelled in [`realism`] and on by default, with
+//! parameters fitted to real Argoverse 1 data ([`fit`]): correlated tracking
+//! noise, irregular timestamps (positions are interpolated to them), and
+//! `OTHERS` tracks that start, end and break off mid-scenario. [`Realism::clean`]
+//! turns all of it off. The same seed gives byte-identical output.
 
+pub mod fit;
+pub mod realism;
 pub mod road;
 pub mod stats;
 pub mod traffic;
+pub mod users;
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -25,9 +34,10 @@ use scene::TurnDirection;
 
 use crate::road::Network;
 use crate::traffic::{Pose, STEP_S, simulate};
+use frenet::Point2;
 
-/// Tracking noise added to every recorded coordinate (standard deviation), metres.
-pub const TRACKING_NOISE_M: f64 = 0.03;
+pub use crate::realism::Realism;
+
 /// Steps per scenario (Argoverse 1: 20 observed + 30 future).
 pub const SCENARIO_STEPS: usize = 50;
 /// Steps of the agent's window in which it must be on a feature lane: from here...
@@ -135,6 +145,9 @@ pub struct SynthConfig {
     pub families: Vec<Family>,
     /// Scenarios cut from one network's simulation, at most.
     pub scenarios_per_network: usize,
+    /// Tracking noise, timing, visibility and other road users
+    /// ([`Realism::clean`] for none).
+    pub realism: Realism,
 }
 
 impl Default for SynthConfig {
@@ -144,6 +157,7 @@ impl Default for SynthConfig {
             seed: 1,
             families: Family::ALL.to_vec(),
             scenarios_per_network: 12,
+            realism: Realism::default(),
         }
     }
 }
@@ -175,8 +189,9 @@ pub struct NetworkOutput {
     pub map_file: String,
     /// The map XML.
     pub map_xml: String,
-    /// Scenario CSVs.
-    pub scenarios: Vec<String>,
+    /// Scenario CSVs, each with its counts of `OTHERS` tracks by kind
+    /// (vehicle, pedestrian, cyclist, parked).
+    pub scenarios: Vec<(String, [usize; 4])>,
 }
 
 /// Counts of one generation run (also written to `synth.json`).
@@ -200,8 +215,13 @@ pub struct SynthReport {
     pub obs_steps: usize,
     /// Step, seconds.
     pub step_s: f64,
-    /// Tracking noise, metres.
-    pub tracking_noise_m: f64,
+    /// Whether the realism layer was off (`--clean`).
+    pub clean: bool,
+    /// Every parameter of the realism layer.
+    pub realism: Realism,
+    /// `OTHERS` tracks written, by kind (a track lost and found again under a new
+    /// id counts twice).
+    pub others: BTreeMap<&'static str, usize>,
 }
 
 /// Per-family counts.
@@ -219,12 +239,6 @@ fn network_rng(seed: u64, index: usize) -> SplitMix64 {
         mix.next_u64();
     }
     SplitMix64::new(mix.next_u64() ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
-}
-
-fn gaussian(rng: &mut SplitMix64) -> f64 {
-    let u1 = rng.unit().max(1e-300);
-    let u2 = rng.unit();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
 /// The vector map XML of a network (Argoverse 1 format). Lane ids are `1_000_000 + index`.
@@ -286,14 +300,151 @@ pub fn map_xml(net: &Network) -> String {
     s
 }
 
-/// Generates network `index` and cuts its scenarios (CSV text).
-pub fn network(index: usize, config: &SynthConfig) -> NetworkOutput {
+/// One object's pose at `offset_s` seconds after simulated step `start`,
+/// interpolated linearly between the simulated steps around it.
+fn pose_at(track: &[Option<(Point2, f64)>], start: usize, offset_s: f64) -> Option<(Point2, f64)> {
+    let mut f = offset_s / STEP_S;
+    if (f - f.round()).abs() < 1e-6 {
+        f = f.round();
+    }
+    let i = f.floor() as usize;
+    let frac = f - i as f64;
+    let a = (*track.get(start + i)?)?;
+    if frac == 0.0 {
+        return Some(a);
+    }
+    let b = (*track.get(start + i + 1)?)?;
+    let dh = (b.1 - a.1).sin().atan2((b.1 - a.1).cos());
+    Some((
+        Point2::new(
+            a.0.x + frac * (b.0.x - a.0.x),
+            a.0.y + frac * (b.0.y - a.0.y),
+        ),
+        a.1 + frac * dh,
+    ))
+}
+
+/// Appends `x` with `decimals` (at most 9) digits after the point: `x` rounded to
+/// that many decimals, half away from zero. Writing coordinates dominates
+/// generation time, and `format!("{:.6}")` is several times slower.
+fn push_fixed(out: &mut String, x: f64, decimals: u32) {
+    let scale = 10u64.pow(decimals.min(9));
+    let v = (x * scale as f64).round();
+    if !v.is_finite() || v.abs() >= 9.0e18 {
+        let _ = write!(out, "{x:.prec$}", prec = decimals as usize);
+        return;
+    }
+    if v < 0.0 {
+        out.push('-');
+    }
+    let v = v.abs() as u64;
+    let (int, frac) = (v / scale, v % scale);
+    let mut digits = [0u8; 20];
+    let mut n = 0;
+    let mut i = int;
+    loop {
+        digits[n] = b'0' + (i % 10) as u8;
+        n += 1;
+        i /= 10;
+        if i == 0 {
+            break;
+        }
+    }
+    for &d in digits[..n].iter().rev() {
+        out.push(d as char);
+    }
+    out.push('.');
+    let mut f = frac;
+    for k in (0..decimals.min(9) as usize).rev() {
+        digits[k] = b'0' + (f % 10) as u8;
+        f /= 10;
+    }
+    for &d in &digits[..decimals.min(9) as usize] {
+        out.push(d as char);
+    }
+}
+
+/// Track ids of road users start here (vehicles are numbered from 0).
+const USER_ID_BASE: usize = 400_000;
+/// A fragment `f` of object `id` (a track the tracker lost and found under a new id)
+/// is written as id `id + f * FRAGMENT_ID_STEP`.
+const FRAGMENT_ID_STEP: usize = 1_000_000;
+
+/// Kinds of `OTHERS` tracks counted in [`SynthReport::others`].
+const OTHER_KINDS: [&str; 4] = ["vehicle", "pedestrian", "cyclist", "parked"];
+
+/// One track of a [`CleanScene`].
+#[derive(Clone, Debug)]
+pub struct SceneTrack {
+    /// Object number in the network (vehicles from 0, road users from 400,000).
+    pub id: usize,
+    /// Argoverse 1 object type: `AV`, `AGENT` or `OTHERS`.
+    pub role: &'static str,
+    /// Index into (vehicle, pedestrian, cyclist, parked).
+    pub kind: usize,
+    /// True (centre, heading rad) per frame, `None` where the object does not exist.
+    pub poses: Vec<Option<(Point2, f64)>>,
+}
+
+/// One scenario cut from a simulation before the tracker model (visibility and
+/// noise) is applied: the frame times and every object's true poses.
+#[derive(Clone, Debug)]
+pub struct CleanScene {
+    /// Simulated step of the first frame.
+    pub start: usize,
+    /// Frame times, seconds after the first frame.
+    pub times_s: Vec<f64>,
+    /// The `AV` first, the `AGENT` second (both present at every frame), then `OTHERS`.
+    pub tracks: Vec<SceneTrack>,
+}
+
+/// A simulated network and the scenes cut from it (timing drawn, nothing else).
+struct CutNetwork {
+    family: Family,
+    net: Network,
+    scenes: Vec<CleanScene>,
+    /// The network's generator, to go on drawing from.
+    rng: SplitMix64,
+}
+
+fn cut_network(index: usize, config: &SynthConfig) -> CutNetwork {
     let family = config.families[index % config.families.len()];
+    let realism = &config.realism;
     let mut rng = network_rng(config.seed, index);
     let net = road::generate(family, &mut rng);
     let rec = simulate(&net, SIM_STEPS, &mut rng);
-    let city = format!("{}{:04}", family.code(), index);
-    let map_file = format!("pruned_argoverse_{city}_{}_vector_map.xml", 10_000 + index);
+    let users = users::road_users(&net, &rec, &realism.users, &mut rng);
+
+    // Every object's (centre, heading) per simulated step, vehicles first.
+    let vehicles = rec.tracks.len();
+    let objects: Vec<Vec<Option<(Point2, f64)>>> = rec
+        .tracks
+        .iter()
+        .map(|t| {
+            t.iter()
+                .map(|p| p.map(|p| (p.position, p.heading_rad)))
+                .collect()
+        })
+        .chain(users.iter().map(|u| u.poses.clone()))
+        .collect();
+    let kind_of = |o: usize| {
+        if o < vehicles {
+            0
+        } else {
+            match users[o - vehicles].kind {
+                users::UserKind::Pedestrian => 1,
+                users::UserKind::Cyclist => 2,
+                users::UserKind::Parked => 3,
+            }
+        }
+    };
+    let object_id = |o: usize| {
+        if o < vehicles {
+            o
+        } else {
+            USER_ID_BASE + o - vehicles
+        }
+    };
 
     // (window start, agent) pairs whose window drives through a feature lane.
     let mut pairs: Vec<(usize, usize)> = Vec::new();
@@ -315,50 +466,174 @@ pub fn network(index: usize, config: &SynthConfig) -> NetworkOutput {
         let j = rng.range(0, i);
         pairs.swap(i, j);
     }
-    let mut used = vec![false; rec.tracks.len()];
-    let mut scenarios = Vec::new();
-    let t0 = 315_970_000.0 + 1000.0 * index as f64;
+    let mut used = vec![false; vehicles];
+    let mut scenes = Vec::new();
     for (start, agent) in pairs {
-        if scenarios.len() >= config.scenarios_per_network || used[agent] {
+        if scenes.len() >= config.scenarios_per_network || used[agent] {
             continue;
         }
-        let range = start..start + SCENARIO_STEPS;
-        let agent_at = |k: usize| rec.tracks[agent][k].map(|p| p.position);
-        let av = (0..rec.tracks.len())
-            .filter(|&v| v != agent && rec.tracks[v][range.clone()].iter().all(Option::is_some))
-            .filter_map(|v| Some((rec.tracks[v][start]?.position.distance(agent_at(start)?), v)))
-            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
-            .map(|x| x.1);
-        let Some(av) = av else { continue };
+        let times = realism.timing.draw(&mut rng, SCENARIO_STEPS);
+        let frames_of = |o: usize| -> Vec<Option<(Point2, f64)>> {
+            times
+                .iter()
+                .map(|&t| pose_at(&objects[o], start, t))
+                .collect()
+        };
+        // The agent is present at every frame and on a feature lane in the middle.
+        let agent_poses = frames_of(agent);
+        let on_feature = times[FEATURE_FROM..FEATURE_TO].iter().any(|&t| {
+            rec.tracks[agent]
+                .get(start + (t / STEP_S + 1e-6).floor() as usize)
+                .copied()
+                .flatten()
+                .is_some_and(|p| net.lanes[p.lane].feature)
+        });
+        let Some(Some(a0)) = agent_poses.first().copied() else {
+            continue;
+        };
+        if agent_poses.iter().any(Option::is_none) || !on_feature {
+            continue;
+        }
+        let av = (0..vehicles)
+            .filter(|&v| v != agent)
+            .filter_map(|v| {
+                let poses = frames_of(v);
+                let d = poses[0]?.0.distance(a0.0);
+                poses.iter().all(Option::is_some).then_some((d, v, poses))
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let Some((_, av, av_poses)) = av else {
+            continue;
+        };
         used[agent] = true;
-        let mut order = vec![(av, "AV"), (agent, "AGENT")];
-        order.extend(
-            (0..rec.tracks.len())
-                .filter(|&v| {
-                    v != av
-                        && v != agent
-                        && rec.tracks[v][range.clone()].iter().any(Option::is_some)
-                })
-                .map(|v| (v, "OTHERS")),
-        );
+        let track = |o: usize, role: &'static str, poses| SceneTrack {
+            id: object_id(o),
+            role,
+            kind: kind_of(o),
+            poses,
+        };
+        let mut tracks = vec![
+            track(av, "AV", av_poses),
+            track(agent, "AGENT", agent_poses),
+        ];
+        for o in (0..objects.len()).filter(|&o| o != av && o != agent) {
+            let poses = frames_of(o);
+            if poses.iter().any(Option::is_some) {
+                tracks.push(track(o, "OTHERS", poses));
+            }
+        }
+        scenes.push(CleanScene {
+            start,
+            times_s: times,
+            tracks,
+        });
+    }
+    CutNetwork {
+        family,
+        net,
+        scenes,
+        rng,
+    }
+}
+
+/// The scenes of network `index` before the tracker model, for fitting it ([`fit`]).
+pub fn clean_scenes(index: usize, config: &SynthConfig) -> Vec<CleanScene> {
+    cut_network(index, config).scenes
+}
+
+/// The tracks a tracker reports for `scene`: the AV and the agent whole, each
+/// `OTHERS` object split into the fragments [`realism::VisibilityModel`] leaves
+/// (fragment `f` of object `id` gets id `id + f·1,000,000`).
+pub fn visible_tracks(
+    scene: &CleanScene,
+    visibility: &realism::VisibilityModel,
+    rng: &mut SplitMix64,
+) -> Vec<SceneTrack> {
+    let av: Vec<Point2> = scene.tracks[0]
+        .poses
+        .iter()
+        .flatten()
+        .map(|p| p.0)
+        .collect();
+    let mut out: Vec<SceneTrack> = scene.tracks[..2].to_vec();
+    for t in &scene.tracks[2..] {
+        let centres: Vec<Option<Point2>> = t.poses.iter().map(|p| p.map(|p| p.0)).collect();
+        let fragments = visibility.apply(rng, &centres, &av);
+        let Some(last) = fragments.iter().flatten().copied().max() else {
+            continue;
+        };
+        for f in 0..=last {
+            let poses: Vec<Option<(Point2, f64)>> = t
+                .poses
+                .iter()
+                .zip(&fragments)
+                .map(|(p, &g)| if g == Some(f) { *p } else { None })
+                .collect();
+            if poses.iter().any(Option::is_some) {
+                out.push(SceneTrack {
+                    id: t.id + f as usize * FRAGMENT_ID_STEP,
+                    poses,
+                    ..t.clone()
+                });
+            }
+        }
+    }
+    out
+}
+
+/// Generates network `index` and cuts its scenarios (CSV text).
+pub fn network(index: usize, config: &SynthConfig) -> NetworkOutput {
+    let CutNetwork {
+        family,
+        net,
+        scenes,
+        mut rng,
+    } = cut_network(index, config);
+    let realism = &config.realism;
+    let city = format!("{}{:04}", family.code(), index);
+    let map_file = format!("pruned_argoverse_{city}_{}_vector_map.xml", 10_000 + index);
+    let t0 = 315_970_000.0 + 1000.0 * index as f64;
+    let mut scenarios = Vec::with_capacity(scenes.len());
+    for scene in &scenes {
+        let tracks = visible_tracks(scene, &realism.visibility, &mut rng);
+        let mut counts = [0usize; 4];
+        for t in &tracks[2..] {
+            counts[t.kind] += 1;
+        }
+        let noisy: Vec<Vec<Option<Point2>>> = tracks
+            .iter()
+            .map(|t| {
+                realism
+                    .noise
+                    .apply(&mut rng, &scene.times_s, &t.poses, t.role == "AV")
+            })
+            .collect();
         let mut csv = String::with_capacity(60_000);
         csv.push_str(scene::av1::CSV_HEADER);
-        for k in range.clone() {
-            let t = t0 + k as f64 * STEP_S;
-            for &(v, kind) in &order {
-                if let Some(p) = rec.tracks[v][k] {
-                    let x = p.position.x + TRACKING_NOISE_M * gaussian(&mut rng);
-                    let y = p.position.y + TRACKING_NOISE_M * gaussian(&mut rng);
-                    let _ = writeln!(
+        for (k, &dt) in scene.times_s.iter().enumerate() {
+            let t = t0 + scene.start as f64 * STEP_S + dt;
+            let mut stamp = String::with_capacity(20);
+            push_fixed(&mut stamp, t, 7);
+            for (track, positions) in tracks.iter().zip(&noisy) {
+                if let Some(p) = positions[k] {
+                    csv.push_str(&stamp);
+                    let _ = write!(
                         csv,
-                        "{t:.7},00000000-0000-0000-{:04}-{:012},{kind},{x:.6},{y:.6},{city}",
+                        ",00000000-0000-0000-{:04}-{:012},{},",
                         index % 10_000,
-                        v
+                        track.id,
+                        track.role
                     );
+                    push_fixed(&mut csv, p.x, 6);
+                    csv.push(',');
+                    push_fixed(&mut csv, p.y, 6);
+                    csv.push(',');
+                    csv.push_str(&city);
+                    csv.push('\n');
                 }
             }
         }
-        scenarios.push(csv);
+        scenarios.push((csv, counts));
     }
     NetworkOutput {
         family,
@@ -421,7 +696,9 @@ pub fn write_dataset(
         steps: SCENARIO_STEPS,
         obs_steps: scene::av1::OBS_STEPS,
         step_s: STEP_S,
-        tracking_noise_m: TRACKING_NOISE_M,
+        clean: config.realism.is_clean(),
+        realism: config.realism.clone(),
+        others: OTHER_KINDS.iter().map(|&k| (k, 0)).collect(),
     };
     let mut next = 0usize;
     let limit = config.scenarios * 20 + 100;
@@ -445,9 +722,12 @@ pub fn write_dataset(
             report.networks += 1;
             let count = report.families.entry(net.family.name()).or_default();
             count.networks += 1;
-            for csv in &net.scenarios {
+            for (csv, others) in &net.scenarios {
                 if report.scenarios >= config.scenarios {
                     break;
+                }
+                for (kind, n) in OTHER_KINDS.iter().zip(others) {
+                    *report.others.entry(kind).or_default() += n;
                 }
                 write_atomic(
                     &data.join(format!("{}.csv", report.scenarios)),
@@ -466,4 +746,38 @@ pub fn write_dataset(
     })?;
     write_atomic(&out.join("synth.json"), json.as_bytes())?;
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::push_fixed;
+
+    #[test]
+    fn fixed_point_writing_matches_format_away_from_ties() {
+        let mut rng = common::SplitMix64::new(3);
+        for _ in 0..20_000 {
+            let x = rng.uniform(-6000.0, 6000.0) * if rng.unit() < 0.1 { 1e-4 } else { 1.0 };
+            for d in [6u32, 7] {
+                let mut s = String::new();
+                push_fixed(&mut s, x, d);
+                let want = format!("{x:.prec$}", prec = d as usize);
+                // Both round to nearest; they may differ only on a near-tie.
+                let (a, b): (f64, f64) = (s.parse().expect("parse"), want.parse().expect("parse"));
+                assert!(
+                    (a - b).abs() <= 1.01 * 10f64.powi(-(d as i32)),
+                    "{x}: {s} vs {want}"
+                );
+                if s != want {
+                    let scaled = (x.abs() * 10f64.powi(d as i32)).fract();
+                    assert!((scaled - 0.5).abs() < 1e-3, "{x}: {s} vs {want}");
+                }
+            }
+        }
+        let mut s = String::new();
+        push_fixed(&mut s, 315_970_012.25, 7);
+        assert_eq!(s, "315970012.2500000");
+        s.clear();
+        push_fixed(&mut s, -0.25, 6);
+        assert_eq!(s, "-0.250000");
+    }
 }

@@ -1,14 +1,21 @@
-//! Motion statistics of focal tracks, to compare generated traffic with real
-//! data: speed, |acceleration| and |heading change rate| from differences over a
-//! baseline of [`BASELINE_STEPS`] steps (0.5 s at 10 Hz) using the scenario's
-//! real timestamps. One-step differences would measure tracking noise, not
-//! motion (real Argoverse 1 tracks give a median one-step |acceleration| of
-//! about 14 m/s²).
+//! Motion statistics of tracks, to compare generated traffic with real data:
+//! speed, |acceleration| and |heading change rate| from differences over a
+//! baseline of `k` frames, using the recorded timestamps.
+//!
+//! At a baseline of 1 frame (0.1 s at 10 Hz) the figures are dominated by
+//! tracking noise (real Argoverse 1 focal tracks: median |acceleration| of
+//! about 14 m/s²); at 10 frames (1 s) mostly by motion. [`HORIZONS`] gives the
+//! three baselines the realism fit matches at once.
 
+use frenet::Point2;
 use scene::Scenario;
 
-/// Steps between the two positions of a difference.
+/// Steps between the two positions of a difference, by default (0.5 s at 10 Hz).
 pub const BASELINE_STEPS: usize = 5;
+/// Baselines compared by `motion-stats` and the realism fit, in frames (0.1, 0.5, 1 s).
+pub const HORIZONS: [usize; 3] = [1, 5, 10];
+/// Heading rates are measured only where the speed over the baseline is above this, m/s.
+pub const MIN_HEADING_SPEED_MPS: f64 = 2.0;
 
 /// Median and 95th percentile of one quantity.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -21,20 +28,23 @@ pub struct Summary {
     pub count: usize,
 }
 
-/// Motion statistics of a set of scenarios' focal tracks.
+/// Motion statistics of a set of tracks at one baseline.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct MotionStats {
+    /// Baseline, frames.
+    pub baseline_steps: usize,
     /// Speed, m/s.
     pub speed_mps: Summary,
     /// |Acceleration|, m/s².
     pub accel_mps2: Summary,
-    /// |Heading change rate| between displacements longer than 1 m, deg/s.
+    /// |Heading change rate| where the speed is above [`MIN_HEADING_SPEED_MPS`], deg/s.
     pub heading_rate_dps: Summary,
 }
 
-fn summary(mut v: Vec<f64>) -> Summary {
+/// Median and 95th percentile of `v` (non-finite values dropped; sorts in place).
+pub fn summary(mut v: Vec<f64>) -> Summary {
     v.retain(|x| x.is_finite());
-    v.sort_by(f64::total_cmp);
+    v.sort_unstable_by(f64::total_cmp);
     let q = |p: f64| {
         if v.is_empty() {
             0.0
@@ -49,19 +59,19 @@ fn summary(mut v: Vec<f64>) -> Summary {
     }
 }
 
-/// Statistics over the focal tracks of `scenarios` (all steps present).
-pub fn motion_stats<'a>(scenarios: impl IntoIterator<Item = &'a Scenario>) -> MotionStats {
-    let (mut speeds, mut accels, mut rates) = (Vec::new(), Vec::new(), Vec::new());
-    for s in scenarios {
-        let f = s.focal_track();
-        let pts: Vec<(f64, frenet::Point2)> = s
-            .timestamps_s
-            .iter()
-            .zip(&f.states)
-            .filter_map(|(&t, st)| st.map(|st| (t, st.position)))
-            .collect();
-        let k = BASELINE_STEPS;
-        // (mid time, speed, heading if the displacement is long enough) per baseline.
+/// Raw values of speed, |acceleration| and |heading rate| gathered over tracks.
+#[derive(Clone, Debug, Default)]
+pub struct MotionValues {
+    speeds: Vec<f64>,
+    accels: Vec<f64>,
+    rates: Vec<f64>,
+}
+
+impl MotionValues {
+    /// Adds one track: consecutive recorded (time s, position) pairs, baseline `k` frames.
+    pub fn add_track(&mut self, pts: &[(f64, Point2)], k: usize) {
+        let k = k.max(1);
+        // (mid time, speed, heading if fast enough) per baseline.
         let spans: Vec<(f64, f64, Option<f64>)> = pts
             .windows(k + 1)
             .filter_map(|w| {
@@ -69,19 +79,23 @@ pub fn motion_stats<'a>(scenarios: impl IntoIterator<Item = &'a Scenario>) -> Mo
                 let dt = b.0 - a.0;
                 (dt > 0.0).then(|| {
                     let (dx, dy) = (b.1.x - a.1.x, b.1.y - a.1.y);
-                    let d = dx.hypot(dy);
-                    (0.5 * (a.0 + b.0), d / dt, (d > 1.0).then(|| dy.atan2(dx)))
+                    let v = dx.hypot(dy) / dt;
+                    (
+                        0.5 * (a.0 + b.0),
+                        v,
+                        (v > MIN_HEADING_SPEED_MPS).then(|| dy.atan2(dx)),
+                    )
                 })
             })
             .collect();
         for (i, &(t, v, h)) in spans.iter().enumerate() {
-            speeds.push(v);
+            self.speeds.push(v);
             if let Some(&(t2, v2, h2)) = spans.get(i + k) {
                 let dt = t2 - t;
                 if dt > 0.0 {
-                    accels.push(((v2 - v) / dt).abs());
+                    self.accels.push(((v2 - v) / dt).abs());
                     if let (Some(h), Some(h2)) = (h, h2) {
-                        rates.push(
+                        self.rates.push(
                             ((h2 - h).sin().atan2((h2 - h).cos()) / dt)
                                 .abs()
                                 .to_degrees(),
@@ -91,9 +105,41 @@ pub fn motion_stats<'a>(scenarios: impl IntoIterator<Item = &'a Scenario>) -> Mo
             }
         }
     }
-    MotionStats {
-        speed_mps: summary(speeds),
-        accel_mps2: summary(accels),
-        heading_rate_dps: summary(rates),
+
+    /// The summaries at baseline `k` (consumes the values).
+    pub fn finish(self, k: usize) -> MotionStats {
+        MotionStats {
+            baseline_steps: k,
+            speed_mps: summary(self.speeds),
+            accel_mps2: summary(self.accels),
+            heading_rate_dps: summary(self.rates),
+        }
     }
+}
+
+/// The focal track of a scenario as (time s, position) pairs of its recorded steps.
+pub fn focal_points(s: &Scenario) -> Vec<(f64, Point2)> {
+    let f = s.focal_track();
+    s.timestamps_s
+        .iter()
+        .zip(&f.states)
+        .filter_map(|(&t, st)| st.map(|st| (t, st.position)))
+        .collect()
+}
+
+/// Statistics over the focal tracks of `scenarios` at baseline `k` frames.
+pub fn motion_stats_at<'a>(
+    scenarios: impl IntoIterator<Item = &'a Scenario>,
+    k: usize,
+) -> MotionStats {
+    let mut values = MotionValues::default();
+    for s in scenarios {
+        values.add_track(&focal_points(s), k);
+    }
+    values.finish(k)
+}
+
+/// Statistics over the focal tracks of `scenarios` at [`BASELINE_STEPS`].
+pub fn motion_stats<'a>(scenarios: impl IntoIterator<Item = &'a Scenario>) -> MotionStats {
+    motion_stats_at(scenarios, BASELINE_STEPS)
 }

@@ -28,15 +28,16 @@ const LANE_CHANGE_S: f64 = 4.0;
 const LANE_CHANGE_RATE_PER_S: f64 = 0.2;
 
 /// Lane geometry precomputed for the simulation.
-struct LaneGeom {
+pub(crate) struct LaneGeom {
     /// Cumulative arc length at each point.
-    s: Vec<f64>,
-    length: f64,
+    pub(crate) s: Vec<f64>,
+    /// Total length, metres.
+    pub(crate) length: f64,
     /// Largest curvature over the lane, 1/m.
     curvature: f64,
 }
 
-fn geom(points: &[Point2]) -> LaneGeom {
+pub(crate) fn geom(points: &[Point2]) -> LaneGeom {
     let mut s = vec![0.0];
     for w in points.windows(2) {
         s.push(s[s.len() - 1] + w[0].distance(w[1]));
@@ -58,7 +59,7 @@ fn geom(points: &[Point2]) -> LaneGeom {
 }
 
 /// Position and heading at arc length `s` along lane points.
-fn at(points: &[Point2], g: &LaneGeom, s: f64) -> (Point2, f64) {
+pub(crate) fn at(points: &[Point2], g: &LaneGeom, s: f64) -> (Point2, f64) {
     let s = s.clamp(0.0, g.length);
     let i = g.s.partition_point(|&x| x <= s).clamp(1, points.len() - 1);
     let (a, b) = (points[i - 1], points[i]);

@@ -127,11 +127,14 @@ fn every_family_appears_and_round_trips_through_the_readers() {
                 s.id
             );
         }
-        // Steps are exactly 0.1 s apart.
+        // Stamps increase, about 0.1 s apart (a lagging recorder: up to 0.6 s).
         assert!(
             s.timestamps_s
                 .windows(2)
-                .all(|w| (w[1] - w[0] - 0.1).abs() < 1e-6)
+                .all(|w| w[1] - w[0] > 0.019 && w[1] - w[0] < 0.61),
+            "{}: {:?}",
+            s.id,
+            s.timestamps_s
         );
     }
 }
@@ -184,15 +187,26 @@ fn lane_graphs_are_consistent() {
 
 /// Whether two vehicles (centre, heading) overlap, by the separating axis test.
 fn overlap(a: (Point2, f64), b: (Point2, f64)) -> bool {
-    let corners = |(c, h): (Point2, f64)| -> Vec<Point2> {
+    let size = (VEHICLE_LENGTH_M, VEHICLE_WIDTH_M);
+    boxes_overlap(a, size, b, size)
+}
+
+/// Whether two boxes (centre, heading; length, width in metres) overlap.
+fn boxes_overlap(
+    a: (Point2, f64),
+    size_a: (f64, f64),
+    b: (Point2, f64),
+    size_b: (f64, f64),
+) -> bool {
+    let corners = |(c, h): (Point2, f64), size: (f64, f64)| -> Vec<Point2> {
         let (hx, hy) = (h.cos(), h.sin());
-        let (l, w) = (VEHICLE_LENGTH_M / 2.0, VEHICLE_WIDTH_M / 2.0);
+        let (l, w) = (size.0 / 2.0, size.1 / 2.0);
         [(l, w), (l, -w), (-l, -w), (-l, w)]
             .iter()
             .map(|&(u, v)| Point2::new(c.x + u * hx - v * hy, c.y + u * hy + v * hx))
             .collect()
     };
-    let (ca, cb) = (corners(a), corners(b));
+    let (ca, cb) = (corners(a, size_a), corners(b, size_b));
     for h in [
         a.1,
         a.1 + std::f64::consts::FRAC_PI_2,
@@ -281,4 +295,75 @@ fn vehicles_keep_their_lanes_and_never_overlap() {
         }
     }
     assert!(lane_changes > 0, "no lane change happened anywhere");
+}
+
+#[test]
+fn road_users_appear_where_expected_and_never_touch_a_vehicle() {
+    use synth::users::{self, CYCLIST_SIZE_M, PEDESTRIAN_SIZE_M, UserKind};
+    let vehicle = (VEHICLE_LENGTH_M, VEHICLE_WIDTH_M);
+    let mut seen = std::collections::BTreeMap::new();
+    let mut crossings = 0;
+    for family in Family::ALL {
+        for seed in 0..4u64 {
+            let mut rng = SplitMix64::new(seed * 13 + 5);
+            let net = road::generate(family, &mut rng);
+            let rec = traffic::simulate(&net, 650, &mut rng);
+            let others = users::road_users(&net, &rec, &users::RoadUsers::default(), &mut rng);
+            for u in &others {
+                *seen
+                    .entry((family.name(), format!("{:?}", u.kind)))
+                    .or_insert(0) += 1;
+                let size = match u.kind {
+                    UserKind::Pedestrian => (PEDESTRIAN_SIZE_M, PEDESTRIAN_SIZE_M),
+                    UserKind::Cyclist => CYCLIST_SIZE_M,
+                    UserKind::Parked => vehicle,
+                };
+                let mut on_road = false;
+                for (k, pose) in u.poses.iter().enumerate() {
+                    let Some(pose) = *pose else { continue };
+                    // Pedestrians are on the road only on a crosswalk.
+                    if u.kind == UserKind::Pedestrian {
+                        let near_lane = net
+                            .lanes
+                            .iter()
+                            .any(|l| distance_to(&l.points, pose.0) < net.lane_width_m / 2.0);
+                        if near_lane && !on_road {
+                            crossings += 1;
+                        }
+                        on_road = near_lane;
+                    }
+                    for t in &rec.tracks {
+                        if let Some(v) = t[k] {
+                            assert!(
+                                !boxes_overlap((v.position, v.heading_rad), vehicle, pose, size),
+                                "{family:?} seed {seed} step {k}: {:?} at {:?} overlaps a vehicle at {:?}",
+                                u.kind,
+                                pose.0,
+                                v.position
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+    for (family, kinds) in [
+        ("four-way", &["Pedestrian"][..]),
+        ("t-junction", &["Pedestrian"]),
+        ("roundabout", &["Pedestrian"]),
+        ("straight", &["Cyclist", "Parked"]),
+        ("gentle-curve", &["Cyclist", "Parked"]),
+        ("s-bend", &["Cyclist", "Parked"]),
+    ] {
+        for kind in kinds {
+            assert!(
+                seen.get(&(family, (*kind).to_string()))
+                    .copied()
+                    .unwrap_or(0)
+                    > 0,
+                "no {kind} on {family}: {seen:?}"
+            );
+        }
+    }
+    assert!(crossings > 15, "pedestrians hardly ever cross: {crossings}");
 }

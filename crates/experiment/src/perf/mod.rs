@@ -8,6 +8,7 @@ mod interaction;
 mod nn;
 mod prep;
 mod split;
+mod synth;
 mod train;
 
 pub use av1::{Av1BenchReport, bench_av1};
@@ -17,6 +18,7 @@ pub use interaction::{InteractionBenchReport, bench_interaction};
 pub use nn::{NnBenchReport, bench_nn};
 pub use prep::{PrepBenchReport, bench_prep};
 pub use split::{SplitBenchReport, bench_split};
+pub use synth::{SynthBenchReport, SynthRate, bench_synth};
 pub use train::{TrainBenchReport, bench_train, peak_rss_mib};
 
 use std::time::Instant;

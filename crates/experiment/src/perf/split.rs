@@ -52,7 +52,7 @@ pub fn bench_split(scenarios_n: usize, distinct: usize, seed: u64) -> Result<Spl
         for net in batch {
             let path = PathBuf::from(&net.map_file);
             let map = std::sync::Arc::new(scene::av1::parse_map(&path, &net.map_xml, &net.city)?);
-            for (j, csv) in net.scenarios.iter().enumerate() {
+            for (j, (csv, _)) in net.scenarios.iter().enumerate() {
                 let mut s = scene::av1::parse_scenario(
                     Path::new(&format!("{}_{j}.csv", net.city)),
                     csv.as_bytes(),

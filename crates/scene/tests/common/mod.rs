@@ -5,7 +5,7 @@ use std::path::PathBuf;
 /// `../shared/data/<sub>` (a folder or a file), or `None` with a SKIP message
 /// when it is absent (a user's fresh clone; CI has it).
 pub fn shared_data(sub: &str) -> Option<PathBuf> {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    let path = common::manifest_dir(env!("CARGO_MANIFEST_DIR"))
         .join("../../../shared/data")
         .join(sub);
     if path.exists() {
