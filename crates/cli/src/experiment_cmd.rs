@@ -40,6 +40,11 @@ pub struct ExperimentArgs {
     /// Rebuild pairs whose run folder was made by another config (default: refuse).
     #[arg(long)]
     overwrite: bool,
+    /// Models (comma separated, or `all`) that also train an oracle in every
+    /// frame: fold `a` of the unseen domains replaces as many seen training
+    /// scenarios; both are scored on fold `b` for the shift gap.
+    #[arg(long, value_delimiter = ',')]
+    oracle: Vec<String>,
 }
 
 fn print_outcome(outcome: &ExperimentOutcome) -> Result<()> {
@@ -68,6 +73,19 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         frames: args.frames.iter().map(|&f| f.into()).collect(),
         config: load_train_config(args.config.as_deref(), args.epochs)?,
         overwrite: args.overwrite,
+        oracle: if args.oracle.iter().any(|o| o == "all") {
+            args.models.clone()
+        } else {
+            for o in &args.oracle {
+                if !args.models.contains(o) {
+                    return Err(crate::usage(format!(
+                        "--oracle {o}: not one of --models ({})",
+                        args.models.join(",")
+                    )));
+                }
+            }
+            args.oracle.clone()
+        },
         about: vec![(
             "command".to_string(),
             std::env::args().collect::<Vec<_>>().join(" "),

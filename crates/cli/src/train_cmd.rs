@@ -37,6 +37,10 @@ pub struct TrainArgs {
     /// Replace a run of another setup in OUT (default: refuse).
     #[arg(long)]
     overwrite: bool,
+    /// Train on the oracle set: fold `a` of the unseen domains in place of as
+    /// many seen training scenarios (the in-domain reference of the shift gap).
+    #[arg(long)]
+    oracle: bool,
 }
 
 /// Arguments of `frenetshift predict`.
@@ -98,8 +102,15 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
         args.frame.into(),
         &config,
         &args.out,
-        true,
-        args.overwrite,
+        experiment::run::RunOptions {
+            set: if args.oracle {
+                experiment::run::TrainSet::Oracle
+            } else {
+                experiment::run::TrainSet::Seen
+            },
+            progress: true,
+            overwrite: args.overwrite,
+        },
     )?;
     if history.is_empty() {
         outln!(

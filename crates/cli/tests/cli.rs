@@ -626,7 +626,19 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
                 assert!(row[part]["brier_min_fde"].is_number(), "{row}");
             }
         }
+        // The tiny profile trains NN+map's oracles: its rows carry the shift gap.
+        if row["model"] == "nn" {
+            for part in ["unseen_b", "oracle_b"] {
+                assert!(row[part]["count"].as_u64().is_some_and(|n| n > 0), "{row}");
+            }
+            assert_eq!(row["unseen_b"]["count"], row["oracle_b"]["count"]);
+            assert!(row["shift_gap_pct"]["min_fde"].is_number(), "{row}");
+        } else {
+            assert!(row.get("shift_gap_pct").is_none(), "{row}");
+        }
     }
+    let table2 = std::fs::read_to_string(r.join("table2.md")).expect("table2.md");
+    assert!(table2.contains("Shift gap, K = 6"), "{table2}");
     let fig5 = std::fs::read_dir(r.join("figures"))
         .expect("figures")
         .filter(|e| {
@@ -646,7 +658,7 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
     let o = frenetshift(&["demo", "--out", "demo", "--profile", "tiny"], d);
     assert!(o.status.success(), "{}", stderr(&o));
     let again = String::from_utf8_lossy(&o.stdout).into_owned();
-    assert_eq!(again.matches("already done").count(), 9, "{again}");
+    assert_eq!(again.matches("already done").count(), 9 + 3, "{again}");
     // Another seed into the same folder is refused, naming the difference.
     let o = frenetshift(
         &["demo", "--out", "demo", "--profile", "tiny", "--seed", "2"],

@@ -315,4 +315,37 @@ pub struct TableRow {
     pub per_domain: BTreeMap<usize, Summary>,
     /// Modes produced per scenario → scenarios (test split).
     pub modes_produced: BTreeMap<usize, usize>,
+    /// This (seen-only) model on fold `b` of the unseen domains, K = `k`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unseen_b: Option<Summary>,
+    /// The oracle model (fold `a` in its training set) on fold `b`, K = `k`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub oracle_b: Option<Summary>,
+    /// The shift gap `error(unseen_b) / error(oracle_b) − 1`, percent, per metric.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shift_gap_pct: Option<ShiftGap>,
+}
+
+/// The shift gap of one row, percent per metric ([`shift_gap_percent`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShiftGap {
+    /// minADE.
+    pub min_ade: f64,
+    /// minFDE.
+    pub min_fde: f64,
+    /// Miss rate (`None` when the oracle misses nothing).
+    pub mr: Option<f64>,
+}
+
+/// The shift gap of a seen-only model against its oracle on the same held-out
+/// unseen scenarios: how much worse than an in-domain reference it is, percent.
+/// Unlike [`degradation_percent`] it compares the same scenarios, so their
+/// intrinsic difficulty cancels out.
+pub fn shift_gap_percent(seen_only: &Summary, oracle: &Summary) -> ShiftGap {
+    let gap = |a: f64, b: f64| (b.abs() > 1e-12).then(|| 100.0 * (a / b - 1.0));
+    ShiftGap {
+        min_ade: gap(seen_only.min_ade, oracle.min_ade).unwrap_or(0.0),
+        min_fde: gap(seen_only.min_fde, oracle.min_fde).unwrap_or(0.0),
+        mr: gap(seen_only.mr, oracle.mr),
+    }
 }

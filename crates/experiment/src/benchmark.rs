@@ -61,8 +61,20 @@ impl Benchmark {
         normalizer: &NormalizerConfig,
         subsets: &[Subset],
     ) -> Result<Vec<(Sample, usize)>> {
-        let entries = self.entries(subsets);
-        let (kind, read) = shift::bench::reader(&entries, &format!("{subsets:?}"))?;
+        self.samples_of(normalizer, &self.entries(subsets), &format!("{subsets:?}"))
+    }
+
+    /// Like [`Benchmark::samples`], for a list of entries (`what` names it in errors).
+    ///
+    /// # Errors
+    /// As [`Benchmark::samples`].
+    pub fn samples_of(
+        &self,
+        normalizer: &NormalizerConfig,
+        entries: &[&Entry],
+        what: &str,
+    ) -> Result<Vec<(Sample, usize)>> {
+        let (kind, read) = shift::bench::reader(entries, what)?;
         let cache = Cache::open(&self.dir.join("cache"), normalizer)?;
         let mut files: Vec<PathBuf> = entries.iter().map(|e| PathBuf::from(&e.file)).collect();
         files.sort();
@@ -84,7 +96,7 @@ impl Benchmark {
         // truncated or corrupt since their file was marked done), once.
         let mut out = Vec::with_capacity(entries.len());
         let mut stale: Vec<PathBuf> = Vec::new();
-        for e in &entries {
+        for e in entries {
             match cache.read(&e.id) {
                 Ok(s) => out.push(Some((s, e.domain))),
                 Err(_) => {

@@ -5,7 +5,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use eval::TableRow;
+use eval::{Summary, TableRow};
 use frenet::Point2;
 use prep::Frame;
 use scene::DatasetKind;
@@ -13,8 +13,8 @@ use scene::dataset::ReadOptions;
 use shift::Subset;
 
 use crate::run::{
-    K, SplitMetrics, SplitPrediction, evaluate_split, predict_split, split_dir, train_run,
-    write_split,
+    K, RunOptions, SplitMetrics, SplitPrediction, TrainSet, evaluate_split, predict_split,
+    split_dir, train_run, write_split,
 };
 use crate::stamp::{self, Stamp};
 use crate::{
@@ -39,6 +39,9 @@ pub struct ExperimentSpec {
     pub config: serde_json::Value,
     /// Rebuild a pair whose folder was made by another config (else refuse).
     pub overwrite: bool,
+    /// Models that also train an oracle (fold `a` of the unseen domains in its
+    /// training set) in every frame, for the shift gap on fold `b`.
+    pub oracle: Vec<String>,
     /// "What was run" lines for `index.html` (command, seed, profile, …); the
     /// models, frames, machine and wall time are added.
     pub about: Vec<(String, String)>,
@@ -133,6 +136,9 @@ fn row(
         unseen_k1: unseen.all(1).ok_or_else(missing)?,
         per_domain,
         modes_produced: unseen.modes_produced.clone(),
+        unseen_b: None,
+        oracle_b: None,
+        shift_gap_pct: None,
     })
 }
 
@@ -166,7 +172,14 @@ fn run_pair(
         return Ok((row, None));
     }
     let start = Instant::now();
-    train_run(bench, model, frame, &config, &dir, false, false)?;
+    train_run(
+        bench,
+        model,
+        frame,
+        &config,
+        &dir,
+        RunOptions::quiet(TrainSet::Seen),
+    )?;
     let predictions_root = spec.out.join("predictions");
     let evaluate = |subset| -> Result<(SplitPrediction, SplitMetrics)> {
         let p = predict_split(&dir, bench, subset)?;
@@ -200,34 +213,120 @@ pub fn pair_workers() -> usize {
 /// Upper bound of [`pair_workers`] (each pair holds its samples in memory).
 pub const MAX_PAIR_WORKERS: usize = 4;
 
-type PairOutcome = Result<(TableRow, Option<SplitPrediction>)>;
+/// One unit of work of an experiment.
+#[derive(Clone, Copy, Debug)]
+enum Job<'a> {
+    /// Train and evaluate a (model, frame) pair on the seen training set.
+    Pair(&'a str, Frame),
+    /// Train its oracle and score it on fold `b`.
+    Oracle(&'a str, Frame),
+}
 
-/// Runs `pairs` on [`pair_workers`] threads, in order of the list, and returns
-/// their outcomes in that order. After a failure no new pair starts. Each pair is
-/// deterministic on its own (seeded initialisation under a lock, our own dropout
-/// generator), so the results do not depend on the interleaving.
-fn run_pairs(
+/// What a [`Job`] produced.
+enum JobOutcome {
+    /// The pair's row and, when it ran now, its unseen predictions.
+    Pair(Box<TableRow>, Option<SplitPrediction>),
+    /// The oracle on fold `b`.
+    Oracle(Summary),
+}
+
+/// The predictions of `p` on the fold-`b` scenarios only.
+fn on_fold_b(p: &SplitPrediction, ids: &std::collections::HashSet<&str>) -> SplitPrediction {
+    SplitPrediction {
+        scenarios: p
+            .scenarios
+            .iter()
+            .filter(|s| ids.contains(s.id.as_str()))
+            .cloned()
+            .collect(),
+        ..p.clone()
+    }
+}
+
+/// Trains the oracle of a (model, frame) pair (fold `a` in its training set,
+/// [`TrainSet::Oracle`]) unless its `oracle_b.json` exists (resume), and scores it
+/// on fold `b` at K = 6.
+fn run_oracle(
     bench: &Benchmark,
     spec: &ExperimentSpec,
-    pairs: &[(&str, Frame)],
+    model: &str,
+    frame: Frame,
     log: Log<'_>,
-) -> Vec<PairOutcome> {
+) -> Result<Summary> {
+    let name = format!("{}-oracle", pair_name(model, frame));
+    let dir = spec.out.join("runs").join(&name);
+    let done = dir.join("oracle_b.json");
+    let config = model_config(&spec.config, model)?;
+    let resolved = (models::find(model)?.resolve)(&config)?;
+    let stamp = Stamp::new(
+        "oracle",
+        serde_json::json!({
+            "model": model,
+            "frame": frame.as_str(),
+            "train_config": resolved,
+            "normalizer": prep::NormalizerConfig { frame, ..prep::NormalizerConfig::default() },
+            "bench_manifest_fnv64": bench.fingerprint,
+        }),
+    );
+    stamp::prepare(&dir, &stamp, spec.overwrite)?;
+    if let Ok(summary) = read_json::<Summary>(&done, "an oracle result") {
+        log(&format!("{name}: already done (same config)"));
+        return Ok(summary);
+    }
+    let start = Instant::now();
+    train_run(
+        bench,
+        model,
+        frame,
+        &config,
+        &dir,
+        RunOptions::quiet(TrainSet::Oracle),
+    )?;
+    let p = predict_split(&dir, bench, Subset::Test)?;
+    let m = evaluate_split(&on_fold_b(&p, &bench.manifest.fold_b_ids()))?;
+    let summary = m
+        .all(K)
+        .ok_or_else(|| ExperimentError::Data(format!("{name}: no scenario in fold b")))?;
+    write_json(&done, &summary)?;
+    log(&format!(
+        "{name}: fold-b minFDE {:.3} m ({:.0} s)",
+        summary.min_fde,
+        start.elapsed().as_secs_f64()
+    ));
+    Ok(summary)
+}
+
+/// Runs `jobs` on [`pair_workers`] threads, in order of the list, and returns
+/// their outcomes in that order. After a failure no new job starts. Each job is
+/// deterministic on its own (seeded initialisation under a lock, our own dropout
+/// generator), so the results do not depend on the interleaving.
+fn run_jobs(
+    bench: &Benchmark,
+    spec: &ExperimentSpec,
+    jobs: &[Job<'_>],
+    log: Log<'_>,
+) -> Vec<Result<JobOutcome>> {
     use std::sync::Mutex;
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
-    let outcomes: Mutex<Vec<Option<PairOutcome>>> =
-        Mutex::new((0..pairs.len()).map(|_| None).collect());
+    let outcomes: Mutex<Vec<Option<Result<JobOutcome>>>> =
+        Mutex::new((0..jobs.len()).map(|_| None).collect());
     std::thread::scope(|scope| {
-        for _ in 0..pair_workers().min(pairs.len()) {
+        for _ in 0..pair_workers().min(jobs.len()) {
             scope.spawn(|| {
                 loop {
                     let i = next.fetch_add(1, Ordering::SeqCst);
-                    if i >= pairs.len() || failed.load(Ordering::SeqCst) {
+                    if i >= jobs.len() || failed.load(Ordering::SeqCst) {
                         break;
                     }
-                    let (m, f) = pairs[i];
-                    let outcome = run_pair(bench, spec, m, f, log);
+                    let outcome = match jobs[i] {
+                        Job::Pair(m, f) => run_pair(bench, spec, m, f, log)
+                            .map(|(r, p)| JobOutcome::Pair(Box::new(r), p)),
+                        Job::Oracle(m, f) => {
+                            run_oracle(bench, spec, m, f, log).map(JobOutcome::Oracle)
+                        }
+                    };
                     if outcome.is_err() {
                         failed.store(true, Ordering::SeqCst);
                     }
@@ -459,16 +558,64 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         .iter()
         .flat_map(|m| spec.frames.iter().map(move |&f| (m.as_str(), f)))
         .collect();
+    let folds = bench.manifest.has_folds();
+    let oracles: Vec<(&str, Frame)> = pairs
+        .iter()
+        .copied()
+        .filter(|(m, _)| spec.oracle.iter().any(|o| o == m))
+        .collect();
+    if !oracles.is_empty() && !folds {
+        log(&format!(
+            "no oracle runs: {} has no folds of the unseen domains (made before folds existed); rebuild the split for the shift gap",
+            spec.bench.display()
+        ));
+    }
+    let mut jobs: Vec<Job<'_>> = pairs.iter().map(|&(m, f)| Job::Pair(m, f)).collect();
+    if folds {
+        jobs.extend(oracles.iter().map(|&(m, f)| Job::Oracle(m, f)));
+    }
     let mut rows = Vec::new();
     let mut unseen: HashMap<(String, Frame), SplitPrediction> = HashMap::new();
-    for ((m, f), outcome) in pairs.iter().zip(run_pairs(&bench, spec, &pairs, log)) {
-        let (r, p) = outcome?;
-        rows.push(r);
-        if let Some(p) = p {
-            unseen.insert(((*m).to_string(), *f), p);
+    let mut oracle_b: HashMap<(String, Frame), Summary> = HashMap::new();
+    for (job, outcome) in jobs.iter().zip(run_jobs(&bench, spec, &jobs, log)) {
+        match (job, outcome?) {
+            (Job::Pair(m, f), JobOutcome::Pair(r, p)) => {
+                rows.push(*r);
+                if let Some(p) = p {
+                    unseen.insert(((*m).to_string(), *f), p);
+                }
+            }
+            (Job::Oracle(m, f), JobOutcome::Oracle(summary)) => {
+                oracle_b.insert(((*m).to_string(), *f), summary);
+            }
+            _ => {}
         }
     }
     let trained_now = unseen.len();
+    let unseen_of = |unseen: &HashMap<(String, Frame), SplitPrediction>, model: &str, frame| {
+        unseen
+            .get(&(model.to_string(), frame))
+            .cloned()
+            .or_else(|| {
+                let name = pair_name(model, frame);
+                let file = split_dir(&spec.out.join("predictions"), &name, Subset::Test)
+                    .join("predictions.json");
+                read_json(&file, "predictions").ok()
+            })
+    };
+    // The shift gap: the seen-only model and its oracle on the same fold-b scenarios.
+    if folds {
+        let ids = bench.manifest.fold_b_ids();
+        for (row, &(m, f)) in rows.iter_mut().zip(&pairs) {
+            if let Some(p) = unseen_of(&unseen, m, f) {
+                row.unseen_b = evaluate_split(&on_fold_b(&p, &ids))?.all(K);
+            }
+            row.oracle_b = oracle_b.get(&(m.to_string(), f)).cloned();
+            if let (Some(a), Some(b)) = (&row.unseen_b, &row.oracle_b) {
+                row.shift_gap_pct = Some(eval::shift_gap_percent(a, b));
+            }
+        }
+    }
     let table = report::tables::table2_document(&rows);
     write_file(&spec.out.join("table2.md"), table.as_bytes())?;
     write_file(
@@ -512,15 +659,10 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
     // run has its predictions on disk only.
     let scenarios = fig5_scenarios(&bench)?;
     for model in &spec.models {
-        let mut unseen_of = |frame: Frame| -> Option<SplitPrediction> {
-            unseen.remove(&(model.clone(), frame)).or_else(|| {
-                let name = pair_name(model, frame);
-                let file = split_dir(&spec.out.join("predictions"), &name, Subset::Test)
-                    .join("predictions.json");
-                read_json(&file, "predictions").ok()
-            })
-        };
-        let (Some(c), Some(f)) = (unseen_of(Frame::Cartesian), unseen_of(Frame::Frenet)) else {
+        let (Some(c), Some(f)) = (
+            unseen_of(&unseen, model, Frame::Cartesian),
+            unseen_of(&unseen, model, Frame::Frenet),
+        ) else {
             continue;
         };
         for s in &scenarios {
@@ -618,6 +760,18 @@ impl Profile {
         }
     }
 
+    /// The models whose oracles the demo trains for the shift gap: the fast ones
+    /// on the quick profile (HiVT's oracle would double its half of the
+    /// 30-minute budget), every model on the full one.
+    pub fn oracle_models(self) -> Vec<String> {
+        let models: &[&str] = match self {
+            Profile::Tiny => &["nn"],
+            Profile::Quick => &["nn", "lstm-ed"],
+            Profile::Full => &DEMO_MODELS,
+        };
+        models.iter().map(|m| (*m).to_string()).collect()
+    }
+
     /// The demo's training config: the shared epochs and seed, HiVT's epochs.
     pub fn train_config(self, seed: u64) -> serde_json::Value {
         serde_json::json!({
@@ -679,9 +833,10 @@ pub fn run_demo(
         seed,
         ..shift::SplitConfig::default()
     };
+    // `manifest: 2`: manifests with folds of the unseen domains (shift gap).
     let split_stamp = Stamp::new(
         "split",
-        serde_json::json!({"data": synth_stamp.config, "split": split_config}),
+        serde_json::json!({"data": synth_stamp.config, "split": split_config, "manifest": 2}),
     );
     stamp::prepare(&bench, &split_stamp, overwrite)?;
     if bench.join("manifest.json").is_file() {
@@ -720,6 +875,7 @@ pub fn run_demo(
         frames: Frame::ALL.to_vec(),
         config: profile.train_config(seed),
         overwrite,
+        oracle: profile.oracle_models(),
         about: vec![
             (
                 "command".to_string(),

@@ -79,8 +79,41 @@ pub const RUN_ENTRIES: [&str; 9] = [
     "nn.index",
 ];
 
+/// Which training set a run uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TrainSet {
+    /// The benchmark's train split (seen domains only).
+    Seen,
+    /// The oracle set ([`shift::Manifest::oracle_train`]): fold `a` of the unseen
+    /// domains in place of as many seen training scenarios.
+    Oracle,
+}
+
+/// How [`train_run`] runs.
+#[derive(Clone, Copy, Debug)]
+pub struct RunOptions {
+    /// The training set.
+    pub set: TrainSet,
+    /// Show progress bars.
+    pub progress: bool,
+    /// Replace a run of another setup in the folder (else refuse).
+    pub overwrite: bool,
+}
+
+impl RunOptions {
+    /// Quiet, refusing, on `set`.
+    pub fn quiet(set: TrainSet) -> Self {
+        Self {
+            set,
+            progress: false,
+            overwrite: false,
+        }
+    }
+}
+
 /// Trains `model` (a registered name) in `frame` on the benchmark's train split
-/// (validation: the val split) into `out`, resuming an unfinished run. `config` is
+/// (or the oracle set, `options.set`; validation: the val split) into `out`,
+/// resuming an unfinished run. `config` is
 /// a training config as JSON (absent fields default; see the model's config).
 /// A folder holding a run of another setup is refused, or with `overwrite` its
 /// run files are replaced.
@@ -94,9 +127,13 @@ pub fn train_run(
     frame: Frame,
     config: &serde_json::Value,
     out: &Path,
-    progress: bool,
-    overwrite: bool,
+    options: RunOptions,
 ) -> Result<Vec<EpochMetrics>> {
+    let RunOptions {
+        set,
+        progress,
+        overwrite,
+    } = options;
     let entry = models::find(model)?;
     let normalizer = NormalizerConfig {
         frame,
@@ -115,20 +152,32 @@ pub fn train_run(
     if let Some(o) = resolved.as_object_mut() {
         o.remove("epochs");
     }
-    let run_stamp = Stamp::new(
-        "run",
-        serde_json::json!({
-            "model": info.model,
-            "frame": frame.as_str(),
-            "normalizer": info.normalizer,
-            "bench": info.bench,
-            "train_config_except_epochs": resolved,
-        }),
-    );
+    let mut identity = serde_json::json!({
+        "model": info.model,
+        "frame": frame.as_str(),
+        "normalizer": info.normalizer,
+        "bench": info.bench,
+        "train_config_except_epochs": resolved,
+    });
+    // Only oracle runs name their set: runs made before oracles existed resume.
+    if let (TrainSet::Oracle, Some(o)) = (set, identity.as_object_mut()) {
+        o.insert("train_set".into(), "oracle".into());
+    }
+    let run_stamp = Stamp::new("run", identity);
     stamp::prepare_entries(out, &run_stamp, overwrite, Some(&RUN_ENTRIES))?;
     write_json(&out.join("run.json"), &info)?;
+    let train_entries = match set {
+        TrainSet::Seen => bench.entries(&[Subset::Train]),
+        TrainSet::Oracle => bench.manifest.oracle_train().ok_or_else(|| {
+            ExperimentError::Data(format!(
+                "{}: the manifest has no folds of the unseen domains (made before \
+                 folds existed): rebuild the split for oracle runs",
+                bench.dir.display()
+            ))
+        })?,
+    };
     let train: Vec<Sample> = bench
-        .samples(&normalizer, &[Subset::Train])?
+        .samples_of(&normalizer, &train_entries, "the training set")?
         .into_iter()
         .map(|(s, _)| s)
         .collect();

@@ -166,6 +166,50 @@ fn per_domain(s: &mut String, rows: &[TableRow], unseen: &[usize]) {
     s.push_str("</table>\n");
 }
 
+fn shift_gap(s: &mut String, rows: &[TableRow]) {
+    let gaps = crate::tables::gap_rows(rows);
+    if gaps.is_empty() {
+        return;
+    }
+    s.push_str("<h2>Shift gap: seen-only model against an in-domain oracle</h2>\n");
+    s.push_str(
+        "<table><tr><th rowspan=\"2\">model</th><th rowspan=\"2\">frame</th><th rowspan=\"2\">fold-b scenarios</th>\
+<th colspan=\"3\">minADE</th><th colspan=\"3\">minFDE</th><th colspan=\"3\">MR</th></tr>\
+<tr><th>seen-only</th><th>oracle</th><th>gap</th><th>seen-only</th><th>oracle</th><th>gap</th><th>seen-only</th><th>oracle</th><th>gap</th></tr>",
+    );
+    let gap = |v: Option<f64>| match v {
+        Some(v) => {
+            let class = if v > 0.0 { "worse" } else { "better" };
+            format!("<span class=\"{class}\">{v:+.1}%</span>")
+        }
+        None => "–".into(),
+    };
+    for (r, a, b, g) in gaps {
+        let _ = write!(
+            s,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td></tr>",
+            escape(&r.model),
+            escape(&r.frame),
+            a.count,
+            a.min_ade,
+            b.min_ade,
+            gap(Some(g.min_ade)),
+            a.min_fde,
+            b.min_fde,
+            gap(Some(g.min_fde)),
+            a.mr,
+            b.mr,
+            gap(g.mr)
+        );
+    }
+    s.push_str(
+        "</table>\n<p class=\"note\">K = 6. Both models are scored on the same scenarios: fold b, a seeded half of each unseen domain. \
+The oracle trains on a set of the same size in which fold a of the unseen domains replaces as many seen training scenarios. \
+gap = seen-only / oracle − 1: what the domain shift itself costs, with the scenarios' difficulty held fixed \
+(the change in parentheses in Table II compares different scenarios).</p>\n",
+    );
+}
+
 fn selection_bias(s: &mut String, rows: &[TableRow]) {
     let with: Vec<(&TableRow, &eval::Summary)> = rows
         .iter()
@@ -215,6 +259,7 @@ pub fn index_html(page: &Page<'_>) -> String {
     }
     s.push_str("<h2>Table II: seen vs unseen domains</h2>\n");
     table2(&mut s, page.rows);
+    shift_gap(&mut s, page.rows);
     let unseen: &[usize] = page.manifest.map_or(&[], |m| &m.config.unseen);
     s.push_str("<h2>minFDE per domain</h2>\n");
     per_domain(&mut s, page.rows, unseen);

@@ -1,7 +1,7 @@
 //! The paper's tables as Markdown and CSV: Table I (the shift split) and Table II
 //! (seen vs unseen accuracy per model and frame).
 
-use eval::{TableRow, degradation_percent};
+use eval::{ShiftGap, Summary, TableRow, degradation_percent};
 use shift::Manifest;
 
 /// Table I as Markdown: subsets with their domains, then scenarios per domain.
@@ -46,12 +46,12 @@ pub fn table1_csv(manifest: &Manifest) -> String {
 /// at K = 6, with the relative change unseen vs seen in parentheses.
 pub fn table2_markdown(rows: &[TableRow]) -> String {
     let mut s = String::from(
-        "| model | frame | modes | seen minADE | seen minFDE | seen MR | unseen minADE | unseen minFDE | unseen MR |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| model | frame | modes | seen minADE | seen minFDE | seen MR | unseen minADE | unseen minFDE | unseen MR | shift gap minADE | shift gap minFDE |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let modes: Vec<String> = r.modes_produced.keys().map(usize::to_string).collect();
         s += &format!(
-            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} ({:+.1}%) | {:.3} ({:+.1}%) | {:.3} ({:+.1}%) |\n",
+            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} ({:+.1}%) | {:.3} ({:+.1}%) | {:.3} ({:+.1}%) | {} | {} |\n",
             r.model,
             r.frame,
             modes.join("/"),
@@ -64,6 +64,8 @@ pub fn table2_markdown(rows: &[TableRow]) -> String {
             degradation_percent(r.seen.min_fde, r.unseen.min_fde),
             r.unseen.mr,
             degradation_percent(r.seen.mr, r.unseen.mr),
+            pct(r.shift_gap_pct.map(|g| g.min_ade)),
+            pct(r.shift_gap_pct.map(|g| g.min_fde)),
         );
     }
     s
@@ -72,11 +74,14 @@ pub fn table2_markdown(rows: &[TableRow]) -> String {
 /// Table II as CSV, one line per row, 4 decimals.
 pub fn table2_csv(rows: &[TableRow]) -> String {
     let mut s = String::from(
-        "model,frame,k,seen_min_ade,seen_min_fde,seen_mr,unseen_min_ade,unseen_min_fde,unseen_mr,min_ade_change_pct,min_fde_change_pct,mr_change_pct\n",
+        "model,frame,k,seen_min_ade,seen_min_fde,seen_mr,unseen_min_ade,unseen_min_fde,unseen_mr,min_ade_change_pct,min_fde_change_pct,mr_change_pct,unseen_b_min_ade,unseen_b_min_fde,unseen_b_mr,oracle_b_min_ade,oracle_b_min_fde,oracle_b_mr,shift_gap_min_ade_pct,shift_gap_min_fde_pct,shift_gap_mr_pct\n",
     );
     for r in rows {
+        let f4 = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.4}"));
+        let f2 = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.2}"));
+        let (a, b, g) = (r.unseen_b.as_ref(), r.oracle_b.as_ref(), r.shift_gap_pct);
         s += &format!(
-            "{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.2},{:.2},{:.2}\n",
+            "{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.2},{:.2},{:.2},{},{},{},{},{},{},{},{},{}\n",
             r.model,
             r.frame,
             r.k,
@@ -88,7 +93,16 @@ pub fn table2_csv(rows: &[TableRow]) -> String {
             r.unseen.mr,
             degradation_percent(r.seen.min_ade, r.unseen.min_ade),
             degradation_percent(r.seen.min_fde, r.unseen.min_fde),
-            degradation_percent(r.seen.mr, r.unseen.mr)
+            degradation_percent(r.seen.mr, r.unseen.mr),
+            f4(a.map(|x| x.min_ade)),
+            f4(a.map(|x| x.min_fde)),
+            f4(a.map(|x| x.mr)),
+            f4(b.map(|x| x.min_ade)),
+            f4(b.map(|x| x.min_fde)),
+            f4(b.map(|x| x.mr)),
+            f2(g.map(|x| x.min_ade)),
+            f2(g.map(|x| x.min_fde)),
+            f2(g.and_then(|x| x.mr)),
         );
     }
     s
@@ -114,9 +128,63 @@ pub fn selection_bias_markdown(rows: &[TableRow]) -> String {
     s
 }
 
-/// `table2.md`: Table II, then the selection-bias table when there is one.
+/// The rows that have a shift gap, with it.
+pub fn gap_rows(rows: &[TableRow]) -> Vec<(&TableRow, &Summary, &Summary, ShiftGap)> {
+    rows.iter()
+        .filter_map(|r| {
+            Some((
+                r,
+                r.unseen_b.as_ref()?,
+                r.oracle_b.as_ref()?,
+                r.shift_gap_pct?,
+            ))
+        })
+        .collect()
+}
+
+fn pct(v: Option<f64>) -> String {
+    v.map_or_else(|| "–".into(), |v| format!("{v:+.1}%"))
+}
+
+/// The shift gap as Markdown: the seen-only model and its oracle on fold `b`
+/// of the unseen domains, K = 6. Empty when no row has one.
+pub fn shift_gap_markdown(rows: &[TableRow]) -> String {
+    let gaps = gap_rows(rows);
+    if gaps.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from(
+        "| model | frame | fold-b scenarios | seen-only minADE | oracle minADE | gap | seen-only minFDE | oracle minFDE | gap | seen-only MR | oracle MR | gap |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for (r, a, b, g) in gaps {
+        s += &format!(
+            "| {} | {} | {} | {:.3} | {:.3} | {} | {:.3} | {:.3} | {} | {:.3} | {:.3} | {} |\n",
+            r.model,
+            r.frame,
+            a.count,
+            a.min_ade,
+            b.min_ade,
+            pct(Some(g.min_ade)),
+            a.min_fde,
+            b.min_fde,
+            pct(Some(g.min_fde)),
+            a.mr,
+            b.mr,
+            pct(g.mr)
+        );
+    }
+    s
+}
+
+/// `table2.md`: Table II, then the shift gap and the selection-bias table when
+/// there are any.
 pub fn table2_document(rows: &[TableRow]) -> String {
     let mut table = table2_markdown(rows);
+    let gap = shift_gap_markdown(rows);
+    if !gap.is_empty() {
+        table += "\nShift gap, K = 6: each model trained on the seen domains only against its oracle (the same training-set size with fold a of the unseen domains in it), both on fold b of the unseen domains; gap = seen-only / oracle − 1.\n\n";
+        table += &gap;
+    }
     let bias = selection_bias_markdown(rows);
     if !bias.is_empty() {
         table += "\nSeen domains, K = 6: the validation half that chose the checkpoint (val_select) against the half that reports (val_report, the seen columns above).\n\n";

@@ -145,6 +145,11 @@ fn rows() -> Vec<eval::TableRow> {
                 .into_iter()
                 .collect(),
                 modes_produced: [(6, 10)].into_iter().collect(),
+                // The Frenét rows have a shift gap, the Cartesian ones none.
+                unseen_b: (f == 1).then(|| summary(base * 1.4)),
+                oracle_b: (f == 1).then(|| summary(base * 1.2)),
+                shift_gap_pct: (f == 1)
+                    .then(|| eval::shift_gap_percent(&summary(base * 1.4), &summary(base * 1.2))),
             });
         }
     }
@@ -219,6 +224,20 @@ fn the_report_page_holds_table_two_and_only_its_links() {
         }
     }
     assert!(html.contains("(+50.0%)"), "the seen → unseen change");
+    // The shift gap: 1.4 / 1.2 − 1 on the Frenét rows only.
+    assert!(
+        html.contains("Shift gap") && html.contains("+16.7%"),
+        "the shift gap"
+    );
+    let md = report::tables::table2_document(&rows);
+    assert_eq!(md.matches("+16.7%").count(), 4 + 4, "{md}");
+    let csv = report::tables::table2_csv(&rows);
+    assert!(
+        csv.lines()
+            .nth(2)
+            .is_some_and(|l| l.ends_with(",16.67,16.67,0.00")),
+        "{csv}"
+    );
     assert!(html.contains("a &lt;caption&gt;"), "captions are escaped");
     assert!(!html.contains("<script"), "no script");
     assert_eq!(

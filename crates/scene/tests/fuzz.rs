@@ -1,7 +1,6 @@
 //! The fixed-seed fuzzing budget CI runs: mutations of every shared real file,
 //! read by every reader. No panic, no hang, every error names its file.
 
-
 #[test]
 fn mutated_real_files_fail_cleanly() {
     let data = common::manifest_dir(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");

@@ -106,6 +106,18 @@ impl Subset {
     }
 }
 
+/// Half of an unseen domain's scenarios, for measuring the shift against an
+/// in-domain reference: an *oracle* model trains with fold `a` in place of as many
+/// seen training scenarios; both it and the seen-only model are scored on fold `b`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fold {
+    /// Given to the oracle's training set.
+    A,
+    /// Held out: both models are scored on it.
+    B,
+}
+
 /// One scenario's features, as collected from a dataset.
 #[derive(Clone, Debug)]
 pub struct Record {
@@ -134,6 +146,10 @@ pub struct Entry {
     pub split: Subset,
     /// Position in the PCA plane.
     pub pc: [f64; 2],
+    /// Fold of an unseen-domain (test) scenario: a seeded 50/50 split per domain
+    /// (`None` for seen scenarios, and in manifests made before folds existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fold: Option<Fold>,
 }
 
 /// Everything needed to reproduce the split and assign new scenarios to domains.
@@ -336,6 +352,23 @@ impl Manifest {
                 };
             }
         }
+        // Folds of the unseen domains: the same per-domain shuffle on its own
+        // stream (the train/val assignment above is unchanged by it).
+        let mut folds: Vec<Option<Fold>> = vec![None; records.len()];
+        let mut fold_rng = SplitMix64::new(config.seed ^ FOLD_SEED_TAG);
+        for d in 0..centers.len() {
+            if !config.unseen.contains(&d) {
+                continue;
+            }
+            let mut members: Vec<usize> = (0..records.len()).filter(|&i| domains[i] == d).collect();
+            for i in (1..members.len()).rev() {
+                members.swap(i, fold_rng.range(0, i));
+            }
+            let half = members.len().div_ceil(2);
+            for (k, &i) in members.iter().enumerate() {
+                folds[i] = Some(if k < half { Fold::A } else { Fold::B });
+            }
+        }
         let silhouette = silhouette(&plane, &domains, centers.len(), config.seed);
         let k = centers.len();
         let mut near_boundary = vec![vec![0.0; k]; k];
@@ -365,6 +398,7 @@ impl Manifest {
                 domain: domains[i],
                 split: split[i],
                 pc: [plane[i][0], plane[i][1]],
+                fold: folds[i],
             })
             .collect();
         Ok(Self {
@@ -445,6 +479,9 @@ impl Manifest {
 
 /// Mixed into the seed for the train/val shuffle.
 const SPLIT_SEED_TAG: u64 = 0x5EED_5911;
+const FOLD_SEED_TAG: u64 = 0xF01D_0A0B;
+/// Seeds the choice of the seen training scenarios an oracle set replaces.
+const ORACLE_SEED_TAG: u64 = 0x0AC1_E5E7;
 /// Mixed into the seed for the silhouette sample.
 const SILHOUETTE_SEED_TAG: u64 = 0x5111_0E77;
 
@@ -496,6 +533,51 @@ fn silhouette(points: &[Vec<f64>], labels: &[usize], k: usize, seed: u64) -> f64
 }
 
 impl Manifest {
+    /// Whether the unseen scenarios carry folds (manifests since folds exist).
+    pub fn has_folds(&self) -> bool {
+        self.scenarios
+            .iter()
+            .any(|e| e.split == Subset::Test && e.fold.is_some())
+    }
+
+    /// The oracle's training set: the `train` entries with a seeded random subset
+    /// of them, as large as fold `a`, replaced by the fold-`a` scenarios (same
+    /// size, only the domain mix changes), in manifest order. `None` without folds.
+    pub fn oracle_train(&self) -> Option<Vec<&Entry>> {
+        if !self.has_folds() {
+            return None;
+        }
+        let train: Vec<usize> = (0..self.scenarios.len())
+            .filter(|&i| self.scenarios[i].split == Subset::Train)
+            .collect();
+        let fold_a: Vec<usize> = (0..self.scenarios.len())
+            .filter(|&i| self.scenarios[i].fold == Some(Fold::A))
+            .collect();
+        let mut order = train.clone();
+        let mut rng = SplitMix64::new(self.config.seed ^ ORACLE_SEED_TAG);
+        for i in (1..order.len()).rev() {
+            order.swap(i, rng.range(0, i));
+        }
+        let dropped: std::collections::HashSet<usize> =
+            order.into_iter().take(fold_a.len()).collect();
+        let mut keep: Vec<usize> = train
+            .into_iter()
+            .filter(|i| !dropped.contains(i))
+            .chain(fold_a)
+            .collect();
+        keep.sort_unstable();
+        Some(keep.into_iter().map(|i| &self.scenarios[i]).collect())
+    }
+
+    /// Ids of the fold-`b` scenarios.
+    pub fn fold_b_ids(&self) -> std::collections::HashSet<&str> {
+        self.scenarios
+            .iter()
+            .filter(|e| e.fold == Some(Fold::B))
+            .map(|e| e.id.as_str())
+            .collect()
+    }
+
     /// Scenario counts per (domain, city prefix of `prefix_len` characters): for the
     /// synthetic benchmark the prefix is the road family's code.
     pub fn city_mix(&self, prefix_len: usize) -> BTreeMap<(usize, String), usize> {

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use common::SplitMix64;
 use frenet::Point2;
 use scene::{LaneMap, RawLane};
-use shift::{FEATURE_COUNT, Manifest, Record, SplitConfig, Subset};
+use shift::{FEATURE_COUNT, Fold, Manifest, Record, SplitConfig, Subset};
 
 /// Records of `n` synthetic scenarios (features from the real synthetic pipeline).
 fn synthetic_records(n: usize, seed: u64) -> Vec<Record> {
@@ -78,10 +78,14 @@ fn same_seed_same_manifest_and_ratios_hold() {
             .filter(|e| e.split == Subset::ValReport)
             .count();
         let test = members.iter().filter(|e| e.split == Subset::Test).count();
+        let fold = |f| members.iter().filter(|e| e.fold == Some(f)).count();
         if config.unseen.contains(&d) {
             assert_eq!((train, val, report, test), (0, 0, 0, n));
+            // Folds: half each (a gets the odd one).
+            assert_eq!((fold(Fold::A), fold(Fold::B)), (n.div_ceil(2), n / 2));
         } else {
             assert_eq!(test, 0);
+            assert!(members.iter().all(|e| e.fold.is_none()));
             // The validation part is halved: select gets the larger half.
             assert!(
                 val == report || val == report + 1,
@@ -94,6 +98,46 @@ fn same_seed_same_manifest_and_ratios_hold() {
         }
     }
     assert!(a.silhouette > 0.0 && a.silhouette <= 1.0);
+    // The oracle set: as large as train, all of fold a, the rest from train.
+    let oracle = a.oracle_train().expect("folds");
+    let train: Vec<&str> = a
+        .scenarios
+        .iter()
+        .filter(|e| e.split == Subset::Train)
+        .map(|e| e.id.as_str())
+        .collect();
+    let fold_a = a
+        .scenarios
+        .iter()
+        .filter(|e| e.fold == Some(Fold::A))
+        .count();
+    assert_eq!(oracle.len(), train.len());
+    assert_eq!(
+        oracle.iter().filter(|e| e.fold == Some(Fold::A)).count(),
+        fold_a
+    );
+    assert_eq!(
+        oracle
+            .iter()
+            .filter(|e| train.contains(&e.id.as_str()))
+            .count(),
+        train.len() - fold_a
+    );
+    assert!(oracle.iter().all(|e| e.fold != Some(Fold::B)));
+    assert_eq!(
+        a.fold_b_ids().len(),
+        a.scenarios
+            .iter()
+            .filter(|e| e.fold == Some(Fold::B))
+            .count()
+    );
+    // A manifest written before folds existed reads back without them.
+    let mut old: serde_json::Value = serde_json::to_value(&a).expect("json");
+    for e in old["scenarios"].as_array_mut().expect("scenarios") {
+        e.as_object_mut().expect("entry").remove("fold");
+    }
+    let old: Manifest = serde_json::from_value(old).expect("old manifest");
+    assert!(!old.has_folds() && old.oracle_train().is_none());
     // A scenario's own features assign it to its own domain.
     let e = &a.scenarios[17];
     let r = synthetic_records(1500, 4)
