@@ -45,6 +45,10 @@ pub struct ExperimentArgs {
     /// scenarios; both are scored on fold `b` for the shift gap.
     #[arg(long, value_delimiter = ',')]
     oracle: Vec<String>,
+    /// Training seeds, comma separated: with two or more every run is repeated
+    /// per seed and Table II shows mean ± std (one seed replaces the config's).
+    #[arg(long, value_delimiter = ',')]
+    seeds: Vec<u64>,
 }
 
 fn print_outcome(outcome: &ExperimentOutcome) -> Result<()> {
@@ -71,7 +75,20 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         out: args.out.clone(),
         models: args.models.clone(),
         frames: args.frames.iter().map(|&f| f.into()).collect(),
-        config: load_train_config(args.config.as_deref(), args.epochs)?,
+        config: {
+            let mut c = load_train_config(args.config.as_deref(), args.epochs)?;
+            if let ([seed], Some(o)) = (args.seeds.as_slice(), c.as_object_mut()) {
+                o.insert("seed".into(), (*seed).into());
+            }
+            c
+        },
+        seeds: {
+            let unique: std::collections::HashSet<u64> = args.seeds.iter().copied().collect();
+            if unique.len() != args.seeds.len() {
+                return Err(crate::usage("--seeds: a seed is repeated"));
+            }
+            args.seeds.clone()
+        },
         overwrite: args.overwrite,
         oracle: if args.oracle.iter().any(|o| o == "all") {
             args.models.clone()

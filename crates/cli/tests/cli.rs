@@ -1371,3 +1371,100 @@ fn interaction_release_scans_and_splits_by_location() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("not a domain number"), "{}", stderr(&o));
 }
+
+/// `experiment --seeds 1,2 --oracle nn`: every pair runs per seed, Table II shows
+/// mean ± std, the Frenét+ rows carry a paired interval against the model's
+/// original frame, NN+map rows carry the shift gap; bad flags are usage errors.
+#[test]
+fn experiment_over_seeds_reports_std_intervals_and_the_shift_gap() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let o = frenetshift(
+        &["synth", "--out", "syn", "--scenarios", "160", "--seed", "4"],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = frenetshift(&["split", "--data", "syn", "--out", "bench"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let base = [
+        "experiment",
+        "--bench",
+        "bench",
+        "--models",
+        "nn,lstm-ed",
+        "--epochs",
+        "1",
+        "--out",
+        "r",
+    ];
+    for bad in [&["--seeds", "1,1"][..], &["--oracle", "hivt"]] {
+        let args: Vec<&str> = base.iter().copied().chain(bad.iter().copied()).collect();
+        let o = frenetshift(&args, d);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
+    }
+    let args: Vec<&str> = base
+        .iter()
+        .copied()
+        .chain(["--seeds", "1,2", "--oracle", "nn"])
+        .collect();
+    let o = frenetshift(&args, d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let results: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("r/results.json")).expect("results"))
+            .expect("json");
+    let rows = results["rows"].as_array().expect("rows");
+    assert_eq!(rows.len(), 6);
+    assert_eq!(results["seeds"], serde_json::json!([1, 2]));
+    for row in rows {
+        let (model, frame) = (
+            row["model"].as_str().expect("model"),
+            row["frame"].as_str().expect("frame"),
+        );
+        assert_eq!(row["seeds"], serde_json::json!([1, 2]), "{row}");
+        let pair = format!("{model}-{frame}");
+        assert_eq!(
+            results["per_seed"][&pair].as_array().map(Vec::len),
+            Some(2),
+            "{pair}"
+        );
+        let std = row["std"]["unseen"]["min_fde"].as_f64().expect("std");
+        if model == "nn" {
+            // NN+map has no training randomness: its seeds agree.
+            assert_eq!(std, 0.0, "{row}");
+            assert!(row["shift_gap_pct"]["min_fde"].is_number(), "{row}");
+            assert!(
+                d.join(format!("r/runs/{pair}-seed2-oracle/oracle_b.json"))
+                    .is_file()
+            );
+        } else {
+            assert!(row.get("shift_gap_pct").is_none(), "{row}");
+        }
+        if frame == "frenet" {
+            let ci = &row["diff_ci"];
+            assert_eq!(ci["against"], "argo-nt", "{row}");
+            let (lo, mean, hi) = (
+                ci["min_fde"]["lo"].as_f64().expect("lo"),
+                ci["min_fde"]["mean"].as_f64().expect("mean"),
+                ci["min_fde"]["hi"].as_f64().expect("hi"),
+            );
+            assert!(lo <= mean && mean <= hi, "{ci}");
+        } else {
+            assert!(row.get("diff_ci").is_none(), "{row}");
+        }
+    }
+    let lstm_std = rows
+        .iter()
+        .filter(|r| r["model"] == "lstm-ed")
+        .map(|r| r["std"]["seen"]["min_fde"].as_f64().unwrap_or(0.0))
+        .fold(0.0, f64::max);
+    assert!(lstm_std > 0.0, "LSTM ED's seeds differ");
+    let table2 = std::fs::read_to_string(d.join("r/table2.md")).expect("table2.md");
+    assert!(
+        table2.contains(" ± ") && table2.contains("seeds 1, 2"),
+        "{table2}"
+    );
+    assert!(
+        table2.contains("Frenét+ against each model's original frame"),
+        "{table2}"
+    );
+}

@@ -324,6 +324,173 @@ pub struct TableRow {
     /// The shift gap `error(unseen_b) / error(oracle_b) − 1`, percent, per metric.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shift_gap_pct: Option<ShiftGap>,
+    /// On a Frenét+ row: its unseen errors minus those of the model's original
+    /// frame on the same scenarios, with a paired bootstrap 95% interval.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diff_ci: Option<FrameDiff>,
+    /// The training seeds averaged into this row (empty: one run).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub seeds: Vec<u64>,
+    /// Sample standard deviations over the seeds (with two or more).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub std: Option<RowStd>,
+}
+
+/// Standard deviations of a row's figures over seeds.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RowStd {
+    /// Seen domains.
+    pub seen: SummaryStd,
+    /// Unseen domains.
+    pub unseen: SummaryStd,
+}
+
+/// Standard deviations of a [`Summary`]'s errors.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SummaryStd {
+    /// minADE, metres.
+    pub min_ade: f64,
+    /// minFDE, metres.
+    pub min_fde: f64,
+    /// Miss rate.
+    pub mr: f64,
+}
+
+fn mean_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let v: Vec<f64> = values.collect();
+    let n = v.len().max(1) as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = if v.len() > 1 {
+        v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    (mean, var.sqrt())
+}
+
+/// The mean of summaries of the same scenarios (several seeds), and the
+/// standard deviations of their errors.
+pub fn mean_summary(list: &[Summary]) -> (Summary, SummaryStd) {
+    let (min_ade, sa) = mean_of(list.iter().map(|s| s.min_ade));
+    let (min_fde, sf) = mean_of(list.iter().map(|s| s.min_fde));
+    let (mr, sm) = mean_of(list.iter().map(|s| s.mr));
+    let briers: Vec<f64> = list.iter().filter_map(|s| s.brier_min_fde).collect();
+    (
+        Summary {
+            min_ade,
+            min_fde,
+            mr,
+            brier_min_fde: (!briers.is_empty()).then(|| mean_of(briers.into_iter()).0),
+            count: list.first().map_or(0, |s| s.count),
+        },
+        SummaryStd {
+            min_ade: sa,
+            min_fde: sf,
+            mr: sm,
+        },
+    )
+}
+
+/// One row from the rows of several seeds of the same (model, frame): every
+/// figure averaged, the seen and unseen standard deviations, the shift gap from
+/// the averaged fold-b figures. `diff_ci` is left to the caller (it needs the
+/// per-scenario errors). `None` for no rows.
+pub fn mean_row(rows: &[TableRow], seeds: &[u64]) -> Option<TableRow> {
+    let first = rows.first()?;
+    let mean = |f: fn(&TableRow) -> &Summary| {
+        mean_summary(&rows.iter().map(|r| *f(r)).collect::<Vec<_>>())
+    };
+    let optional = |f: fn(&TableRow) -> Option<&Summary>| -> Option<Summary> {
+        let v: Option<Vec<Summary>> = rows.iter().map(|r| f(r).copied()).collect();
+        v.map(|v| mean_summary(&v).0)
+    };
+    let (seen, seen_std) = mean(|r| &r.seen);
+    let (unseen, unseen_std) = mean(|r| &r.unseen);
+    let per_domain = first
+        .per_domain
+        .keys()
+        .filter_map(|d| {
+            let v: Option<Vec<Summary>> =
+                rows.iter().map(|r| r.per_domain.get(d).copied()).collect();
+            Some((*d, mean_summary(&v?).0))
+        })
+        .collect();
+    let unseen_b = optional(|r| r.unseen_b.as_ref());
+    let oracle_b = optional(|r| r.oracle_b.as_ref());
+    Some(TableRow {
+        model: first.model.clone(),
+        frame: first.frame.clone(),
+        k: first.k,
+        seen,
+        seen_select: optional(|r| r.seen_select.as_ref()),
+        unseen,
+        seen_k1: mean(|r| &r.seen_k1).0,
+        unseen_k1: mean(|r| &r.unseen_k1).0,
+        per_domain,
+        modes_produced: first.modes_produced.clone(),
+        shift_gap_pct: unseen_b
+            .as_ref()
+            .zip(oracle_b.as_ref())
+            .map(|(a, b)| shift_gap_percent(a, b)),
+        unseen_b,
+        oracle_b,
+        diff_ci: None,
+        seeds: seeds.to_vec(),
+        std: (rows.len() > 1).then_some(RowStd {
+            seen: seen_std,
+            unseen: unseen_std,
+        }),
+    })
+}
+
+/// The mean of paired differences with its bootstrap 95% interval.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DiffCi {
+    /// Mean difference, metres.
+    pub mean: f64,
+    /// 2.5th percentile of the resampled means.
+    pub lo: f64,
+    /// 97.5th percentile of the resampled means.
+    pub hi: f64,
+    /// Paired scenarios.
+    pub count: usize,
+}
+
+/// One frame's errors against another's on the same scenarios (this − `against`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrameDiff {
+    /// The frame compared against.
+    pub against: String,
+    /// Difference of minADE (K = 6).
+    pub min_ade: DiffCi,
+    /// Difference of minFDE (K = 6).
+    pub min_fde: DiffCi,
+}
+
+/// Resamples drawn by [`bootstrap_mean_ci`] in the experiment.
+pub const BOOTSTRAP_RESAMPLES: usize = 2000;
+
+/// The mean of `diffs` and a percentile bootstrap 95% interval of it: `resamples`
+/// resamples of the pairs with replacement (seeded, so the same input gives the
+/// same interval). `None` for no pairs.
+pub fn bootstrap_mean_ci(diffs: &[f64], resamples: usize, seed: u64) -> Option<DiffCi> {
+    if diffs.is_empty() {
+        return None;
+    }
+    let n = diffs.len();
+    let mean = diffs.iter().sum::<f64>() / n as f64;
+    let mut rng = common::SplitMix64::new(seed ^ 0xB007_5742);
+    let mut means: Vec<f64> = (0..resamples.max(1))
+        .map(|_| (0..n).map(|_| diffs[rng.range(0, n - 1)]).sum::<f64>() / n as f64)
+        .collect();
+    means.sort_unstable_by(f64::total_cmp);
+    let q = |p: f64| means[((means.len() - 1) as f64 * p).round() as usize];
+    Some(DiffCi {
+        mean,
+        lo: q(0.025),
+        hi: q(0.975),
+        count: n,
+    })
 }
 
 /// The shift gap of one row, percent per metric ([`shift_gap_percent`]).

@@ -116,6 +116,37 @@ pub fn evaluate_split(predictions: &SplitPrediction) -> Result<SplitMetrics, Spl
     Ok(out)
 }
 
+/// Each scenario's metrics at `k`, by id.
+///
+/// # Errors
+/// As [`evaluate_split`].
+pub fn scenario_metrics(
+    predictions: &SplitPrediction,
+    k: usize,
+) -> Result<BTreeMap<String, crate::ForecastMetrics>, SplitEvalError> {
+    predictions
+        .scenarios
+        .iter()
+        .map(|p| {
+            let gt = points(&p.ground_truth);
+            let modes: Vec<Vec<Point2>> = p.modes.iter().map(|m| points(m)).collect();
+            evaluate(
+                &Forecast {
+                    modes: &modes,
+                    probabilities: p.probabilities.as_deref(),
+                },
+                &gt,
+                k,
+            )
+            .map(|m| (p.id.clone(), m))
+            .map_err(|source| SplitEvalError {
+                scenario: p.id.clone(),
+                source,
+            })
+        })
+        .collect()
+}
+
 /// A scenario whose prediction cannot be scored.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("scenario {scenario}: {source}")]

@@ -346,3 +346,34 @@ fn accumulators_average_and_group() {
     assert_eq!(degradation_percent(0.0, 3.0), 0.0);
     assert_eq!(Accumulator::default().summary().count, 0);
 }
+
+#[test]
+fn paired_bootstrap_interval_brackets_the_mean_and_is_seeded() {
+    assert!(eval::bootstrap_mean_ci(&[], 100, 1).is_none());
+    let constant = eval::bootstrap_mean_ci(&[0.3; 50], 500, 1).expect("ci");
+    assert!((constant.lo - 0.3).abs() < 1e-12 && (constant.hi - 0.3).abs() < 1e-12);
+    // Differences centred on −0.1 with spread 1: the interval is about ±1.96/√n wide.
+    let d: Vec<f64> = (0..400)
+        .map(|i| -0.1 + if i % 2 == 0 { 1.0 } else { -1.0 })
+        .collect();
+    let ci = eval::bootstrap_mean_ci(&d, 2000, 7).expect("ci");
+    assert!((ci.mean + 0.1).abs() < 1e-12 && ci.count == 400);
+    assert!(ci.lo < ci.mean && ci.mean < ci.hi);
+    let half = 1.96 / 400f64.sqrt();
+    assert!(((ci.hi - ci.lo) / 2.0 - half).abs() < 0.2 * half, "{ci:?}");
+    assert_eq!(Some(ci), eval::bootstrap_mean_ci(&d, 2000, 7));
+    // The shift gap compares the same scenarios: seen-only / oracle − 1.
+    let s = |min_fde: f64, mr: f64| eval::Summary {
+        min_ade: min_fde / 2.0,
+        min_fde,
+        mr,
+        brier_min_fde: None,
+        count: 10,
+    };
+    let g = eval::shift_gap_percent(&s(2.2, 0.3), &s(2.0, 0.0));
+    assert!((g.min_fde - 10.0).abs() < 1e-9 && (g.min_ade - 10.0).abs() < 1e-9);
+    assert_eq!(
+        g.mr, None,
+        "no MR gap against an oracle that misses nothing"
+    );
+}

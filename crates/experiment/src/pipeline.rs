@@ -42,6 +42,10 @@ pub struct ExperimentSpec {
     /// Models that also train an oracle (fold `a` of the unseen domains in its
     /// training set) in every frame, for the shift gap on fold `b`.
     pub oracle: Vec<String>,
+    /// Training seeds: with two or more, every run is made once per seed (folders
+    /// `<pair>-seed<s>`) and Table II shows the mean ± std; otherwise one run
+    /// with the config's seed.
+    pub seeds: Vec<u64>,
     /// "What was run" lines for `index.html` (command, seed, profile, …); the
     /// models, frames, machine and wall time are added.
     pub about: Vec<(String, String)>,
@@ -139,6 +143,9 @@ fn row(
         unseen_b: None,
         oracle_b: None,
         shift_gap_pct: None,
+        diff_ci: None,
+        seeds: Vec::new(),
+        std: None,
     })
 }
 
@@ -149,12 +156,13 @@ fn run_pair(
     spec: &ExperimentSpec,
     model: &str,
     frame: Frame,
+    seed: Option<u64>,
     log: Log<'_>,
 ) -> Result<(TableRow, Option<SplitPrediction>)> {
-    let name = pair_name(model, frame);
+    let name = run_name(model, frame, seed);
     let dir = spec.out.join("runs").join(&name);
     let done = dir.join("result.json");
-    let config = model_config(&spec.config, model)?;
+    let config = seeded_config(spec, model, seed)?;
     let resolved = (models::find(model)?.resolve)(&config)?;
     let stamp = Stamp::new(
         "pair",
@@ -213,13 +221,45 @@ pub fn pair_workers() -> usize {
 /// Upper bound of [`pair_workers`] (each pair holds its samples in memory).
 pub const MAX_PAIR_WORKERS: usize = 4;
 
+/// The run folder name of a (model, frame) pair with one of several seeds
+/// (`<model>-<frame>-seed<s>`), or of its only run (`<model>-<frame>`).
+pub fn run_name(model: &str, frame: Frame, seed: Option<u64>) -> String {
+    match seed {
+        Some(s) => format!("{}-seed{s}", pair_name(model, frame)),
+        None => pair_name(model, frame),
+    }
+}
+
+/// The training config of `model` with `seed` in place of the config's own.
+fn seeded_config(
+    spec: &ExperimentSpec,
+    model: &str,
+    seed: Option<u64>,
+) -> Result<serde_json::Value> {
+    let mut config = model_config(&spec.config, model)?;
+    if let (Some(s), Some(o)) = (seed, config.as_object_mut()) {
+        o.insert("seed".into(), s.into());
+    }
+    Ok(config)
+}
+
+/// The seeds an experiment runs: one run with the config's seed (`None`), or each
+/// of [`ExperimentSpec::seeds`] when there are two or more.
+fn seed_runs(spec: &ExperimentSpec) -> Vec<Option<u64>> {
+    if spec.seeds.len() > 1 {
+        spec.seeds.iter().copied().map(Some).collect()
+    } else {
+        vec![None]
+    }
+}
+
 /// One unit of work of an experiment.
 #[derive(Clone, Copy, Debug)]
 enum Job<'a> {
     /// Train and evaluate a (model, frame) pair on the seen training set.
-    Pair(&'a str, Frame),
+    Pair(&'a str, Frame, Option<u64>),
     /// Train its oracle and score it on fold `b`.
-    Oracle(&'a str, Frame),
+    Oracle(&'a str, Frame, Option<u64>),
 }
 
 /// What a [`Job`] produced.
@@ -251,12 +291,13 @@ fn run_oracle(
     spec: &ExperimentSpec,
     model: &str,
     frame: Frame,
+    seed: Option<u64>,
     log: Log<'_>,
 ) -> Result<Summary> {
-    let name = format!("{}-oracle", pair_name(model, frame));
+    let name = format!("{}-oracle", run_name(model, frame, seed));
     let dir = spec.out.join("runs").join(&name);
     let done = dir.join("oracle_b.json");
-    let config = model_config(&spec.config, model)?;
+    let config = seeded_config(spec, model, seed)?;
     let resolved = (models::find(model)?.resolve)(&config)?;
     let stamp = Stamp::new(
         "oracle",
@@ -296,6 +337,62 @@ fn run_oracle(
     Ok(summary)
 }
 
+/// The training seed of an experiment config (1 when it has none).
+fn seed_of(config: &serde_json::Value) -> u64 {
+    config
+        .get("seed")
+        .and_then(serde_json::Value::as_u64)
+        .unwrap_or(1)
+}
+
+/// Each scenario's (minADE, minFDE) at K = 6, averaged over the runs (seeds)
+/// that predicted it.
+fn mean_scenario_errors(
+    runs: &[SplitPrediction],
+) -> Result<std::collections::BTreeMap<String, (f64, f64)>> {
+    let mut sum: std::collections::BTreeMap<String, (f64, f64, usize)> = Default::default();
+    for p in runs {
+        for (id, m) in eval::split::scenario_metrics(p, K)? {
+            let e = sum.entry(id).or_insert((0.0, 0.0, 0));
+            e.0 += m.min_ade;
+            e.1 += m.min_fde;
+            e.2 += 1;
+        }
+    }
+    Ok(sum
+        .into_iter()
+        .map(|(id, (a, f, n))| (id, (a / n as f64, f / n as f64)))
+        .collect())
+}
+
+/// `a` − `b` (`b` in frame `against`) per scenario present in both, K = 6, each
+/// side's errors averaged over its runs: the mean differences of minADE and
+/// minFDE with paired bootstrap 95% intervals.
+fn frame_diff(
+    a: &[SplitPrediction],
+    b: &[SplitPrediction],
+    against: Frame,
+    seed: u64,
+) -> Result<Option<eval::FrameDiff>> {
+    let (ma, mb) = (mean_scenario_errors(a)?, mean_scenario_errors(b)?);
+    let pairs: Vec<((f64, f64), (f64, f64))> = ma
+        .iter()
+        .filter_map(|(id, x)| Some((*x, *mb.get(id)?)))
+        .collect();
+    let diffs = |f: fn((f64, f64)) -> f64| -> Vec<f64> {
+        pairs.iter().map(|&(x, y)| f(x) - f(y)).collect()
+    };
+    let ci = |d: Vec<f64>| eval::bootstrap_mean_ci(&d, eval::BOOTSTRAP_RESAMPLES, seed);
+    Ok(match (ci(diffs(|m| m.0)), ci(diffs(|m| m.1))) {
+        (Some(min_ade), Some(min_fde)) => Some(eval::FrameDiff {
+            against: against.as_str().to_string(),
+            min_ade,
+            min_fde,
+        }),
+        _ => None,
+    })
+}
+
 /// Runs `jobs` on [`pair_workers`] threads, in order of the list, and returns
 /// their outcomes in that order. After a failure no new job starts. Each job is
 /// deterministic on its own (seeded initialisation under a lock, our own dropout
@@ -321,10 +418,10 @@ fn run_jobs(
                         break;
                     }
                     let outcome = match jobs[i] {
-                        Job::Pair(m, f) => run_pair(bench, spec, m, f, log)
+                        Job::Pair(m, f, seed) => run_pair(bench, spec, m, f, seed, log)
                             .map(|(r, p)| JobOutcome::Pair(Box::new(r), p)),
-                        Job::Oracle(m, f) => {
-                            run_oracle(bench, spec, m, f, log).map(JobOutcome::Oracle)
+                        Job::Oracle(m, f, seed) => {
+                            run_oracle(bench, spec, m, f, seed, log).map(JobOutcome::Oracle)
                         }
                     };
                     if outcome.is_err() {
@@ -570,51 +667,103 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
             spec.bench.display()
         ));
     }
-    let mut jobs: Vec<Job<'_>> = pairs.iter().map(|&(m, f)| Job::Pair(m, f)).collect();
-    if folds {
-        jobs.extend(oracles.iter().map(|&(m, f)| Job::Oracle(m, f)));
+    let seeds = seed_runs(spec);
+    let mut jobs: Vec<Job<'_>> = Vec::new();
+    for &seed in &seeds {
+        jobs.extend(pairs.iter().map(|&(m, f)| Job::Pair(m, f, seed)));
     }
-    let mut rows = Vec::new();
-    let mut unseen: HashMap<(String, Frame), SplitPrediction> = HashMap::new();
-    let mut oracle_b: HashMap<(String, Frame), Summary> = HashMap::new();
+    if folds {
+        for &seed in &seeds {
+            jobs.extend(oracles.iter().map(|&(m, f)| Job::Oracle(m, f, seed)));
+        }
+    }
+    type Key = (String, Frame, Option<u64>);
+    let key = |m: &str, f: Frame, seed: Option<u64>| -> Key { (m.to_string(), f, seed) };
+    let mut seed_rows: HashMap<Key, TableRow> = HashMap::new();
+    let mut unseen: HashMap<Key, SplitPrediction> = HashMap::new();
+    let mut oracle_b: HashMap<Key, Summary> = HashMap::new();
     for (job, outcome) in jobs.iter().zip(run_jobs(&bench, spec, &jobs, log)) {
         match (job, outcome?) {
-            (Job::Pair(m, f), JobOutcome::Pair(r, p)) => {
-                rows.push(*r);
+            (Job::Pair(m, f, seed), JobOutcome::Pair(r, p)) => {
+                seed_rows.insert(key(m, *f, *seed), *r);
                 if let Some(p) = p {
-                    unseen.insert(((*m).to_string(), *f), p);
+                    unseen.insert(key(m, *f, *seed), p);
                 }
             }
-            (Job::Oracle(m, f), JobOutcome::Oracle(summary)) => {
-                oracle_b.insert(((*m).to_string(), *f), summary);
+            (Job::Oracle(m, f, seed), JobOutcome::Oracle(summary)) => {
+                oracle_b.insert(key(m, *f, *seed), summary);
             }
             _ => {}
         }
     }
+    if seed_rows.len() < pairs.len() * seeds.len() {
+        return Err(ExperimentError::Data(
+            "an experiment job did not finish".into(),
+        ));
+    }
     let trained_now = unseen.len();
-    let unseen_of = |unseen: &HashMap<(String, Frame), SplitPrediction>, model: &str, frame| {
-        unseen
-            .get(&(model.to_string(), frame))
-            .cloned()
-            .or_else(|| {
-                let name = pair_name(model, frame);
-                let file = split_dir(&spec.out.join("predictions"), &name, Subset::Test)
-                    .join("predictions.json");
-                read_json(&file, "predictions").ok()
-            })
+    let unseen_of = |unseen: &HashMap<Key, SplitPrediction>, model: &str, frame, seed| {
+        unseen.get(&key(model, frame, seed)).cloned().or_else(|| {
+            let file = split_dir(
+                &spec.out.join("predictions"),
+                &run_name(model, frame, seed),
+                Subset::Test,
+            )
+            .join("predictions.json");
+            read_json(&file, "predictions").ok()
+        })
     };
-    // The shift gap: the seen-only model and its oracle on the same fold-b scenarios.
-    if folds {
-        let ids = bench.manifest.fold_b_ids();
-        for (row, &(m, f)) in rows.iter_mut().zip(&pairs) {
-            if let Some(p) = unseen_of(&unseen, m, f) {
+    // The shift gap: the seen-only model and its oracle on the same fold-b
+    // scenarios, per seed; then every pair's seeds averaged into its row.
+    let ids = bench.manifest.fold_b_ids();
+    let mut rows = Vec::with_capacity(pairs.len());
+    let mut per_seed = serde_json::Map::new();
+    for &(m, f) in &pairs {
+        let mut runs = Vec::with_capacity(seeds.len());
+        for &seed in &seeds {
+            let Some(mut row) = seed_rows.remove(&key(m, f, seed)) else {
+                continue;
+            };
+            if folds && let Some(p) = unseen_of(&unseen, m, f, seed) {
                 row.unseen_b = evaluate_split(&on_fold_b(&p, &ids))?.all(K);
             }
-            row.oracle_b = oracle_b.get(&(m.to_string(), f)).cloned();
-            if let (Some(a), Some(b)) = (&row.unseen_b, &row.oracle_b) {
-                row.shift_gap_pct = Some(eval::shift_gap_percent(a, b));
-            }
+            row.oracle_b = oracle_b.get(&key(m, f, seed)).cloned();
+            row.shift_gap_pct = row
+                .unseen_b
+                .as_ref()
+                .zip(row.oracle_b.as_ref())
+                .map(|(a, b)| eval::shift_gap_percent(a, b));
+            runs.push(row);
         }
+        let named: Vec<u64> = seeds.iter().flatten().copied().collect();
+        let row = eval::mean_row(&runs, &named)
+            .ok_or_else(|| ExperimentError::Data(format!("{}: no run", pair_name(m, f))))?;
+        if seeds.len() > 1 {
+            per_seed.insert(
+                pair_name(m, f),
+                serde_json::to_value(&runs).unwrap_or_default(),
+            );
+        }
+        rows.push(row);
+    }
+    // Frenét+ against each model's original frame on the same unseen scenarios
+    // (each scenario's errors averaged over the seeds first).
+    for i in 0..rows.len() {
+        let (m, f) = pairs[i];
+        let original = models::find(m)?.original_frame;
+        if f != Frame::Frenet || original == Frame::Frenet || !spec.frames.contains(&original) {
+            continue;
+        }
+        let side = |frame| -> Option<Vec<SplitPrediction>> {
+            seeds
+                .iter()
+                .map(|&seed| unseen_of(&unseen, m, frame, seed))
+                .collect()
+        };
+        let (Some(a), Some(b)) = (side(f), side(original)) else {
+            continue;
+        };
+        rows[i].diff_ci = frame_diff(&a, &b, original, seed_of(&spec.config))?;
     }
     let table = report::tables::table2_document(&rows);
     write_file(&spec.out.join("table2.md"), table.as_bytes())?;
@@ -622,12 +771,18 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         &spec.out.join("table2.csv"),
         report::tables::table2_csv(&rows).as_bytes(),
     )?;
-    let results = serde_json::json!({
+    let mut results = serde_json::json!({
         "bench": spec.bench.display().to_string(),
         "train_config": spec.config,
         "normalizer": prep::NormalizerConfig::default(),
         "rows": rows,
     });
+    if !per_seed.is_empty()
+        && let Some(o) = results.as_object_mut()
+    {
+        o.insert("seeds".into(), serde_json::json!(spec.seeds));
+        o.insert("per_seed".into(), serde_json::Value::Object(per_seed));
+    }
     write_json(&spec.out.join("results.json"), &results)?;
 
     let dir = spec.out.join("figures");
@@ -660,8 +815,8 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
     let scenarios = fig5_scenarios(&bench)?;
     for model in &spec.models {
         let (Some(c), Some(f)) = (
-            unseen_of(&unseen, model, Frame::Cartesian),
-            unseen_of(&unseen, model, Frame::Frenet),
+            unseen_of(&unseen, model, Frame::Cartesian, seeds[0]),
+            unseen_of(&unseen, model, Frame::Frenet, seeds[0]),
         ) else {
             continue;
         };
@@ -876,6 +1031,7 @@ pub fn run_demo(
         config: profile.train_config(seed),
         overwrite,
         oracle: profile.oracle_models(),
+        seeds: Vec::new(),
         about: vec![
             (
                 "command".to_string(),

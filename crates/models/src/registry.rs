@@ -58,6 +58,10 @@ pub struct ModelEntry {
     /// Times training steps (`config`, samples, batch size, steps); `None` for
     /// models without training.
     pub time_steps: Option<TimeSteps>,
+    /// The frame of the model's own paper, which Frenét+ is compared against:
+    /// the Argoverse "+map" (t, n) frame for the map baselines, agent-centric
+    /// Cartesian for the rest.
+    pub original_frame: prep::Frame,
 }
 
 /// [`crate::train::time_steps`] of one network.
@@ -75,21 +79,28 @@ pub fn registry() -> &'static [ModelEntry] {
             train: crate::nn::train,
             load: crate::nn::load,
             time_steps: None,
+            original_frame: prep::Frame::ArgoNt,
         },
         neural::<crate::lstm_ed::LstmEd>(
             "lstm-ed",
             "LSTM ED+map: the Argoverse LSTM encoder-decoder, one mode per reference path",
+            prep::Frame::ArgoNt,
         ),
         neural::<crate::hivt::Hivt>(
             "hivt",
             "HiVT: local agent-agent and lane-actor attention, temporal transformer, global interactor, 6 Laplace modes",
+            prep::Frame::Cartesian,
         ),
     ];
     MODELS
 }
 
 /// The entry of a burn [`Network`]: training, resume and loading come from [`crate::train`].
-pub const fn neural<N: Network>(name: &'static str, about: &'static str) -> ModelEntry {
+pub const fn neural<N: Network>(
+    name: &'static str,
+    about: &'static str,
+    original_frame: prep::Frame,
+) -> ModelEntry {
     ModelEntry {
         name,
         about,
@@ -98,6 +109,7 @@ pub const fn neural<N: Network>(name: &'static str, about: &'static str) -> Mode
         train: train_neural::<N>,
         load: load_neural::<N>,
         time_steps: Some(crate::train::time_steps::<N>),
+        original_frame,
     }
 }
 

@@ -103,21 +103,27 @@ fn table2(s: &mut String, rows: &[TableRow]) {
             (Some(a), _) => a.to_string(),
             _ => "–".into(),
         };
+        // Mean, and ± its std over seeds when there are several.
+        let num = |v: f64, std: Option<f64>| match std {
+            Some(sd) => format!("{v:.3}<span class=\"note\"> ± {sd:.3}</span>"),
+            None => format!("{v:.3}"),
+        };
+        let (ss, us) = (r.std.map(|x| x.seen), r.std.map(|x| x.unseen));
         let _ = write!(
             s,
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td>\
-<td>{:.3}{}</td><td>{:.3}{}</td><td>{:.3}{}</td><td>{:.3}</td></tr>",
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
+<td>{}{}</td><td>{}{}</td><td>{}{}</td><td>{:.3}</td></tr>",
             escape(&r.model),
             escape(&r.frame),
             modes,
-            r.seen.min_ade,
-            r.seen.min_fde,
-            r.seen.mr,
-            r.unseen.min_ade,
+            num(r.seen.min_ade, ss.map(|x| x.min_ade)),
+            num(r.seen.min_fde, ss.map(|x| x.min_fde)),
+            num(r.seen.mr, ss.map(|x| x.mr)),
+            num(r.unseen.min_ade, us.map(|x| x.min_ade)),
             change(r.seen.min_ade, r.unseen.min_ade),
-            r.unseen.min_fde,
+            num(r.unseen.min_fde, us.map(|x| x.min_fde)),
             change(r.seen.min_fde, r.unseen.min_fde),
-            r.unseen.mr,
+            num(r.unseen.mr, us.map(|x| x.mr)),
             change(r.seen.mr, r.unseen.mr),
             r.unseen_k1.min_fde,
         );
@@ -210,6 +216,22 @@ gap = seen-only / oracle − 1: what the domain shift itself costs, with the sce
     );
 }
 
+fn frame_diff(s: &mut String, rows: &[TableRow]) {
+    let md = crate::tables::frame_diff_markdown(rows);
+    if md.is_empty() {
+        return;
+    }
+    s.push_str("<h2>Frenét+ against the original frame</h2>\n<table><tr><th>model</th><th>frame</th><th>against</th><th>scenarios</th><th>Δ minADE [95% CI]</th><th>Δ minFDE [95% CI]</th></tr>");
+    for line in md.lines().skip(2) {
+        s.push_str("<tr>");
+        for cell in line.trim_matches('|').split('|') {
+            let _ = write!(s, "<td>{}</td>", escape(cell.trim()));
+        }
+        s.push_str("</tr>");
+    }
+    s.push_str("</table>\n<p class=\"note\">K = 6, metres, this frame minus the original on the same unseen (test) scenarios; negative: Frenét+ is better. Interval: 2.5th–97.5th percentile of 2,000 paired bootstrap resamples of the scenarios.</p>\n");
+}
+
 fn selection_bias(s: &mut String, rows: &[TableRow]) {
     let with: Vec<(&TableRow, &eval::Summary)> = rows
         .iter()
@@ -259,6 +281,7 @@ pub fn index_html(page: &Page<'_>) -> String {
     }
     s.push_str("<h2>Table II: seen vs unseen domains</h2>\n");
     table2(&mut s, page.rows);
+    frame_diff(&mut s, page.rows);
     shift_gap(&mut s, page.rows);
     let unseen: &[usize] = page.manifest.map_or(&[], |m| &m.config.unseen);
     s.push_str("<h2>minFDE per domain</h2>\n");

@@ -42,31 +42,45 @@ pub fn table1_csv(manifest: &Manifest) -> String {
     s
 }
 
+/// A figure with its standard deviation over seeds, when there is one.
+fn with_std(v: f64, std: Option<f64>) -> String {
+    match std {
+        Some(s) => format!("{v:.3} ± {s:.3}"),
+        None => format!("{v:.3}"),
+    }
+}
+
 /// Table II as Markdown: per model and frame, seen and unseen minADE / minFDE / MR
-/// at K = 6, with the relative change unseen vs seen in parentheses.
+/// at K = 6 (mean ± std over seeds when there are several), with the relative
+/// change unseen vs seen in parentheses and the shift gap.
 pub fn table2_markdown(rows: &[TableRow]) -> String {
     let mut s = String::from(
         "| model | frame | modes | seen minADE | seen minFDE | seen MR | unseen minADE | unseen minFDE | unseen MR | shift gap minADE | shift gap minFDE |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let modes: Vec<String> = r.modes_produced.keys().map(usize::to_string).collect();
+        let (ss, us) = (r.std.map(|x| x.seen), r.std.map(|x| x.unseen));
         s += &format!(
-            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} ({:+.1}%) | {:.3} ({:+.1}%) | {:.3} ({:+.1}%) | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} ({:+.1}%) | {} ({:+.1}%) | {} ({:+.1}%) | {} | {} |\n",
             r.model,
             r.frame,
             modes.join("/"),
-            r.seen.min_ade,
-            r.seen.min_fde,
-            r.seen.mr,
-            r.unseen.min_ade,
+            with_std(r.seen.min_ade, ss.map(|x| x.min_ade)),
+            with_std(r.seen.min_fde, ss.map(|x| x.min_fde)),
+            with_std(r.seen.mr, ss.map(|x| x.mr)),
+            with_std(r.unseen.min_ade, us.map(|x| x.min_ade)),
             degradation_percent(r.seen.min_ade, r.unseen.min_ade),
-            r.unseen.min_fde,
+            with_std(r.unseen.min_fde, us.map(|x| x.min_fde)),
             degradation_percent(r.seen.min_fde, r.unseen.min_fde),
-            r.unseen.mr,
+            with_std(r.unseen.mr, us.map(|x| x.mr)),
             degradation_percent(r.seen.mr, r.unseen.mr),
             pct(r.shift_gap_pct.map(|g| g.min_ade)),
             pct(r.shift_gap_pct.map(|g| g.min_fde)),
         );
+    }
+    if let Some(seeds) = rows.iter().find(|r| r.seeds.len() > 1).map(|r| &r.seeds) {
+        let list: Vec<String> = seeds.iter().map(u64::to_string).collect();
+        s += &format!("\nMean ± sample std over seeds {}.\n", list.join(", "));
     }
     s
 }
@@ -176,10 +190,41 @@ pub fn shift_gap_markdown(rows: &[TableRow]) -> String {
     s
 }
 
+/// Frenét+ against each model's original frame on the same unseen scenarios:
+/// mean differences with paired bootstrap 95% intervals. Empty without any.
+pub fn frame_diff_markdown(rows: &[TableRow]) -> String {
+    let mut s = String::new();
+    for r in rows {
+        let Some(d) = &r.diff_ci else { continue };
+        if s.is_empty() {
+            s += "| model | frame | against | scenarios | Δ minADE [95% CI] | Δ minFDE [95% CI] |\n|---|---|---|---|---|---|\n";
+        }
+        s += &format!(
+            "| {} | {} | {} | {} | {:+.3} [{:+.3}, {:+.3}] | {:+.3} [{:+.3}, {:+.3}] |\n",
+            r.model,
+            r.frame,
+            d.against,
+            d.min_ade.count,
+            d.min_ade.mean,
+            d.min_ade.lo,
+            d.min_ade.hi,
+            d.min_fde.mean,
+            d.min_fde.lo,
+            d.min_fde.hi
+        );
+    }
+    s
+}
+
 /// `table2.md`: Table II, then the shift gap and the selection-bias table when
 /// there are any.
 pub fn table2_document(rows: &[TableRow]) -> String {
     let mut table = table2_markdown(rows);
+    let diff = frame_diff_markdown(rows);
+    if !diff.is_empty() {
+        table += "\nFrenét+ against each model's original frame on the same unseen scenarios (K = 6, metres, negative = Frenét+ better), paired bootstrap over scenarios.\n\n";
+        table += &diff;
+    }
     let gap = shift_gap_markdown(rows);
     if !gap.is_empty() {
         table += "\nShift gap, K = 6: each model trained on the seen domains only against its oracle (the same training-set size with fold a of the unseen domains in it), both on fold b of the unseen domains; gap = seen-only / oracle − 1.\n\n";

@@ -150,6 +150,17 @@ fn rows() -> Vec<eval::TableRow> {
                 oracle_b: (f == 1).then(|| summary(base * 1.2)),
                 shift_gap_pct: (f == 1)
                     .then(|| eval::shift_gap_percent(&summary(base * 1.4), &summary(base * 1.2))),
+                diff_ci: (f == 1).then(|| {
+                    let ci =
+                        eval::bootstrap_mean_ci(&[-0.1, -0.3, 0.1, -0.2], 200, 1).expect("pairs");
+                    eval::FrameDiff {
+                        against: "cartesian".into(),
+                        min_ade: ci,
+                        min_fde: ci,
+                    }
+                }),
+                seeds: Vec::new(),
+                std: None,
             });
         }
     }
@@ -231,6 +242,11 @@ fn the_report_page_holds_table_two_and_only_its_links() {
     );
     let md = report::tables::table2_document(&rows);
     assert_eq!(md.matches("+16.7%").count(), 4 + 4, "{md}");
+    assert!(
+        md.contains("| nn | frenet | cartesian | 4 | -0.125 ["),
+        "{md}"
+    );
+    assert!(html.contains("Frenét+ against the original frame"));
     let csv = report::tables::table2_csv(&rows);
     assert!(
         csv.lines()
