@@ -1,11 +1,21 @@
 //! NN+map: exact nearest neighbours over the training histories (sum of squared
 //! distances over the observed steps, in the sample frame); the prediction is the
-//! futures of the `k` nearest, nearest first (ties: lower index), applied in the
+//! futures of the nearest training samples (ties: lower index), applied in the
 //! query's own frame. "Training" builds and saves the index (`nn.index`).
+//!
+//! **Modes over reference paths** (as argoverse-forecasting's NN+map spreads its
+//! K predictions over the candidate centerlines): in a lane frame with `P` kept
+//! paths, the history is re-normalized along each of the top `min(P, K)` paths,
+//! neighbours are searched in that path's frame, and path `j` (by ranking) gets
+//! `⌊K / P⌋` modes, one more for the first `K mod P` paths. Modes are ordered by
+//! neighbour rank, then path rank (the best neighbour along every path first),
+//! so K = 1 is the nearest neighbour along the selected path. Cartesian samples
+//! have one frame: the `K` nearest. `"spread_over_paths": false` keeps all `K`
+//! along the selected path.
 
 use std::path::Path;
 
-use prep::Sample;
+use prep::{Sample, SampleTransform};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -15,10 +25,22 @@ use crate::registry::{TrainJob, parse_config};
 use crate::train::EpochMetrics;
 use crate::{ConfigError, Forecast, Forecaster, Mode, ModelError, io_error, write_file};
 
-/// NN+map has nothing to configure; the training fields of its config are ignored.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+/// NN+map's config (the training fields of its config are ignored).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-pub struct NnConfig {}
+pub struct NnConfig {
+    /// Spread the K modes over the top reference paths (see the module doc);
+    /// `false`: all K along the selected path.
+    pub spread_over_paths: bool,
+}
+
+impl Default for NnConfig {
+    fn default() -> Self {
+        Self {
+            spread_over_paths: true,
+        }
+    }
+}
 
 impl ModelConfig for NnConfig {
     fn check(&self) -> Result<(), ConfigError> {
@@ -26,7 +48,20 @@ impl ModelConfig for NnConfig {
     }
 
     fn presets() -> Vec<(&'static str, &'static str, Self)> {
-        vec![("exact", "exact search, no parameters", Self {})]
+        vec![
+            (
+                "exact",
+                "exact search, K modes spread over the top reference paths",
+                Self::default(),
+            ),
+            (
+                "single-path",
+                "exact search, all K modes along the selected path",
+                Self {
+                    spread_over_paths: false,
+                },
+            ),
+        ]
     }
 }
 
@@ -34,6 +69,7 @@ impl ModelConfig for NnConfig {
 #[derive(Clone, Debug)]
 pub struct NearestNeighbours {
     set: TrajectorySet,
+    spread_over_paths: bool,
 }
 
 /// Training samples per parallel chunk of the search.
@@ -43,9 +79,69 @@ const CHUNK: usize = 4096;
 const INDEX_FILE: &str = "nn.index";
 
 impl NearestNeighbours {
-    /// Indexes a training set ("training" NN+map is building this index).
+    /// Indexes a training set ("training" NN+map is building this index), with
+    /// the modes spread over reference paths.
     pub fn new(set: TrajectorySet) -> Self {
-        Self { set }
+        Self {
+            set,
+            spread_over_paths: true,
+        }
+    }
+
+    /// The same index with `config`'s mode rule.
+    pub fn with_config(self, config: &NnConfig) -> Self {
+        Self {
+            spread_over_paths: config.spread_over_paths,
+            ..self
+        }
+    }
+
+    /// The forecast of one sample (see the module doc for the rule).
+    fn forecast(&self, s: &Sample, k: usize) -> Result<Forecast, ModelError> {
+        let paths = match &s.transform {
+            SampleTransform::Frenet { paths, .. } if self.spread_over_paths => paths.len().min(k),
+            _ => 1,
+        };
+        let flat = |h: &[[f32; 2]]| -> Vec<f32> { h.iter().flatten().copied().collect() };
+        // Per path: its neighbours' futures, nearest first.
+        let mut per_path: Vec<Vec<Vec<f32>>> = Vec::with_capacity(paths);
+        if paths <= 1 {
+            per_path.push(NearestNeighbours::predict(self, &flat(&s.focal_history), k));
+        } else {
+            let frame0 = s.transform.frame_map(0)?;
+            let city: Vec<frenet::Point2> = s
+                .focal_history
+                .iter()
+                .map(|q| frame0.to_city([f64::from(q[0]), f64::from(q[1])]))
+                .collect::<Result<_, _>>()?;
+            for j in 0..paths {
+                let quota = k / paths + usize::from(j < k % paths);
+                let history: Vec<f32> = s
+                    .transform
+                    .frame_map(j)?
+                    .to_sample_many(&city)?
+                    .iter()
+                    .flat_map(|q| [q[0] as f32, q[1] as f32])
+                    .collect();
+                per_path.push(NearestNeighbours::predict(self, &history, quota));
+            }
+        }
+        let depth = per_path.iter().map(Vec::len).max().unwrap_or(0);
+        let mut modes = Vec::with_capacity(k);
+        for rank in 0..depth {
+            for (path, futures) in per_path.iter().enumerate() {
+                if let Some(f) = futures.get(rank) {
+                    modes.push(Mode {
+                        path,
+                        points_sample: f.chunks(2).map(|q| [q[0], q[1]]).collect(),
+                    });
+                }
+            }
+        }
+        Ok(Forecast {
+            modes,
+            probabilities: None,
+        })
     }
 
     /// The indexed set.
@@ -108,18 +204,7 @@ impl Forecaster for NearestNeighbours {
                         self.set.obs
                     )));
                 }
-                let history: Vec<f32> = s.focal_history.iter().flatten().copied().collect();
-                let modes = NearestNeighbours::predict(self, &history, k)
-                    .into_iter()
-                    .map(|f| Mode {
-                        path: 0,
-                        points_sample: f.chunks(2).map(|q| [q[0], q[1]]).collect(),
-                    })
-                    .collect();
-                Ok(Forecast {
-                    modes,
-                    probabilities: None,
-                })
+                self.forecast(s, k)
             })
             .collect()
     }
@@ -162,5 +247,16 @@ pub fn load(run: &Path) -> Result<Box<dyn Forecaster>, ModelError> {
         .map_err(|e| io_error(&path, format!("not an NN+map index: {e}")))?;
     set.check()
         .map_err(|why| io_error(&path, format!("a corrupt NN+map index: {why}")))?;
-    Ok(Box::new(NearestNeighbours::new(set)))
+    // The mode rule from the run's config (a run without one: the default).
+    let config_path = run.join("config.json");
+    let config: NnConfig = match std::fs::read_to_string(&config_path) {
+        Ok(text) => {
+            serde_json::from_str::<crate::train::TrainConfig<NnConfig>>(&text)
+                .map_err(|e| io_error(&config_path, format!("not an NN+map config: {e}")))?
+                .model
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => NnConfig::default(),
+        Err(e) => return Err(io_error(&config_path, e)),
+    };
+    Ok(Box::new(NearestNeighbours::new(set).with_config(&config)))
 }

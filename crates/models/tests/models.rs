@@ -202,6 +202,78 @@ fn nearest_neighbours_are_exact() {
     assert!(nn.query(&[1.0], 3).is_empty(), "wrong query length");
 }
 
+/// NN+map in a lane frame spreads its K modes over the kept reference paths:
+/// ⌊K / P⌋ each, the first K mod P paths one more, ordered by neighbour rank then
+/// path rank; each path's neighbours are searched in that path's own frame.
+#[test]
+fn nearest_neighbours_spread_their_modes_over_the_reference_paths() {
+    use models::Forecaster;
+    // Training histories: a point at (x, y) twice; futures tag the sample.
+    let mut set = TrajectorySet {
+        obs: 2,
+        pred: 1,
+        histories: Vec::new(),
+        futures: Vec::new(),
+        ids: Vec::new(),
+    };
+    for i in 0..200 {
+        let (x, y) = ((i % 20) as f32, (i / 20) as f32 - 5.0);
+        set.histories.extend([x, y, x, y]);
+        set.futures.extend([i as f32, 0.0]);
+        set.ids.push(i.to_string());
+    }
+    // A query at city (5, 2): along path 0 (the x axis) it is (s, d) = (5, 2);
+    // along path 1 (the line y = 2) it is (5, 0); path 2 runs along y = -3 (d = 5).
+    let line = |y: f64| vec![[-50.0, y], [50.0, y]];
+    let mut sample = support::sample("q".into(), vec![[5.0, 2.0]; 2], vec![[0.0, 0.0]]);
+    sample.frame = prep::Frame::Frenet;
+    sample.transform = prep::SampleTransform::Frenet {
+        paths: vec![line(0.0), line(2.0), line(-3.0)],
+        path_lanes: vec![vec![1], vec![2], vec![3]],
+        scores: vec![0.0, 1.0, 2.0],
+        s_offsets: vec![50.0, 50.0, 50.0],
+        fallback: false,
+        projection: prep::Projection::Interpolated,
+    };
+    // (x, y) of sample i is (i % 20, i / 20 − 5): the one at (5, 2) is 145, at (5, 0) 105.
+    let tags = |f: &models::Forecast| -> Vec<(usize, f32)> {
+        f.modes
+            .iter()
+            .map(|m| (m.path, m.points_sample[0][0]))
+            .collect()
+    };
+    let nn = NearestNeighbours::new(set.clone());
+    let f = Forecaster::predict(&nn, &[&sample], 6)
+        .expect("predict")
+        .remove(0);
+    let paths: Vec<usize> = f.modes.iter().map(|m| m.path).collect();
+    assert_eq!(paths, vec![0, 1, 2, 0, 1, 2], "{:?}", tags(&f));
+    assert_eq!(
+        tags(&f)[0],
+        (0, 145.0),
+        "nearest along the selected path first"
+    );
+    assert_eq!(tags(&f)[1], (1, 105.0), "path 1's own frame");
+    // K = 1: the nearest along the selected path; K = 4 over 3 paths: 2, 1, 1.
+    let one = Forecaster::predict(&nn, &[&sample], 1)
+        .expect("predict")
+        .remove(0);
+    assert_eq!(tags(&one), vec![(0, 145.0)]);
+    let four = Forecaster::predict(&nn, &[&sample], 4)
+        .expect("predict")
+        .remove(0);
+    let paths: Vec<usize> = four.modes.iter().map(|m| m.path).collect();
+    assert_eq!(paths, vec![0, 1, 2, 0]);
+    // The single-path rule keeps all K along path 0.
+    let single = NearestNeighbours::new(set).with_config(&models::nn::NnConfig {
+        spread_over_paths: false,
+    });
+    let f = Forecaster::predict(&single, &[&sample], 6)
+        .expect("predict")
+        .remove(0);
+    assert!(f.modes.iter().all(|m| m.path == 0) && f.modes.len() == 6);
+}
+
 #[test]
 fn config_checks_name_the_field() {
     let cases: &[(&str, &str)] = &[

@@ -217,19 +217,41 @@ gap = seen-only / oracle − 1: what the domain shift itself costs, with the sce
 }
 
 fn frame_diff(s: &mut String, rows: &[TableRow]) {
-    let md = crate::tables::frame_diff_markdown(rows);
-    if md.is_empty() {
+    let diffs: Vec<(&TableRow, &eval::FrameDiff)> = rows
+        .iter()
+        .filter_map(|r| r.diff_ci.as_ref().map(|d| (r, d)))
+        .collect();
+    if diffs.is_empty() {
         return;
     }
     s.push_str("<h2>Frenét+ against the original frame</h2>\n<table><tr><th>model</th><th>frame</th><th>against</th><th>scenarios</th><th>Δ minADE [95% CI]</th><th>Δ minFDE [95% CI]</th></tr>");
-    for line in md.lines().skip(2) {
-        s.push_str("<tr>");
-        for cell in line.trim_matches('|').split('|') {
-            let _ = write!(s, "<td>{}</td>", escape(cell.trim()));
-        }
-        s.push_str("</tr>");
+    // Green when the whole interval is below 0 (Frenét+ better), orange above.
+    let cell = |c: &eval::DiffCi| {
+        let class = if c.hi < 0.0 {
+            " class=\"better\""
+        } else if c.lo > 0.0 {
+            " class=\"worse\""
+        } else {
+            ""
+        };
+        format!(
+            "<td{class}>{:+.3} [{:+.3}, {:+.3}]</td>",
+            c.mean, c.lo, c.hi
+        )
+    };
+    for (r, d) in diffs {
+        let _ = write!(
+            s,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td>{}{}</tr>",
+            escape(&r.model),
+            escape(&r.frame),
+            escape(&d.against),
+            d.min_ade.count,
+            cell(&d.min_ade),
+            cell(&d.min_fde)
+        );
     }
-    s.push_str("</table>\n<p class=\"note\">K = 6, metres, this frame minus the original on the same unseen (test) scenarios; negative: Frenét+ is better. Interval: 2.5th–97.5th percentile of 2,000 paired bootstrap resamples of the scenarios.</p>\n");
+    s.push_str("</table>\n<p class=\"note\">K = 6, metres, this frame minus the original on the same unseen (test) scenarios; negative: Frenét+ is better (green when the whole interval is below zero, orange above). Interval: 2.5th–97.5th percentile of 2,000 paired bootstrap resamples of the scenarios.</p>\n");
 }
 
 fn selection_bias(s: &mut String, rows: &[TableRow]) {
