@@ -700,13 +700,8 @@ fn check_page(report: &Path, rows: &[serde_json::Value]) {
     }
 }
 
-/// `evaluate` scores predictions made outside (here: stand still at the last
-/// observed position) exactly as recomputed by hand, from any working
-/// directory, and names the scenarios a predictions file lacks.
-#[test]
-fn evaluate_scores_outside_predictions_and_names_missing_ones() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let d = dir.path();
+/// A 160-scenario synthetic benchmark (seed 4) split into `d/bench`.
+fn small_bench(d: &Path) {
     let o = frenetshift(
         &["synth", "--out", "syn", "--scenarios", "160", "--seed", "4"],
         d,
@@ -714,6 +709,16 @@ fn evaluate_scores_outside_predictions_and_names_missing_ones() {
     assert!(o.status.success(), "{}", stderr(&o));
     let o = frenetshift(&["split", "--data", "syn", "--out", "bench"], d);
     assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// `evaluate` scores predictions made outside (here: stand still at the last
+/// observed position) exactly as recomputed by hand, from any working
+/// directory, and names the scenarios a predictions file lacks.
+#[test]
+fn evaluate_scores_outside_predictions_and_names_missing_ones() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    small_bench(d);
     let m: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.join("bench/manifest.json")).expect("manifest"))
             .expect("json");
@@ -1379,13 +1384,7 @@ fn interaction_release_scans_and_splits_by_location() {
 fn experiment_over_seeds_reports_std_intervals_and_the_shift_gap() {
     let dir = tempfile::tempdir().expect("tempdir");
     let d = dir.path();
-    let o = frenetshift(
-        &["synth", "--out", "syn", "--scenarios", "160", "--seed", "4"],
-        d,
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let o = frenetshift(&["split", "--data", "syn", "--out", "bench"], d);
-    assert!(o.status.success(), "{}", stderr(&o));
+    small_bench(d);
     let base = [
         "experiment",
         "--bench",

@@ -160,21 +160,8 @@ fn run_pair(
     log: Log<'_>,
 ) -> Result<(TableRow, Option<SplitPrediction>)> {
     let name = run_name(model, frame, seed);
-    let dir = spec.out.join("runs").join(&name);
+    let (dir, config) = prepare_job(bench, spec, "pair", &name, model, frame, seed)?;
     let done = dir.join("result.json");
-    let config = seeded_config(spec, model, seed)?;
-    let resolved = (models::find(model)?.resolve)(&config)?;
-    let stamp = Stamp::new(
-        "pair",
-        serde_json::json!({
-            "model": model,
-            "frame": frame.as_str(),
-            "train_config": resolved,
-            "normalizer": prep::NormalizerConfig { frame, ..prep::NormalizerConfig::default() },
-            "bench_manifest_fnv64": bench.fingerprint,
-        }),
-    );
-    stamp::prepare(&dir, &stamp, spec.overwrite)?;
     if let Ok(row) = read_json::<TableRow>(&done, "a Table II row") {
         log(&format!("{name}: already done (same config)"));
         return Ok((row, None));
@@ -228,6 +215,35 @@ pub fn run_name(model: &str, frame: Frame, seed: Option<u64>) -> String {
         Some(s) => format!("{}-seed{s}", pair_name(model, frame)),
         None => pair_name(model, frame),
     }
+}
+
+/// The folder `runs/<name>` of a job of `step` ("pair", "oracle"), prepared for
+/// it (reused only when made by the same model, frame, training config,
+/// normalizer and benchmark), and the job's training config.
+fn prepare_job(
+    bench: &Benchmark,
+    spec: &ExperimentSpec,
+    step: &str,
+    name: &str,
+    model: &str,
+    frame: Frame,
+    seed: Option<u64>,
+) -> Result<(PathBuf, serde_json::Value)> {
+    let dir = spec.out.join("runs").join(name);
+    let config = seeded_config(spec, model, seed)?;
+    let resolved = (models::find(model)?.resolve)(&config)?;
+    let stamp = Stamp::new(
+        step,
+        serde_json::json!({
+            "model": model,
+            "frame": frame.as_str(),
+            "train_config": resolved,
+            "normalizer": prep::NormalizerConfig { frame, ..prep::NormalizerConfig::default() },
+            "bench_manifest_fnv64": bench.fingerprint,
+        }),
+    );
+    stamp::prepare(&dir, &stamp, spec.overwrite)?;
+    Ok((dir, config))
 }
 
 /// The training config of `model` with `seed` in place of the config's own.
@@ -295,21 +311,8 @@ fn run_oracle(
     log: Log<'_>,
 ) -> Result<Summary> {
     let name = format!("{}-oracle", run_name(model, frame, seed));
-    let dir = spec.out.join("runs").join(&name);
+    let (dir, config) = prepare_job(bench, spec, "oracle", &name, model, frame, seed)?;
     let done = dir.join("oracle_b.json");
-    let config = seeded_config(spec, model, seed)?;
-    let resolved = (models::find(model)?.resolve)(&config)?;
-    let stamp = Stamp::new(
-        "oracle",
-        serde_json::json!({
-            "model": model,
-            "frame": frame.as_str(),
-            "train_config": resolved,
-            "normalizer": prep::NormalizerConfig { frame, ..prep::NormalizerConfig::default() },
-            "bench_manifest_fnv64": bench.fingerprint,
-        }),
-    );
-    stamp::prepare(&dir, &stamp, spec.overwrite)?;
     if let Ok(summary) = read_json::<Summary>(&done, "an oracle result") {
         log(&format!("{name}: already done (same config)"));
         return Ok(summary);

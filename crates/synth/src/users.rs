@@ -91,14 +91,9 @@ impl RoadUsers {
     pub fn none() -> Self {
         Self {
             pedestrians_per_min: 0.0,
-            pedestrian_cross_share: 0.0,
-            pedestrian_standing_share: 0.0,
-            pedestrian_speed_mps: (1.0, 1.0),
             cyclists_per_min: 0.0,
-            cyclist_speed_mps: (4.0, 4.0),
             parked_share: 0.0,
-            parked_row_m: (0.0, 0.0),
-            parked_spacing_m: (6.0, 6.0),
+            ..Self::default()
         }
     }
 }
