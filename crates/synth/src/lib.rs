@@ -279,11 +279,11 @@ pub fn map_xml(net: &Network) -> String {
             opt(lane.right)
         );
         for p in &lane.points {
-            let _ = writeln!(
-                s,
-                "<node id=\"{node}\" x=\"{:.4}\" y=\"{:.4}\" />",
-                p.x, p.y
-            );
+            let _ = write!(s, "<node id=\"{node}\" x=\"");
+            push_fixed(&mut s, p.x, 4);
+            s.push_str("\" y=\"");
+            push_fixed(&mut s, p.y, 4);
+            s.push_str("\" />\n");
             let _ = writeln!(ways, "    <nd ref=\"{node}\" />");
             node += 1;
         }
@@ -314,7 +314,13 @@ fn pose_at(track: &[Option<(Point2, f64)>], start: usize, offset_s: f64) -> Opti
         return Some(a);
     }
     let b = (*track.get(start + i + 1)?)?;
-    let dh = (b.1 - a.1).sin().atan2((b.1 - a.1).cos());
+    // Heading change wrapped to (−π, π] (the steps are 0.1 s apart: small).
+    let mut dh = (b.1 - a.1) % std::f64::consts::TAU;
+    if dh > std::f64::consts::PI {
+        dh -= std::f64::consts::TAU;
+    } else if dh <= -std::f64::consts::PI {
+        dh += std::f64::consts::TAU;
+    }
     Some((
         Point2::new(
             a.0.x + frac * (b.0.x - a.0.x),
@@ -328,40 +334,38 @@ fn pose_at(track: &[Option<(Point2, f64)>], start: usize, offset_s: f64) -> Opti
 /// that many decimals, half away from zero. Writing coordinates dominates
 /// generation time, and `format!("{:.6}")` is several times slower.
 fn push_fixed(out: &mut String, x: f64, decimals: u32) {
-    let scale = 10u64.pow(decimals.min(9));
+    let decimals = decimals.min(9);
+    let scale = 10u64.pow(decimals);
     let v = (x * scale as f64).round();
     if !v.is_finite() || v.abs() >= 9.0e18 {
         let _ = write!(out, "{x:.prec$}", prec = decimals as usize);
         return;
     }
-    if v < 0.0 {
-        out.push('-');
+    // Digits right to left into a buffer, then one push.
+    let mut buf = [0u8; 32];
+    let mut at = buf.len();
+    let mut put = |d: u8| {
+        at -= 1;
+        buf[at] = d;
+    };
+    let v_abs = v.abs() as u64;
+    let (mut int, mut frac) = (v_abs / scale, v_abs % scale);
+    for _ in 0..decimals {
+        put(b'0' + (frac % 10) as u8);
+        frac /= 10;
     }
-    let v = v.abs() as u64;
-    let (int, frac) = (v / scale, v % scale);
-    let mut digits = [0u8; 20];
-    let mut n = 0;
-    let mut i = int;
+    put(b'.');
     loop {
-        digits[n] = b'0' + (i % 10) as u8;
-        n += 1;
-        i /= 10;
-        if i == 0 {
+        put(b'0' + (int % 10) as u8);
+        int /= 10;
+        if int == 0 {
             break;
         }
     }
-    for &d in digits[..n].iter().rev() {
-        out.push(d as char);
+    if v < 0.0 {
+        put(b'-');
     }
-    out.push('.');
-    let mut f = frac;
-    for k in (0..decimals.min(9) as usize).rev() {
-        digits[k] = b'0' + (f % 10) as u8;
-        f /= 10;
-    }
-    for &d in &digits[..decimals.min(9) as usize] {
-        out.push(d as char);
-    }
+    out.push_str(std::str::from_utf8(&buf[at..]).unwrap_or("0"));
 }
 
 /// Track ids of road users start here (vehicles are numbered from 0).
@@ -608,22 +612,28 @@ pub fn network(index: usize, config: &SynthConfig) -> NetworkOutput {
                     .apply(&mut rng, &scene.times_s, &t.poses, t.role == "AV")
             })
             .collect();
-        let mut csv = String::with_capacity(60_000);
+        // The id and type columns of each track, formatted once.
+        let labels: Vec<String> = tracks
+            .iter()
+            .map(|t| {
+                format!(
+                    ",00000000-0000-0000-{:04}-{:012},{},",
+                    index % 10_000,
+                    t.id,
+                    t.role
+                )
+            })
+            .collect();
+        let mut csv = String::with_capacity(100_000);
         csv.push_str(scene::av1::CSV_HEADER);
+        let mut stamp = String::with_capacity(20);
         for (k, &dt) in scene.times_s.iter().enumerate() {
-            let t = t0 + scene.start as f64 * STEP_S + dt;
-            let mut stamp = String::with_capacity(20);
-            push_fixed(&mut stamp, t, 7);
-            for (track, positions) in tracks.iter().zip(&noisy) {
+            stamp.clear();
+            push_fixed(&mut stamp, t0 + scene.start as f64 * STEP_S + dt, 7);
+            for (label, positions) in labels.iter().zip(&noisy) {
                 if let Some(p) = positions[k] {
                     csv.push_str(&stamp);
-                    let _ = write!(
-                        csv,
-                        ",00000000-0000-0000-{:04}-{:012},{},",
-                        index % 10_000,
-                        track.id,
-                        track.role
-                    );
+                    csv.push_str(label);
                     push_fixed(&mut csv, p.x, 6);
                     csv.push(',');
                     push_fixed(&mut csv, p.y, 6);
