@@ -171,3 +171,27 @@ pub fn run_demo_cmd(args: &DemoArgs) -> Result<()> {
     );
     Ok(())
 }
+
+/// Arguments of `frenetshift diagnose`.
+#[derive(Debug, Args)]
+pub struct DiagnoseArgs {
+    /// Shift benchmark folder (from `frenetshift split`).
+    #[arg(long)]
+    bench: PathBuf,
+    /// Print one JSON object instead of the Markdown tables.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `diagnose`: the reference-path diagnostics of a benchmark's evaluated
+/// scenarios (seen `val_report`, unseen `test`), per domain and road family.
+pub fn run_diagnose(args: &DiagnoseArgs) -> Result<()> {
+    let bench = experiment::Benchmark::open(&args.bench)?;
+    let (d, _) = experiment::diagnose::diagnose_bench(&bench)?;
+    if args.json {
+        outln!("{}", serde_json::to_string_pretty(&d)?);
+    } else {
+        outln!("{}", experiment::diagnose::diagnostics_markdown(&d, &[]));
+    }
+    Ok(())
+}

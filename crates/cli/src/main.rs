@@ -68,6 +68,10 @@ enum Command {
     Demo(experiment_cmd::DemoArgs),
     /// Train and evaluate every model × frame pair: Table II, results, figures.
     Experiment(experiment_cmd::ExperimentArgs),
+    /// Reference-path diagnostics of a shift benchmark: how often the Frenét+ and
+    /// argo-nt selections pick the oracle's path, futures that leave it, ties,
+    /// per domain and road family.
+    Diagnose(experiment_cmd::DiagnoseArgs),
     /// Train a registered model (NN+map builds its index) on a shift benchmark's train split.
     Train(train_cmd::TrainArgs),
     /// List the registered models, their named configs and parameter counts.
@@ -131,6 +135,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Preprocess(args) => prep_cmd::run_preprocess(&args),
         Command::Demo(args) => experiment_cmd::run_demo_cmd(&args).map(|()| ExitCode::SUCCESS),
         Command::Experiment(args) => experiment_cmd::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Diagnose(args) => experiment_cmd::run_diagnose(&args).map(|()| ExitCode::SUCCESS),
         Command::Train(args) => train_cmd::run_train(&args).map(|()| ExitCode::SUCCESS),
         Command::Models(args) => train_cmd::run_models(&args).map(|()| ExitCode::SUCCESS),
         Command::Predict(args) => train_cmd::run_predict(&args).map(|()| ExitCode::SUCCESS),

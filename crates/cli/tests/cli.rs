@@ -639,6 +639,53 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
     }
     let table2 = std::fs::read_to_string(r.join("table2.md")).expect("table2.md");
     assert!(table2.contains("Shift gap, K = 6"), "{table2}");
+    // Reference-path diagnostics: every evaluated scenario counted once, each
+    // row's unseen errors split into futures that stay on / leave the path.
+    let diag = &results["diagnostics"];
+    let n = |v: &serde_json::Value| v.as_u64().unwrap_or(u64::MAX);
+    for side in ["seen", "unseen"] {
+        let c = &diag[side];
+        assert!(n(&c["scenarios"]) > 0, "{diag}");
+        for key in [
+            "frenet_is_oracle",
+            "frenet_leaves",
+            "route_in_top_k",
+            "tie_within",
+        ] {
+            assert!(n(&c[key]) <= n(&c["scenarios"]), "{side}.{key}: {diag}");
+        }
+        assert!(n(&c["tie_exact"]) <= n(&c["tie_within"]), "{diag}");
+    }
+    let per_domain: u64 = diag["per_domain"]
+        .as_object()
+        .expect("per_domain")
+        .values()
+        .map(|c| n(&c["scenarios"]) + n(&c["undiagnosed"]))
+        .sum();
+    let sides: u64 = ["seen", "unseen"]
+        .iter()
+        .map(|s| n(&diag[s]["scenarios"]) + n(&diag[s]["undiagnosed"]))
+        .sum();
+    assert_eq!(per_domain, sides);
+    let splits = results["selection_split"]
+        .as_array()
+        .expect("selection_split");
+    assert_eq!(splits.len(), 9);
+    for (sp, row) in splits.iter().zip(rows) {
+        assert_eq!(sp["model"], row["model"]);
+        let counted = n(&sp["stays"]["count"]) + n(&sp["leaves"]["count"]);
+        assert!(counted > 0 && counted <= n(&row["unseen"]["count"]), "{sp}");
+    }
+    assert!(
+        std::fs::read_to_string(r.join("diagnostics.md"))
+            .expect("diagnostics.md")
+            .contains("| unseen (test) |")
+    );
+    // `diagnose` computes the same diagnostics on its own.
+    let o = frenetshift(&["diagnose", "--bench", "demo/bench", "--json"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let alone: serde_json::Value = serde_json::from_slice(&o.stdout).expect("diagnose json");
+    assert_eq!(&alone, diag);
     let fig5 = std::fs::read_dir(r.join("figures"))
         .expect("figures")
         .filter(|e| {

@@ -14,6 +14,7 @@
 //! Rendering (tables, figures) lives in `report`; models in `models`.
 
 pub mod dataset;
+pub mod diagnose;
 pub mod perf;
 pub mod pipeline;
 pub mod run;

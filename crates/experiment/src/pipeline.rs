@@ -12,6 +12,7 @@ use scene::DatasetKind;
 use scene::dataset::ReadOptions;
 use shift::Subset;
 
+use crate::diagnose::mean_scenario_errors;
 use crate::run::{
     K, RunOptions, SplitMetrics, SplitPrediction, TrainSet, evaluate_split, predict_split,
     split_dir, train_run, write_split,
@@ -348,26 +349,6 @@ fn seed_of(config: &serde_json::Value) -> u64 {
         .unwrap_or(1)
 }
 
-/// Each scenario's (minADE, minFDE) at K = 6, averaged over the runs (seeds)
-/// that predicted it.
-fn mean_scenario_errors(
-    runs: &[SplitPrediction],
-) -> Result<std::collections::BTreeMap<String, (f64, f64)>> {
-    let mut sum: std::collections::BTreeMap<String, (f64, f64, usize)> = Default::default();
-    for p in runs {
-        for (id, m) in eval::split::scenario_metrics(p, K)? {
-            let e = sum.entry(id).or_insert((0.0, 0.0, 0));
-            e.0 += m.min_ade;
-            e.1 += m.min_fde;
-            e.2 += 1;
-        }
-    }
-    Ok(sum
-        .into_iter()
-        .map(|(id, (a, f, n))| (id, (a / n as f64, f / n as f64)))
-        .collect())
-}
-
 /// `a` − `b` (`b` in frame `against`) per scenario present in both, K = 6, each
 /// side's errors averaged over its runs: the mean differences of minADE and
 /// minFDE with paired bootstrap 95% intervals.
@@ -377,7 +358,7 @@ fn frame_diff(
     against: Frame,
     seed: u64,
 ) -> Result<Option<eval::FrameDiff>> {
-    let (ma, mb) = (mean_scenario_errors(a)?, mean_scenario_errors(b)?);
+    let (ma, mb) = (mean_scenario_errors(a, K)?, mean_scenario_errors(b, K)?);
     let pairs: Vec<((f64, f64), (f64, f64))> = ma
         .iter()
         .filter_map(|(id, x)| Some((*x, *mb.get(id)?)))
@@ -618,6 +599,10 @@ fn write_page(
         ("table2.md", "Table II, Markdown"),
         ("table2.csv", "Table II, CSV"),
         (
+            "diagnostics.md",
+            "reference-path diagnostics per domain and road family",
+        ),
+        (
             "results.json",
             "every row with per-domain and K = 1 figures",
         ),
@@ -768,6 +753,30 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         };
         rows[i].diff_ci = frame_diff(&a, &b, original, seed_of(&spec.config))?;
     }
+    // Why lane frames help or fail: the reference-path diagnostics of the
+    // evaluated scenarios, and every pair's unseen errors split by whether the
+    // future stays on the Frenét+ path.
+    let (diagnostics, diagnoses) = crate::diagnose::diagnose_bench(&bench)?;
+    let mut splits = Vec::new();
+    for &(m, f) in &pairs {
+        let runs: Option<Vec<SplitPrediction>> = seeds
+            .iter()
+            .map(|&seed| unseen_of(&unseen, m, f, seed))
+            .collect();
+        if let Some(runs) = runs {
+            let errors = mean_scenario_errors(&runs, K)?;
+            splits.push(crate::diagnose::split_by_selection(
+                m,
+                f.as_str(),
+                &errors,
+                &diagnoses,
+            ));
+        }
+    }
+    write_file(
+        &spec.out.join("diagnostics.md"),
+        crate::diagnose::diagnostics_markdown(&diagnostics, &splits).as_bytes(),
+    )?;
     let table = report::tables::table2_document(&rows);
     write_file(&spec.out.join("table2.md"), table.as_bytes())?;
     write_file(
@@ -779,6 +788,8 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         "train_config": spec.config,
         "normalizer": prep::NormalizerConfig::default(),
         "rows": rows,
+        "diagnostics": diagnostics,
+        "selection_split": splits,
     });
     if !per_seed.is_empty()
         && let Some(o) = results.as_object_mut()

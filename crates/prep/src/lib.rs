@@ -16,6 +16,7 @@
 
 pub mod cache;
 pub mod candidates;
+pub mod diagnose;
 pub mod normalize;
 pub mod select;
 

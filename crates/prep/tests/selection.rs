@@ -417,3 +417,48 @@ fn a_search_that_hits_its_bound_says_so() {
         "one branch kept, the cap reported"
     );
 }
+
+/// Before the fork at 15 m/s from x = −45 (observed part on lane 1 only); then
+/// straight on lane 2, or onto the left branch, lane 3.
+fn through_fork(turn: bool) -> Vec<Point2> {
+    (0..50)
+        .map(|k| {
+            let u = -45.0 + 1.5 * k as f64;
+            if u <= 0.0 || !turn {
+                Point2::new(u, 0.0)
+            } else {
+                let a = -std::f64::consts::FRAC_PI_2 + u / 40.0;
+                Point2::new(40.0 * a.cos(), 40.0 + 40.0 * a.sin())
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn diagnosis_of_a_fork_sees_the_tie_and_which_future_leaves_the_selection() {
+    use prep::diagnose::diagnose;
+    let config = NormalizerConfig::default();
+    let straight = diagnose(
+        &scenario(fork(), through_fork(false)),
+        &config.candidates,
+        6,
+    )
+    .expect("diagnosed");
+    let turn =
+        diagnose(&scenario(fork(), through_fork(true)), &config.candidates, 6).expect("diagnosed");
+    for d in [&straight, &turn] {
+        assert_eq!(d.candidates, 2, "{d:?}");
+        // Both paths share every observed lane: S1 + S2 cannot tell them apart.
+        assert!(d.tie_exact && d.tie_within, "{d:?}");
+        assert!(d.route_in_top_k && d.route_in_candidates, "{d:?}");
+    }
+    // The oracle sees the future; the honest selection does not, so it is the
+    // same path for both futures and exactly one of them leaves it.
+    assert_ne!(straight.frenet_leaves, turn.frenet_leaves);
+    assert_ne!(straight.frenet_is_oracle, turn.frenet_is_oracle);
+    assert_eq!(straight.frenet_is_oracle, !straight.frenet_leaves);
+    // The kinematic tie-break continues the straight observed motion.
+    assert!(straight.tie_break_is_oracle && !straight.tie_break_leaves);
+    assert!(!turn.tie_break_is_oracle && turn.tie_break_leaves);
+    assert!(turn.frenet_final_offset_m > 3.0 || straight.frenet_final_offset_m > 3.0);
+}
