@@ -22,6 +22,8 @@ pub enum FrameArg {
     Frenet,
     /// The original Argoverse "+map" (t, n) frame on heuristic centerlines.
     ArgoNt,
+    /// Frenét+ that, when the best paths tie on S1 + S2, follows only the lanes they share (a variant).
+    FrenetShared,
 }
 
 impl From<FrameArg> for Frame {
@@ -30,6 +32,7 @@ impl From<FrameArg> for Frame {
             FrameArg::Cartesian => Frame::Cartesian,
             FrameArg::Frenet => Frame::Frenet,
             FrameArg::ArgoNt => Frame::ArgoNt,
+            FrameArg::FrenetShared => Frame::FrenetShared,
         }
     }
 }

@@ -30,6 +30,12 @@ pub enum Frame {
     /// onto heuristic candidate centerlines ranked by how many observed points fall
     /// inside the lane polygons (observed steps only).
     ArgoNt,
+    /// Frenét+ that commits only as far as the observed history decides: when
+    /// the best candidates tie on S1 + S2 (within [`crate::diagnose::TIE_RELATIVE`]),
+    /// the reference path is the lanes they share (then its straight
+    /// extension), not whichever tied path the candidate order puts first. Not
+    /// one of the paper's frames (a variant, see [`Frame::VARIANTS`]).
+    FrenetShared,
 }
 
 /// How a lane-aligned frame ranks its candidate reference paths.
@@ -40,11 +46,16 @@ pub enum Ranking {
     /// argoverse-api: observed points inside the lane polygons
     /// ([`crate::select::rank_in_lane_polygons`]).
     LanePolygons,
+    /// S1 + S2; on a tie the reference path is the tied paths' shared lanes
+    /// ([`Frame::FrenetShared`]).
+    S1S2Shared,
 }
 
 impl Frame {
-    /// Every frame, in table order.
+    /// The paper's frames, in table order (the demo trains every model in each).
     pub const ALL: [Frame; 3] = [Frame::Cartesian, Frame::Frenet, Frame::ArgoNt];
+    /// Frames beyond the paper, run on request (`experiment --frames`).
+    pub const VARIANTS: [Frame; 1] = [Frame::FrenetShared];
 
     /// Its name in configs and on the command line.
     pub fn as_str(self) -> &'static str {
@@ -52,12 +63,16 @@ impl Frame {
             Frame::Cartesian => "cartesian",
             Frame::Frenet => "frenet",
             Frame::ArgoNt => "argo-nt",
+            Frame::FrenetShared => "frenet-shared",
         }
     }
 
     /// The frame called `name` ([`Frame::as_str`]).
     pub fn from_name(name: &str) -> Option<Frame> {
-        Frame::ALL.into_iter().find(|f| f.as_str() == name)
+        Frame::ALL
+            .into_iter()
+            .chain(Frame::VARIANTS)
+            .find(|f| f.as_str() == name)
     }
 
     /// The definition of a frame, in one place: how its reference paths are ranked
@@ -68,6 +83,7 @@ impl Frame {
             Frame::Cartesian => None,
             Frame::Frenet => Some((Ranking::S1S2, Projection::Interpolated)),
             Frame::ArgoNt => Some((Ranking::LanePolygons, Projection::Orthogonal)),
+            Frame::FrenetShared => Some((Ranking::S1S2Shared, Projection::Interpolated)),
         }
     }
 }
@@ -672,6 +688,38 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
 const FALLBACK_HALF_LENGTH_M: f64 = 300.0;
 
 /// Chooses the reference path(s) from the observed positions and builds the frame.
+/// The reference path of [`Frame::FrenetShared`] when the best candidates tie
+/// on S1 + S2 (within [`crate::diagnose::TIE_RELATIVE`] of the best score): the
+/// lanes every tied candidate starts with, as a path, if they are fewer than the
+/// best candidate's and make a valid path; `None` otherwise (no tie, nothing
+/// shared, or nothing to drop), and the best candidate is used.
+fn shared_path(
+    scenario: &Scenario,
+    candidates: &crate::candidates::Candidates,
+    ranked: &[crate::select::Ranked],
+) -> Option<(Vec<usize>, ReferencePath)> {
+    let map = scenario.map.as_ref()?;
+    let best = ranked.first()?;
+    let tied: Vec<&[usize]> = ranked
+        .iter()
+        .take_while(|r| r.score >= best.score * (1.0 - crate::diagnose::TIE_RELATIVE))
+        .map(|r| candidates.paths[r.index].lanes.as_slice())
+        .collect();
+    if tied.len() < 2 {
+        return None;
+    }
+    let lead = tied[0];
+    let n = (0..lead.len())
+        .take_while(|&i| tied.iter().all(|c| c.get(i) == lead.get(i)))
+        .count();
+    if n == 0 || n == lead.len() {
+        return None;
+    }
+    let lanes = lead[..n].to_vec();
+    let path = ReferencePath::new(&crate::candidates::polyline(map, &lanes)).ok()?;
+    Some((lanes, path))
+}
+
 fn frenet_frame(
     scenario: &Scenario,
     observed: &[Point2],
@@ -688,7 +736,23 @@ fn frenet_frame(
     let mut scores = Vec::new();
     let mut s_offsets = Vec::new();
     let mut chosen: Option<ReferencePath> = None;
-    for r in ranked.iter().take(config.top_k) {
+    let mut take = config.top_k;
+    if ranking == Ranking::S1S2Shared
+        && let Some((lanes, path)) = shared_path(scenario, candidates, ranked)
+    {
+        paths.push(path.vertices().iter().map(|p| [p.x, p.y]).collect());
+        path_lanes.push(
+            lanes
+                .iter()
+                .map(|&i| scenario.map.as_ref().map_or(0, |m| m.lane(i).id))
+                .collect(),
+        );
+        scores.push(ranked[0].score);
+        s_offsets.push(path.to_frenet(first)?.s);
+        chosen = Some(path);
+        take = take.saturating_sub(1);
+    }
+    for r in ranked.iter().take(take) {
         let c = &candidates.paths[r.index];
         let s1 = match projection {
             Projection::Interpolated => c.path.to_frenet(first)?.s,

@@ -170,7 +170,7 @@ pub fn select_reference(
         .map(|m| candidate_paths(m, observed, step_s, horizon_s, config))
         .unwrap_or_default();
     let ranked = match ranking {
-        Ranking::S1S2 => rank(&candidates.paths, observed),
+        Ranking::S1S2 | Ranking::S1S2Shared => rank(&candidates.paths, observed),
         Ranking::LanePolygons => rank_in_lane_polygons(&candidates.paths, observed),
     };
     Selection { candidates, ranked }

@@ -462,3 +462,45 @@ fn diagnosis_of_a_fork_sees_the_tie_and_which_future_leaves_the_selection() {
     assert!(!turn.tie_break_is_oracle && turn.tie_break_leaves);
     assert!(turn.frenet_final_offset_m > 3.0 || straight.frenet_final_offset_m > 3.0);
 }
+
+fn lanes_in(s: &Scenario, frame: Frame) -> Vec<Vec<i64>> {
+    let config = NormalizerConfig {
+        frame,
+        ..Default::default()
+    };
+    match normalize(s, &config).expect("normalize").transform {
+        SampleTransform::Frenet { path_lanes, .. } => path_lanes,
+        SampleTransform::Cartesian { .. } => panic!("a lane frame expected"),
+    }
+}
+
+#[test]
+fn frenet_shared_follows_only_the_lanes_tied_paths_share() {
+    // Before the fork both branches score the same: Frenét+ commits to the
+    // first in candidate order, frenet-shared to the approach lane they share.
+    let s = scenario(fork(), through_fork(true));
+    let frenet = lanes_in(&s, Frame::Frenet);
+    let shared = lanes_in(&s, Frame::FrenetShared);
+    assert_eq!(frenet.len(), 2);
+    assert_eq!(shared[0], vec![1], "{shared:?}");
+    assert_eq!(&shared[1..], &frenet[..], "then the ranked candidates");
+    // The future runs past the shared lane: the sample holds it along the
+    // straight extension, and denormalizing gives the city positions back.
+    let config = NormalizerConfig {
+        frame: Frame::FrenetShared,
+        ..Default::default()
+    };
+    let sample = normalize(&s, &config).expect("normalize");
+    let future = sample.focal_future.clone().expect("future");
+    let back = sample.denormalize(&[future]).expect("denormalize");
+    for (p, q) in back[0].iter().zip(&through_fork(true)[20..]) {
+        assert!(p.distance(*q) < 1e-3, "{p:?} vs {q:?}");
+    }
+    // Without a tie both frames are the same.
+    let s = scenario(parallel_lanes(), drive(3.3, -10.0, 10.0));
+    assert_eq!(
+        lanes_in(&s, Frame::Frenet),
+        lanes_in(&s, Frame::FrenetShared)
+    );
+    assert_eq!(Frame::from_name("frenet-shared"), Some(Frame::FrenetShared));
+}

@@ -722,7 +722,7 @@ impl PySample {
     fn scenario_id(&self) -> &str {
         &self.inner.scenario_id
     }
-    /// The frame: `cartesian`, `frenet` or `argo-nt`.
+    /// The frame: `cartesian`, `frenet`, `argo-nt` or `frenet-shared`.
     #[getter]
     fn frame(&self) -> &'static str {
         self.inner.frame.as_str()
@@ -874,7 +874,7 @@ fn normalize(
 ) -> PyResult<PySample> {
     let frame = prep::Frame::from_name(frame).ok_or_else(|| {
         value_error(format!(
-            "unknown frame '{frame}' (cartesian, frenet, argo-nt)"
+            "unknown frame '{frame}' (cartesian, frenet, argo-nt, frenet-shared)"
         ))
     })?;
     let mut cfg = match config {

@@ -38,6 +38,7 @@ fn frame_label(frame: &str) -> String {
         "cartesian" => "Cartesian".into(),
         "frenet" => "Frenét+".into(),
         "argo-nt" => "argo-nt (Argoverse +map)".into(),
+        "frenet-shared" => "Frenét+ shared lanes".into(),
         other => other.into(),
     }
 }
