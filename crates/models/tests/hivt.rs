@@ -368,3 +368,84 @@ fn training_with_dropout_is_deterministic() {
     );
     assert_eq!(defaults.learning_rate_at(0), defaults.learning_rate);
 }
+
+/// `scene` along three reference paths: its own frame (the x axis), a line at
+/// 30° through the origin and a parallel line 3 m to the left.
+fn three_paths(s: &Sample) -> Sample {
+    let line = |a: f64, y: f64| -> Vec<[f64; 2]> {
+        let (c, si) = (a.to_radians().cos(), a.to_radians().sin());
+        [-100.0, 200.0]
+            .iter()
+            .map(|&t| [t * c - y * si, t * si + y * c])
+            .collect()
+    };
+    Sample {
+        frame: prep::Frame::Frenet,
+        transform: prep::SampleTransform::Frenet {
+            paths: vec![line(0.0, 0.0), line(30.0, 0.0), line(0.0, 3.0)],
+            path_lanes: vec![vec![1], vec![2], vec![3]],
+            scores: vec![3.0, 2.0, 1.0],
+            s_offsets: vec![100.0, 100.0, 100.0],
+            fallback: false,
+            projection: prep::Projection::Interpolated,
+        },
+        ..s.clone()
+    }
+}
+
+#[test]
+fn multi_path_forecasts_keep_the_best_paths_modes_and_add_one_per_other_path() {
+    let device = training_device();
+    let single = seeded_init::<Hivt>(&small(), SHAPE, 5, &device);
+    let spread = seeded_init::<Hivt>(
+        &HivtConfig {
+            spread_over_paths: true,
+            ..small()
+        },
+        SHAPE,
+        5,
+        &device,
+    );
+    let s = three_paths(&scene(0, 1.0, 0.2));
+    let one = single
+        .forecast(&[&s], 6, &device)
+        .expect("forecast")
+        .remove(0);
+    let many = spread
+        .forecast(&[&s], 6, &device)
+        .expect("forecast")
+        .remove(0);
+    assert_eq!(many.modes.len(), 6);
+    let on = |p: usize| many.modes.iter().filter(|m| m.path == p).count();
+    assert_eq!((on(0), on(1), on(2)), (4, 1, 1));
+    let p = many.probabilities.clone().expect("probabilities");
+    assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{p:?}");
+    assert!(p.windows(2).all(|w| w[0] >= w[1]), "{p:?}");
+    // The selected path's modes are the single-path forecast's four most probable.
+    let own: Vec<&Vec<[f32; 2]>> = many
+        .modes
+        .iter()
+        .filter(|m| m.path == 0)
+        .map(|m| &m.points_sample)
+        .collect();
+    for m in &one.modes[..4] {
+        assert!(own.contains(&&m.points_sample));
+    }
+    // Another path's mode is the scene predicted in that path's frame.
+    let other = spread
+        .forecast(&[&s.reframed(1).expect("reframed")], 6, &device)
+        .expect("forecast");
+    let best_there = &single
+        .forecast(&[&s.reframed(1).expect("reframed")], 1, &device)
+        .expect("forecast")[0]
+        .modes[0];
+    let mode1 = many.modes.iter().find(|m| m.path == 1).expect("path 1");
+    assert_eq!(mode1.points_sample, best_there.points_sample);
+    assert_eq!(other[0].modes.len(), 6);
+    // A sample with one frame is predicted as without the option.
+    let cart = scene(1, 1.0, 0.2);
+    assert_eq!(
+        single.forecast(&[&cart], 6, &device).expect("forecast"),
+        spread.forecast(&[&cart], 6, &device).expect("forecast")
+    );
+}

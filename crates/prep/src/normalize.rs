@@ -375,6 +375,19 @@ impl FrameMap {
         })
     }
 
+    /// A heading relative to the frame at sample position `q` → city frame (the
+    /// inverse of [`FrameMap::heading_to_sample`]).
+    pub fn heading_to_city(&self, q: [f64; 2], heading_rad: f64) -> f64 {
+        match self {
+            FrameMap::Cartesian {
+                cos_sin: (c, s), ..
+            } => wrap(heading_rad + s.atan2(*c)),
+            FrameMap::Frenet { path, s_offset, .. } => {
+                path.heading_to_city(q[0] + s_offset, heading_rad)
+            }
+        }
+    }
+
     /// A city-frame heading relative to the frame at sample position `q`.
     pub fn heading_to_sample(&self, q: [f64; 2], heading_rad: f64) -> f64 {
         match self {
@@ -481,6 +494,100 @@ impl Sample {
             return Err("lane vectors inconsistent with their lanes or not finite".into());
         }
         Ok(())
+    }
+
+    /// Reference paths the sample holds (1 for a Cartesian sample).
+    pub fn path_count(&self) -> usize {
+        match &self.transform {
+            SampleTransform::Cartesian { .. } => 1,
+            SampleTransform::Frenet { paths, .. } => paths.len(),
+        }
+    }
+
+    /// The same scene with every position and heading in the frame of reference
+    /// path `k`, and the transform's paths reordered so that `k` comes first
+    /// (the others keep their order): a model run on it predicts in the frame of
+    /// path `k` of `self`. Masked (unobserved) entries stay 0. Positions go
+    /// through the city frame in f64 (round trip ~1e-6 m).
+    ///
+    /// # Errors
+    /// `k` out of range ([`Sample::path_count`]), or a point the frames cannot take.
+    pub fn reframed(&self, k: usize) -> Result<Sample, PrepError> {
+        let count = self.path_count();
+        if k >= count {
+            return Err(PrepError::NoSuchPath { index: k, count });
+        }
+        if k == 0 {
+            return Ok(self.clone());
+        }
+        let (from, to) = (self.transform.frame_map(0)?, self.transform.frame_map(k)?);
+        let move_point = |q: [f32; 2]| -> Result<[f32; 2], PrepError> {
+            let city = from.to_city([f64::from(q[0]), f64::from(q[1])])?;
+            Ok(to_f32(to.to_sample(city)?))
+        };
+        let move_run =
+            |run: &[[f32; 2]], mask: Option<&[bool]>| -> Result<Vec<[f32; 2]>, PrepError> {
+                run.iter()
+                    .enumerate()
+                    .map(|(t, &q)| {
+                        if mask.is_some_and(|m| !m.get(t).copied().unwrap_or(false)) {
+                            Ok(q)
+                        } else {
+                            move_point(q)
+                        }
+                    })
+                    .collect()
+            };
+        let mut out = self.clone();
+        out.focal_history = move_run(&self.focal_history, None)?;
+        if let (Some(h), true) = (
+            &self.focal_heading,
+            self.focal_history.len() == out.focal_history.len(),
+        ) {
+            out.focal_heading = Some(
+                h.iter()
+                    .zip(self.focal_history.iter().zip(&out.focal_history))
+                    .map(|(&a, (q0, qk))| {
+                        let city = from
+                            .heading_to_city([f64::from(q0[0]), f64::from(q0[1])], f64::from(a));
+                        to.heading_to_sample([f64::from(qk[0]), f64::from(qk[1])], city) as f32
+                    })
+                    .collect(),
+            );
+        }
+        if let Some(f) = &self.focal_future {
+            out.focal_future = Some(move_run(f, None)?);
+        }
+        for (i, h) in self.neighbour_history.iter().enumerate() {
+            out.neighbour_history[i] =
+                move_run(h, self.neighbour_history_mask.get(i).map(Vec::as_slice))?;
+        }
+        for (i, f) in self.neighbour_future.iter().enumerate() {
+            out.neighbour_future[i] =
+                move_run(f, self.neighbour_future_mask.get(i).map(Vec::as_slice))?;
+        }
+        for v in &mut out.lane_vectors {
+            let a = move_point([v[0], v[1]])?;
+            let b = move_point([v[2], v[3]])?;
+            *v = [a[0], a[1], b[0], b[1]];
+        }
+        if let SampleTransform::Frenet {
+            paths,
+            path_lanes,
+            scores,
+            s_offsets,
+            ..
+        } = &mut out.transform
+        {
+            let order: Vec<usize> = std::iter::once(k)
+                .chain((0..count).filter(|&j| j != k))
+                .collect();
+            *paths = order.iter().map(|&j| paths[j].clone()).collect();
+            *path_lanes = order.iter().map(|&j| path_lanes[j].clone()).collect();
+            *scores = order.iter().map(|&j| scores[j]).collect();
+            *s_offsets = order.iter().map(|&j| s_offsets[j]).collect();
+        }
+        Ok(out)
     }
 
     /// Predictions in the sample frame (one trajectory per mode) → city frame.

@@ -504,3 +504,36 @@ fn frenet_shared_follows_only_the_lanes_tied_paths_share() {
     );
     assert_eq!(Frame::from_name("frenet-shared"), Some(Frame::FrenetShared));
 }
+
+#[test]
+fn a_reframed_sample_is_the_same_scene_along_another_path() {
+    let s = scenario(fork(), through_fork(true));
+    let sample = normalize(&s, &NormalizerConfig::default()).expect("normalize");
+    assert_eq!(sample.path_count(), 2);
+    let other = sample.reframed(1).expect("reframed");
+    let city = |x: &prep::Sample, q: &[[f32; 2]]| {
+        x.denormalize(&[q.to_vec()]).expect("denormalize").remove(0)
+    };
+    // The same city positions, different sample coordinates past the fork.
+    let (f0, f1) = (
+        sample.focal_future.clone().expect("future"),
+        other.focal_future.clone().expect("future"),
+    );
+    for (a, b) in city(&sample, &f0).iter().zip(city(&other, &f1)) {
+        assert!(a.distance(b) < 1e-3, "{a:?} vs {b:?}");
+    }
+    assert!(f0.iter().zip(&f1).any(|(a, b)| (a[1] - b[1]).abs() > 1.0));
+    for (a, b) in city(&sample, &sample.focal_history)
+        .iter()
+        .zip(city(&other, &other.focal_history))
+    {
+        assert!(a.distance(b) < 1e-3);
+    }
+    // Path 1 of the original is path 0 of the reframed sample, and back.
+    let back = other.reframed(1).expect("back");
+    for (a, b) in back.focal_future.expect("future").iter().zip(&f0) {
+        assert!((a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3);
+    }
+    assert!(sample.reframed(2).is_err());
+    assert_eq!(sample.reframed(0).expect("same"), sample);
+}

@@ -83,6 +83,20 @@ pub struct HivtConfig {
     pub max_lane_vectors: usize,
     /// Dropout probability.
     pub dropout: f64,
+    /// At prediction, spread the K modes over the sample's top reference paths
+    /// (lane frames): the scene re-expressed along each of P = min(paths, K)
+    /// paths ([`prep::Sample::reframed`]); the K − P + 1 most probable modes
+    /// along the selected path and the most probable one along each other path,
+    /// each path's probabilities renormalized over its kept modes and scaled by
+    /// its share of the K. (NN+map's ⌊K/P⌋ per path measured worse for HiVT.)
+    /// Training is unchanged. `false` (the default, the paper's row): all K
+    /// along the selected path.
+    #[serde(skip_serializing_if = "is_false")]
+    pub spread_over_paths: bool,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 impl HivtConfig {
@@ -99,6 +113,7 @@ impl HivtConfig {
             max_agents: 128,
             max_lane_vectors: 100_000,
             dropout: 0.1,
+            spread_over_paths: false,
         }
     }
 }
@@ -123,6 +138,7 @@ impl Default for HivtConfig {
             max_agents: 16,
             max_lane_vectors: 100,
             dropout: 0.0,
+            spread_over_paths: false,
         }
     }
 }
@@ -223,6 +239,7 @@ pub struct Hivt {
     max_agents: usize,
     max_lane_vectors: usize,
     dropout: f64,
+    spread_over_paths: bool,
 }
 
 /// The decoder's output for some agents: `[n, K, P, 2]` locations and scales in
@@ -582,6 +599,7 @@ impl Network for Hivt {
             max_agents: config.max_agents,
             max_lane_vectors: config.max_lane_vectors,
             dropout: config.dropout,
+            spread_over_paths: config.spread_over_paths,
         }
     }
 
@@ -678,6 +696,72 @@ impl Network for Hivt {
         for s in samples {
             check_steps(s, shape)?;
         }
+        let k = k.min(self.modes);
+        if !self.spread_over_paths {
+            return Ok(self
+                .modes_by_probability(samples, device)
+                .into_iter()
+                .map(|modes| {
+                    let kept = &modes[..k.min(modes.len())];
+                    let logits: Vec<f32> = kept.iter().map(|m| m.0).collect();
+                    Forecast {
+                        modes: kept.iter().map(|m| m.1.clone()).collect(),
+                        probabilities: Some(softmax(&logits)),
+                    }
+                })
+                .collect());
+        }
+        // Every sample along each of its top P paths, in one batched pass.
+        let mut pairs: Vec<(usize, usize, usize)> = Vec::new();
+        let mut reframed: Vec<Sample> = Vec::new();
+        for (i, s) in samples.iter().enumerate() {
+            let paths = s.path_count().min(k).max(1);
+            for j in 0..paths {
+                let quota = if j == 0 { k + 1 - paths } else { 1 };
+                pairs.push((i, j, quota));
+                reframed.push(s.reframed(j)?);
+            }
+        }
+        let refs: Vec<&Sample> = reframed.iter().collect();
+        let per_pair = self.modes_by_probability(&refs, device);
+        let mut kept: Vec<Vec<(f64, Mode)>> = vec![Vec::new(); samples.len()];
+        for (&(i, j, quota), modes) in pairs.iter().zip(per_pair) {
+            let modes = &modes[..quota.min(modes.len())];
+            let logits: Vec<f32> = modes.iter().map(|m| m.0).collect();
+            let share = quota as f64 / k.max(1) as f64;
+            for ((_, mode), p) in modes.iter().zip(softmax(&logits)) {
+                kept[i].push((
+                    p * share,
+                    Mode {
+                        path: j,
+                        ..mode.clone()
+                    },
+                ));
+            }
+        }
+        Ok(kept
+            .into_iter()
+            .map(|mut modes| {
+                modes.sort_by(|a, b| b.0.total_cmp(&a.0));
+                let total: f64 = modes.iter().map(|m| m.0).sum();
+                Forecast {
+                    probabilities: Some(
+                        modes
+                            .iter()
+                            .map(|m| m.0 / total.max(f64::MIN_POSITIVE))
+                            .collect(),
+                    ),
+                    modes: modes.into_iter().map(|m| m.1).collect(),
+                }
+            })
+            .collect())
+    }
+}
+
+impl Hivt {
+    /// Every mode of every sample in the sample's own frame (path 0), most
+    /// probable first, with its mixture logit.
+    fn modes_by_probability(&self, samples: &[&Sample], device: &Device) -> Vec<Vec<(f32, Mode)>> {
         let (modes, p) = (self.modes, self.pred_steps);
         let mut out = Vec::with_capacity(samples.len());
         let (plain, plain_device) = (self.valid(), device.clone().inner());
@@ -689,31 +773,32 @@ impl Network for Hivt {
                 let pi = &h.pi[i * modes..(i + 1) * modes];
                 let mut order: Vec<usize> = (0..modes).collect();
                 order.sort_by(|&a, &c| pi[c].total_cmp(&pi[a]));
-                order.truncate(k.min(modes));
-                let kept: Vec<f32> = order.iter().map(|&m| pi[m]).collect();
-                let probabilities = softmax(&kept);
-                let modes_out = order
-                    .iter()
-                    .map(|&m| Mode {
-                        path: 0,
-                        points_sample: (0..p)
-                            .map(|t| {
-                                let o = ((i * modes + m) * p + t) * 2;
-                                let q = graph::rotate_out(
-                                    [f64::from(h.loc[o]), f64::from(h.loc[o + 1])],
-                                    cs,
-                                );
-                                [(last[0] + q[0]) as f32, (last[1] + q[1]) as f32]
-                            })
-                            .collect(),
-                    })
-                    .collect();
-                out.push(Forecast {
-                    modes: modes_out,
-                    probabilities: Some(probabilities),
-                });
+                out.push(
+                    order
+                        .iter()
+                        .map(|&m| {
+                            let points_sample = (0..p)
+                                .map(|t| {
+                                    let o = ((i * modes + m) * p + t) * 2;
+                                    let q = graph::rotate_out(
+                                        [f64::from(h.loc[o]), f64::from(h.loc[o + 1])],
+                                        cs,
+                                    );
+                                    [(last[0] + q[0]) as f32, (last[1] + q[1]) as f32]
+                                })
+                                .collect();
+                            (
+                                pi[m],
+                                Mode {
+                                    path: 0,
+                                    points_sample,
+                                },
+                            )
+                        })
+                        .collect(),
+                );
             }
         }
-        Ok(out)
+        out
     }
 }
