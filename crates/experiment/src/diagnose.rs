@@ -283,6 +283,86 @@ pub fn diagnostics_markdown(d: &Diagnostics, splits: &[SelectionSplit]) -> Strin
     s
 }
 
+/// The diagnostics as tables of the report page: seen / unseen and per road
+/// family, then each pair's unseen minFDE split by stays / leaves.
+pub fn page_sections(d: &Diagnostics, splits: &[SelectionSplit]) -> Vec<report::html::Section> {
+    let header = [
+        "group",
+        "scenarios",
+        "candidates (mean)",
+        "Frenét+ = oracle",
+        "argo-nt = oracle",
+        "leaves Frenét+",
+        "leaves argo-nt",
+        "route in top k",
+        "tie exact",
+        "tie ≤ 1%",
+    ];
+    let row = |name: &str, c: &DiagnosisCounts| -> Vec<String> {
+        vec![
+            name.to_string(),
+            c.scenarios.to_string(),
+            format!("{:.1}", c.candidates as f64 / c.scenarios.max(1) as f64),
+            pct(c, c.frenet_is_oracle),
+            pct(c, c.argo_is_oracle),
+            pct(c, c.frenet_leaves),
+            pct(c, c.argo_leaves),
+            pct(c, c.route_in_top_k),
+            pct(c, c.tie_exact),
+            pct(c, c.tie_within),
+        ]
+    };
+    let mut rows = vec![
+        row("seen (val_report)", &d.seen),
+        row("unseen (test)", &d.unseen),
+    ];
+    rows.extend(d.per_family.iter().map(|(f, c)| row(f, c)));
+    let mut out = vec![report::html::Section {
+        title: "Reference-path diagnostics".into(),
+        header: header.iter().map(|h| (*h).to_string()).collect(),
+        rows,
+        note: format!(
+            "Oracle path: the candidate S1 + S2 ranks first on the whole focal track, future included (analysis only). A future leaves a path when its last point is more than {:.0} m from it; route in top {}: one of the Frenét+ top {} keeps it within {:.0} m; tie: the second Frenét+ score equals the best (exact) or is within {:.0}% of it. Groups below the first two are road families (or cities), seen and unseen together; per domain in diagnostics.md.",
+            d.leave_distance_m,
+            d.top_k,
+            d.top_k,
+            d.leave_distance_m,
+            100.0 * d.tie_relative
+        ),
+    }];
+    if !splits.is_empty() {
+        out.push(report::html::Section {
+            title: "Unseen errors by whether the future stays on the Frenét+ path".into(),
+            header: [
+                "model",
+                "frame",
+                "stays: scenarios",
+                "stays: minFDE",
+                "leaves: scenarios",
+                "leaves: minFDE",
+            ]
+            .iter()
+            .map(|h| (*h).to_string())
+            .collect(),
+            rows: splits
+                .iter()
+                .map(|r| {
+                    vec![
+                        r.model.clone(),
+                        r.frame.clone(),
+                        r.stays.count.to_string(),
+                        format!("{:.3}", r.stays.min_fde),
+                        r.leaves.count.to_string(),
+                        format!("{:.3}", r.leaves.min_fde),
+                    ]
+                })
+                .collect(),
+            note: "K = 6, metres; the same scenario groups for every frame (split by the Frenét+ selection).".into(),
+        });
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -559,6 +559,7 @@ fn write_page(
     bench: &Benchmark,
     rows: &[TableRow],
     figures: &[report::html::Figure],
+    sections: &[report::html::Section],
     wall_s: f64,
     trained_now: usize,
 ) -> Result<PathBuf> {
@@ -615,6 +616,7 @@ fn write_page(
         rows,
         figures,
         files: &files,
+        sections,
     });
     let page = spec.out.join("index.html");
     write_file(&page, html.as_bytes())?;
@@ -887,7 +889,16 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
     );
 
     let wall_s = started.elapsed().as_secs_f64();
-    let page = write_page(spec, &bench, &rows, &page_figures, wall_s, trained_now)?;
+    let sections = crate::diagnose::page_sections(&diagnostics, &splits);
+    let page = write_page(
+        spec,
+        &bench,
+        &rows,
+        &page_figures,
+        &sections,
+        wall_s,
+        trained_now,
+    )?;
     Ok(ExperimentOutcome {
         rows,
         figures,

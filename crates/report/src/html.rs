@@ -34,6 +34,41 @@ pub struct Page<'a> {
     pub figures: &'a [Figure],
     /// Other files to link, (relative path, description).
     pub files: &'a [(String, String)],
+    /// More tables, after the shift gap.
+    pub sections: &'a [Section],
+}
+
+/// A plain table on the page: a heading, a header row, rows of cells (text,
+/// escaped when drawn) and a note under it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Section {
+    /// The heading.
+    pub title: String,
+    /// Column names.
+    pub header: Vec<String>,
+    /// Rows of cells, as many as the header.
+    pub rows: Vec<Vec<String>>,
+    /// The note under the table.
+    pub note: String,
+}
+
+fn section(s: &mut String, sec: &Section) {
+    let _ = writeln!(s, "<h2>{}</h2>\n<table><tr>", escape(&sec.title));
+    for h in &sec.header {
+        let _ = write!(s, "<th>{}</th>", escape(h));
+    }
+    s.push_str("</tr>\n");
+    for row in &sec.rows {
+        s.push_str("<tr>");
+        for c in row {
+            let _ = write!(s, "<td>{}</td>", escape(c));
+        }
+        s.push_str("</tr>\n");
+    }
+    s.push_str("</table>\n");
+    if !sec.note.is_empty() {
+        let _ = writeln!(s, "<p class=\"note\">{}</p>", escape(&sec.note));
+    }
 }
 
 /// Escapes `&`, `<`, `>` and `"` for HTML text and attributes.
@@ -305,6 +340,9 @@ pub fn index_html(page: &Page<'_>) -> String {
     table2(&mut s, page.rows);
     frame_diff(&mut s, page.rows);
     shift_gap(&mut s, page.rows);
+    for sec in page.sections {
+        section(&mut s, sec);
+    }
     let unseen: &[usize] = page.manifest.map_or(&[], |m| &m.config.unseen);
     s.push_str("<h2>minFDE per domain</h2>\n");
     per_domain(&mut s, page.rows, unseen);
