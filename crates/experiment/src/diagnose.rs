@@ -202,6 +202,42 @@ pub fn mean_scenario_errors(
         .collect())
 }
 
+/// The columns of a diagnostics table, in [`cells`] order.
+const COLUMNS: [&str; 13] = [
+    "group",
+    "scenarios",
+    "candidates (mean)",
+    "Frenét+ = oracle",
+    "argo-nt = oracle",
+    "tie-break = oracle",
+    "leaves Frenét+",
+    "leaves argo-nt",
+    "leaves tie-break",
+    "route in top k",
+    "route in candidates",
+    "tie exact",
+    "tie ≤ 1%",
+];
+
+/// One group's row of a diagnostics table ([`COLUMNS`]).
+fn cells(name: &str, c: &DiagnosisCounts) -> Vec<String> {
+    vec![
+        name.to_string(),
+        c.scenarios.to_string(),
+        format!("{:.1}", c.candidates as f64 / c.scenarios.max(1) as f64),
+        pct(c, c.frenet_is_oracle),
+        pct(c, c.argo_is_oracle),
+        pct(c, c.tie_break_is_oracle),
+        pct(c, c.frenet_leaves),
+        pct(c, c.argo_leaves),
+        pct(c, c.tie_break_leaves),
+        pct(c, c.route_in_top_k),
+        pct(c, c.route_in_candidates),
+        pct(c, c.tie_exact),
+        pct(c, c.tie_within),
+    ]
+}
+
 fn pct(c: &DiagnosisCounts, n: usize) -> String {
     format!("{:.1}%", 100.0 * c.rate(n))
 }
@@ -223,35 +259,23 @@ pub fn diagnostics_markdown(d: &Diagnostics, splits: &[SelectionSplit]) -> Strin
         100.0 * d.tie_relative,
         100.0 * d.tie_relative
     ));
-    let header = "| group | scenarios | candidates (mean) | Frenét+ = oracle | argo-nt = oracle | tie-break = oracle | leaves Frenét+ | leaves argo-nt | leaves tie-break | route in top k | route in candidates | tie exact | tie ≤ 1% |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
-    let line = |name: &str, c: &DiagnosisCounts| -> String {
-        format!(
-            "| {name} | {} | {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
-            c.scenarios,
-            c.candidates as f64 / c.scenarios.max(1) as f64,
-            pct(c, c.frenet_is_oracle),
-            pct(c, c.argo_is_oracle),
-            pct(c, c.tie_break_is_oracle),
-            pct(c, c.frenet_leaves),
-            pct(c, c.argo_leaves),
-            pct(c, c.tie_break_leaves),
-            pct(c, c.route_in_top_k),
-            pct(c, c.route_in_candidates),
-            pct(c, c.tie_exact),
-            pct(c, c.tie_within),
-        )
-    };
+    let header = format!(
+        "| {} |\n|{}\n",
+        COLUMNS.join(" | "),
+        "---|".repeat(COLUMNS.len())
+    );
+    let line = |name: &str, c: &DiagnosisCounts| format!("| {} |\n", cells(name, c).join(" | "));
     s.push_str("\n## Seen and unseen\n\n");
-    s.push_str(header);
+    s.push_str(&header);
     s.push_str(&line("seen (val_report)", &d.seen));
     s.push_str(&line("unseen (test)", &d.unseen));
     s.push_str("\n## Per domain\n\n");
-    s.push_str(header);
+    s.push_str(&header);
     for (domain, c) in &d.per_domain {
         s.push_str(&line(&format!("domain {domain}"), c));
     }
     s.push_str("\n## Per road family\n\n");
-    s.push_str(header);
+    s.push_str(&header);
     for (family, c) in &d.per_family {
         s.push_str(&line(family, c));
     }
@@ -286,32 +310,7 @@ pub fn diagnostics_markdown(d: &Diagnostics, splits: &[SelectionSplit]) -> Strin
 /// The diagnostics as tables of the report page: seen / unseen and per road
 /// family, then each pair's unseen minFDE split by stays / leaves.
 pub fn page_sections(d: &Diagnostics, splits: &[SelectionSplit]) -> Vec<report::html::Section> {
-    let header = [
-        "group",
-        "scenarios",
-        "candidates (mean)",
-        "Frenét+ = oracle",
-        "argo-nt = oracle",
-        "leaves Frenét+",
-        "leaves argo-nt",
-        "route in top k",
-        "tie exact",
-        "tie ≤ 1%",
-    ];
-    let row = |name: &str, c: &DiagnosisCounts| -> Vec<String> {
-        vec![
-            name.to_string(),
-            c.scenarios.to_string(),
-            format!("{:.1}", c.candidates as f64 / c.scenarios.max(1) as f64),
-            pct(c, c.frenet_is_oracle),
-            pct(c, c.argo_is_oracle),
-            pct(c, c.frenet_leaves),
-            pct(c, c.argo_leaves),
-            pct(c, c.route_in_top_k),
-            pct(c, c.tie_exact),
-            pct(c, c.tie_within),
-        ]
-    };
+    let row = cells;
     let mut rows = vec![
         row("seen (val_report)", &d.seen),
         row("unseen (test)", &d.unseen),
@@ -319,7 +318,7 @@ pub fn page_sections(d: &Diagnostics, splits: &[SelectionSplit]) -> Vec<report::
     rows.extend(d.per_family.iter().map(|(f, c)| row(f, c)));
     let mut out = vec![report::html::Section {
         title: "Reference-path diagnostics".into(),
-        header: header.iter().map(|h| (*h).to_string()).collect(),
+        header: COLUMNS.iter().map(|h| (*h).to_string()).collect(),
         rows,
         note: format!(
             "Oracle path: the candidate S1 + S2 ranks first on the whole focal track, future included (analysis only). A future leaves a path when its last point is more than {:.0} m from it; route in top {}: one of the Frenét+ top {} keeps it within {:.0} m; tie: the second Frenét+ score equals the best (exact) or is within {:.0}% of it. Groups below the first two are road families (or cities), seen and unseen together; per domain in diagnostics.md.",
