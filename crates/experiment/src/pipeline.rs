@@ -561,7 +561,7 @@ fn write_page(
     figures: &[report::html::Figure],
     sections: &[report::html::Section],
     wall_s: f64,
-    trained_now: usize,
+    (trained_now, runs): (usize, usize),
 ) -> Result<PathBuf> {
     let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
     let mut about = spec.about.clone();
@@ -589,10 +589,7 @@ fn write_page(
         (
             "wall time".to_string(),
             format!(
-                "{:.0} s for this invocation ({} of {} pairs trained now, the rest resumed)",
-                wall_s,
-                trained_now,
-                rows.len()
+                "{wall_s:.0} s for this invocation ({trained_now} of {runs} runs (model × frame × seed, oracles aside) trained now, the rest resumed)"
             ),
         ),
     ]);
@@ -897,7 +894,7 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         &page_figures,
         &sections,
         wall_s,
-        trained_now,
+        (trained_now, pairs.len() * seeds.len()),
     )?;
     Ok(ExperimentOutcome {
         rows,
