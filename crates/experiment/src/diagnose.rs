@@ -328,6 +328,7 @@ pub fn page_sections(d: &Diagnostics, splits: &[SelectionSplit]) -> Vec<report::
             d.leave_distance_m,
             100.0 * d.tie_relative
         ),
+        text_columns: 1,
     }];
     if !splits.is_empty() {
         out.push(report::html::Section {
@@ -357,6 +358,7 @@ pub fn page_sections(d: &Diagnostics, splits: &[SelectionSplit]) -> Vec<report::
                 })
                 .collect(),
             note: "K = 6, metres; the same scenario groups for every frame (split by the Frenét+ selection).".into(),
+            text_columns: 2,
         });
     }
     out

@@ -50,6 +50,8 @@ pub struct Section {
     pub rows: Vec<Vec<String>>,
     /// The note under the table.
     pub note: String,
+    /// Leading columns that hold text (left-aligned); the rest are numbers.
+    pub text_columns: usize,
 }
 
 fn section(s: &mut String, sec: &Section) {
@@ -60,8 +62,9 @@ fn section(s: &mut String, sec: &Section) {
     s.push_str("</tr>\n");
     for row in &sec.rows {
         s.push_str("<tr>");
-        for c in row {
-            let _ = write!(s, "<td>{}</td>", escape(c));
+        for (i, c) in row.iter().enumerate() {
+            let align = if i < sec.text_columns { "l" } else { "r" };
+            let _ = write!(s, "<td class=\"{align}\">{}</td>", escape(c));
         }
         s.push_str("</tr>\n");
     }
@@ -92,7 +95,8 @@ table{border-collapse:collapse;margin:.8em 0;font-size:.92em}th,td{border:1px so
 th{background:#f3f3f3}td{white-space:nowrap}td:first-child,td:nth-child(2),th:first-child{text-align:left}\
 .worse{color:#b34000}.better{color:#006b4f}figure{margin:1.5em 0}figure.half{display:inline-block;width:49%;margin:.5em 0;vertical-align:top}figure img{max-width:100%;border:1px solid #ddd}\
 figcaption{font-size:.92em;color:#444;margin-top:.3em}dl{display:grid;grid-template-columns:max-content auto;gap:.2em 1em}\
-dt{font-weight:600}dd{margin:0;font-family:monospace;white-space:pre-wrap}.note{color:#555;font-size:.9em}";
+dt{font-weight:600}dd{margin:0;font-family:monospace;white-space:pre-wrap}.note{color:#555;font-size:.9em}\
+td.l{text-align:left}td.r{text-align:right}";
 
 /// A relative change, coloured: higher error unseen than seen is worse.
 fn change(seen: f64, unseen: f64) -> String {

@@ -228,10 +228,11 @@ fn the_report_page_holds_table_two_and_only_its_links() {
             header: vec!["group".into(), "share".into()],
             rows: vec![vec!["unseen".into(), "64.8%".into()]],
             note: "a note".into(),
+            text_columns: 1,
         }],
     });
     assert!(html.contains("<h2>Diagnostics &lt;1&gt;</h2>"));
-    assert!(html.contains("<td>unseen</td><td>64.8%</td>"));
+    assert!(html.contains("<td class=\"l\">unseen</td><td class=\"r\">64.8%</td>"));
     for r in &rows {
         for v in [
             r.seen.min_ade,
