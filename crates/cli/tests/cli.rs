@@ -714,6 +714,33 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("seed: 1 → 2"), "{}", stderr(&o));
     assert!(stderr(&o).contains("--overwrite"), "{}", stderr(&o));
+    // A scenario file broken after the split: `diagnose` names it and fails.
+    let manifest: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(d.join("demo/bench/manifest.json")).expect("manifest"),
+    )
+    .expect("json");
+    let file = manifest["scenarios"]
+        .as_array()
+        .expect("scenarios")
+        .iter()
+        .find(|e| e["split"] == "test")
+        .and_then(|e| e["file"].as_str())
+        .expect("a test scenario")
+        .to_string();
+    std::fs::write(&file, "not,a,scenario\n").expect("break a file");
+    let o = frenetshift(&["diagnose", "--bench", "demo/bench"], d);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let name = std::path::Path::new(&file)
+        .file_name()
+        .expect("name")
+        .to_string_lossy()
+        .into_owned();
+    assert!(
+        stderr(&o).contains("1 scenario file(s) could not be read for the diagnostics")
+            && stderr(&o).contains(&name),
+        "{}",
+        stderr(&o)
+    );
 }
 
 /// `index.html` links only files that exist (relative to the page) and shows

@@ -88,14 +88,9 @@ pub fn diagnose_bench(
         }
     });
     if !failures.is_empty() {
-        let list: Vec<String> = failures
-            .iter()
-            .map(|f| format!("  {}: {}", f.file.display(), f.error))
-            .collect();
-        return Err(ExperimentError::Data(format!(
-            "{} scenario file(s) could not be read for the diagnostics:\n{}",
-            failures.len(),
-            list.join("\n")
+        return Err(ExperimentError::Data(scene::dataset::failures_message(
+            &failures,
+            "the diagnostics",
         )));
     }
     let found: HashMap<String, Option<PathDiagnosis>> = found.into_inner().unwrap_or_default();

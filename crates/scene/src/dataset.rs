@@ -303,6 +303,20 @@ pub struct FileFailure {
     pub error: SceneError,
 }
 
+/// "N scenario file(s) could not be read for `what`:" and one line per failure
+/// (file: error), for a batch job that must name every file it could not use.
+pub fn failures_message(failures: &[FileFailure], what: &str) -> String {
+    let list: Vec<String> = failures
+        .iter()
+        .map(|f| format!("  {}: {}", f.file.display(), f.error))
+        .collect();
+    format!(
+        "{} scenario file(s) could not be read for {what}:\n{}",
+        failures.len(),
+        list.join("\n")
+    )
+}
+
 /// Reads `files` in parallel, handing each file's scenarios to `visit` (from any
 /// thread, in no fixed order) and dropping them afterwards, so memory stays
 /// bounded. Returns the failures sorted by file; never stops early.

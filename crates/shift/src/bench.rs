@@ -138,14 +138,9 @@ pub fn ground_truth(
         }
     });
     if !failures.is_empty() {
-        let list: Vec<String> = failures
-            .iter()
-            .map(|f| format!("  {}: {}", f.file.display(), f.error))
-            .collect();
-        return Err(BenchError::Data(format!(
-            "{} scenario file(s) could not be read for the ground truth:\n{}",
-            failures.len(),
-            list.join("\n")
+        return Err(BenchError::Data(scene::dataset::failures_message(
+            &failures,
+            "the ground truth",
         )));
     }
     Ok(truth.into_inner().unwrap_or_default())
