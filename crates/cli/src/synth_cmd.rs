@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use scene::dataset::{self, ReadOptions};
+use scene::dataset;
 use synth::{Family, SynthConfig};
 
 use crate::scan::FormatArg;
@@ -146,47 +146,13 @@ pub struct MotionStatsArgs {
 
 /// Reads every scenario of `dir` (maps only where the format needs them).
 fn read_all(dir: &std::path::Path, format: FormatArg) -> Result<Vec<scene::Scenario>> {
-    let kind = format.resolve(dir)?;
-    let files = dataset::list_files(dir, kind)?;
-    let read = match kind {
-        scene::DatasetKind::Interaction => ReadOptions::for_dir(dir, kind, None)?,
-        _ => ReadOptions::default(),
-    };
-    let mut scenarios = Vec::new();
-    for f in &files {
-        scenarios.extend(dataset::read_file(f, kind, &read)?);
-    }
-    Ok(scenarios)
+    Ok(dataset::read_all_without_maps(dir, format.resolve(dir)?)?)
 }
-
-/// Prints one markdown row per (data, horizon).
-fn motion_rows(
-    data: &str,
-    tracks: usize,
-    rows: &[synth::stats::MotionStats],
-    step_s: f64,
-) -> Result<()> {
-    for m in rows {
-        outln!(
-            "| {data} | {tracks} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} |",
-            m.baseline_steps as f64 * step_s,
-            m.speed_mps.median,
-            m.speed_mps.p95,
-            m.accel_mps2.median,
-            m.accel_mps2.p95,
-            m.heading_rate_dps.median,
-            m.heading_rate_dps.p95
-        );
-    }
-    Ok(())
-}
-
-const MOTION_HEADER: &str = "| data | tracks | baseline s | speed m/s median | p95 | accel m/s² median | p95 | heading rate °/s median | p95 |\n|---|---|---|---|---|---|---|---|---|";
 
 /// Runs `motion-stats`: medians and 95th percentiles of the focal tracks' motion
 /// over baselines of 1, 5 and 10 frames.
 pub fn run_motion_stats(args: &MotionStatsArgs) -> Result<()> {
-    outln!("{MOTION_HEADER}");
+    outln!("{}", synth::stats::MOTION_TABLE_HEADER);
     for dir in &args.dirs {
         let scenarios = read_all(dir, args.format)?;
         let step_s = scenarios.first().map_or(0.1, |s| 1.0 / s.step_hz);
@@ -194,7 +160,15 @@ pub fn run_motion_stats(args: &MotionStatsArgs) -> Result<()> {
             .iter()
             .map(|&k| synth::stats::motion_stats_at(&scenarios, k))
             .collect();
-        motion_rows(&dir.display().to_string(), scenarios.len(), &rows, step_s)?;
+        out!(
+            "{}",
+            synth::stats::motion_table_rows(
+                &dir.display().to_string(),
+                scenarios.len(),
+                &rows,
+                step_s
+            )
+        );
     }
     Ok(())
 }
@@ -248,50 +222,7 @@ pub fn run_synth_fit(args: &SynthFitArgs) -> Result<()> {
         r.noise_loss.0,
         r.noise_loss.1
     );
-    outln!("\n{MOTION_HEADER}");
-    for row in &r.motion {
-        motion_rows(&row.data, row.tracks, &row.horizons, 0.1)?;
-    }
-    outln!("\n| timing | interval p5 | p25 | p50 | p75 | p95 | p99 | duration median | p95 |");
-    outln!("|---|---|---|---|---|---|---|---|---|");
-    for t in &r.timing {
-        let q = t.interval_quantiles_s;
-        outln!(
-            "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {:.2} |",
-            t.data,
-            q[0],
-            q[1],
-            q[2],
-            q[3],
-            q[4],
-            q[5],
-            t.duration_s.0,
-            t.duration_s.1
-        );
-    }
-    outln!(
-        "\nvisibility distance (chi-square): clean {:.1}, fitted {:.1}",
-        r.visibility_loss.0,
-        r.visibility_loss.1
-    );
-    outln!(
-        "| OTHERS | tracks | per scenario | complete | start late | end early | gap | <5 frames | 5–19 | ≥20 partial |"
-    );
-    outln!("|---|---|---|---|---|---|---|---|---|---|");
-    for (name, v) in &r.visibility {
-        outln!(
-            "| {name} | {} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
-            v.tracks,
-            v.per_scenario,
-            v.complete,
-            v.starts_late,
-            v.ends_early,
-            v.with_gap,
-            v.short,
-            v.medium,
-            v.long
-        );
-    }
+    outln!("{}", r.tables_markdown());
     if let Some(path) = &args.json {
         let json = serde_json::to_string_pretty(&r)?;
         common::write_atomic(path, json.as_bytes())

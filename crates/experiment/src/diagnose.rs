@@ -112,6 +112,9 @@ pub fn diagnose_bench(
     Ok((out, found))
 }
 
+/// Each scenario's (minADE, minFDE) at K = 6 in metres, by scenario id.
+pub type ScenarioErrors = BTreeMap<String, (f64, f64)>;
+
 /// Mean errors of one group of scenarios.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct GroupErrors {
@@ -142,7 +145,7 @@ pub struct SelectionSplit {
 pub fn split_by_selection(
     model: &str,
     frame: &str,
-    errors: &BTreeMap<String, (f64, f64)>,
+    errors: &ScenarioErrors,
     diagnoses: &HashMap<String, Option<PathDiagnosis>>,
 ) -> SelectionSplit {
     let (mut stays, mut leaves) = (GroupErrors::default(), GroupErrors::default());
@@ -178,10 +181,7 @@ pub fn split_by_selection(
 ///
 /// # Errors
 /// A prediction the metrics reject.
-pub fn mean_scenario_errors(
-    runs: &[SplitPrediction],
-    k: usize,
-) -> Result<BTreeMap<String, (f64, f64)>> {
+pub fn mean_scenario_errors(runs: &[SplitPrediction], k: usize) -> Result<ScenarioErrors> {
     let mut sum: BTreeMap<String, (f64, f64, usize)> = BTreeMap::new();
     for p in runs {
         for (id, m) in eval::split::scenario_metrics(p, k)? {

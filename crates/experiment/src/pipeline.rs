@@ -12,7 +12,7 @@ use scene::DatasetKind;
 use scene::dataset::ReadOptions;
 use shift::Subset;
 
-use crate::diagnose::mean_scenario_errors;
+use crate::diagnose::{ScenarioErrors, mean_scenario_errors};
 use crate::run::{
     K, RunOptions, SplitMetrics, SplitPrediction, TrainSet, evaluate_split, predict_split,
     split_dir, train_run, write_split,
@@ -349,16 +349,16 @@ fn seed_of(config: &serde_json::Value) -> u64 {
         .unwrap_or(1)
 }
 
-/// `a` − `b` (`b` in frame `against`) per scenario present in both, K = 6, each
-/// side's errors averaged over its runs: the mean differences of minADE and
-/// minFDE with paired bootstrap 95% intervals.
+/// `a` − `b` (`b` in frame `against`) per scenario present in both: each
+/// scenario's (minADE, minFDE) at K = 6, averaged over its runs
+/// ([`mean_scenario_errors`]); the mean differences with paired bootstrap 95%
+/// intervals.
 fn frame_diff(
-    a: &[SplitPrediction],
-    b: &[SplitPrediction],
+    ma: &ScenarioErrors,
+    mb: &ScenarioErrors,
     against: Frame,
     seed: u64,
-) -> Result<Option<eval::FrameDiff>> {
-    let (ma, mb) = (mean_scenario_errors(a, K)?, mean_scenario_errors(b, K)?);
+) -> Option<eval::FrameDiff> {
     let pairs: Vec<((f64, f64), (f64, f64))> = ma
         .iter()
         .filter_map(|(id, x)| Some((*x, *mb.get(id)?)))
@@ -367,14 +367,14 @@ fn frame_diff(
         pairs.iter().map(|&(x, y)| f(x) - f(y)).collect()
     };
     let ci = |d: Vec<f64>| eval::bootstrap_mean_ci(&d, eval::BOOTSTRAP_RESAMPLES, seed);
-    Ok(match (ci(diffs(|m| m.0)), ci(diffs(|m| m.1))) {
+    match (ci(diffs(|m| m.0)), ci(diffs(|m| m.1))) {
         (Some(min_ade), Some(min_fde)) => Some(eval::FrameDiff {
             against: against.as_str().to_string(),
             min_ade,
             min_fde,
         }),
         _ => None,
-    })
+    }
 }
 
 /// Runs `jobs` on [`pair_workers`] threads, in order of the list, and returns
@@ -733,45 +733,44 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         }
         rows.push(row);
     }
-    // Frenét+ against each model's original frame on the same unseen scenarios
-    // (each scenario's errors averaged over the seeds first).
-    for i in 0..rows.len() {
-        let (m, f) = pairs[i];
-        let original = models::find(m)?.original_frame;
-        if f != Frame::Frenet || original == Frame::Frenet || !spec.frames.contains(&original) {
-            continue;
-        }
-        let side = |frame| -> Option<Vec<SplitPrediction>> {
-            seeds
-                .iter()
-                .map(|&seed| unseen_of(&unseen, m, frame, seed))
-                .collect()
-        };
-        let (Some(a), Some(b)) = (side(f), side(original)) else {
-            continue;
-        };
-        rows[i].diff_ci = frame_diff(&a, &b, original, seed_of(&spec.config))?;
-    }
-    // Why lane frames help or fail: the reference-path diagnostics of the
-    // evaluated scenarios, and every pair's unseen errors split by whether the
-    // future stays on the Frenét+ path.
-    let (diagnostics, diagnoses) = crate::diagnose::diagnose_bench(&bench)?;
-    let mut splits = Vec::new();
+    // Each pair's per-scenario unseen errors, averaged over its seeds (runs
+    // finished earlier are read from disk once, here).
+    let mut errors: HashMap<(&str, Frame), ScenarioErrors> = HashMap::new();
     for &(m, f) in &pairs {
         let runs: Option<Vec<SplitPrediction>> = seeds
             .iter()
             .map(|&seed| unseen_of(&unseen, m, f, seed))
             .collect();
         if let Some(runs) = runs {
-            let errors = mean_scenario_errors(&runs, K)?;
-            splits.push(crate::diagnose::split_by_selection(
-                m,
-                f.as_str(),
-                &errors,
-                &diagnoses,
-            ));
+            errors.insert((m, f), mean_scenario_errors(&runs, K)?);
         }
     }
+    // Frenét+ against each model's original frame on the same unseen scenarios.
+    for (row, &(m, f)) in rows.iter_mut().zip(&pairs) {
+        let original = models::find(m)?.original_frame;
+        if f != Frame::Frenet || original == Frame::Frenet {
+            continue;
+        }
+        if let (Some(a), Some(b)) = (errors.get(&(m, f)), errors.get(&(m, original))) {
+            row.diff_ci = frame_diff(a, b, original, seed_of(&spec.config));
+        }
+    }
+    // Why lane frames help or fail: the reference-path diagnostics of the
+    // evaluated scenarios, and every pair's unseen errors split by whether the
+    // future stays on the Frenét+ path.
+    let (diagnostics, diagnoses) = crate::diagnose::diagnose_bench(&bench)?;
+    let splits: Vec<crate::diagnose::SelectionSplit> = pairs
+        .iter()
+        .filter_map(|&(m, f)| {
+            let e = errors.get(&(m, f))?;
+            Some(crate::diagnose::split_by_selection(
+                m,
+                f.as_str(),
+                e,
+                &diagnoses,
+            ))
+        })
+        .collect();
     write_file(
         &spec.out.join("diagnostics.md"),
         crate::diagnose::diagnostics_markdown(&diagnostics, &splits).as_bytes(),

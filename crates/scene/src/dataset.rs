@@ -303,6 +303,25 @@ pub struct FileFailure {
     pub error: SceneError,
 }
 
+/// Every scenario of the `kind` files in `dir`, in file order, read without
+/// their maps where the format allows (INTERACTION needs its map for the
+/// coordinate origin): for statistics of the tracks.
+///
+/// # Errors
+/// The first file that cannot be listed or read.
+pub fn read_all_without_maps(dir: &Path, kind: DatasetKind) -> Result<Vec<Scenario>> {
+    let files = list_files(dir, kind)?;
+    let read = match kind {
+        DatasetKind::Interaction => ReadOptions::for_dir(dir, kind, None)?,
+        _ => ReadOptions::default(),
+    };
+    let mut scenarios = Vec::new();
+    for f in &files {
+        scenarios.extend(read_file(f, kind, &read)?);
+    }
+    Ok(scenarios)
+}
+
 /// "N scenario file(s) could not be read for `what`:" and one line per failure
 /// (file: error), for a batch job that must name every file it could not use.
 pub fn failures_message(failures: &[FileFailure], what: &str) -> String {

@@ -336,6 +336,46 @@ pub struct FitReport {
     pub visibility: Vec<(String, VisibilityStats)>,
 }
 
+impl FitReport {
+    /// The comparison tables as Markdown (motion at every baseline, timing,
+    /// visibility), each table after a blank line.
+    pub fn tables_markdown(&self) -> String {
+        let mut s = format!("\n{}\n", crate::stats::MOTION_TABLE_HEADER);
+        for row in &self.motion {
+            s += &crate::stats::motion_table_rows(&row.data, row.tracks, &row.horizons, 0.1);
+        }
+        s += "\n| timing | interval p5 | p25 | p50 | p75 | p95 | p99 | duration median | p95 |\n|---|---|---|---|---|---|---|---|---|\n";
+        for t in &self.timing {
+            let q = t.interval_quantiles_s;
+            s += &format!(
+                "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {:.2} |\n",
+                t.data, q[0], q[1], q[2], q[3], q[4], q[5], t.duration_s.0, t.duration_s.1
+            );
+        }
+        s += &format!(
+            "\nvisibility distance (chi-square): clean {:.1}, fitted {:.1}\n\
+             | OTHERS | tracks | per scenario | complete | start late | end early | gap | <5 frames | 5–19 | ≥20 partial |\n|---|---|---|---|---|---|---|---|---|---|\n",
+            self.visibility_loss.0, self.visibility_loss.1
+        );
+        for (name, v) in &self.visibility {
+            s += &format!(
+                "| {name} | {} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
+                v.tracks,
+                v.per_scenario,
+                v.complete,
+                v.starts_late,
+                v.ends_early,
+                v.with_gap,
+                v.short,
+                v.medium,
+                v.long
+            );
+        }
+        s.truncate(s.trim_end().len());
+        s
+    }
+}
+
 fn bar(len: usize, what: &str, progress: bool) -> ProgressBar {
     let b = if progress {
         ProgressBar::new(len as u64)

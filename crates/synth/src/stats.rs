@@ -143,3 +143,25 @@ pub fn motion_stats_at<'a>(
 pub fn motion_stats<'a>(scenarios: impl IntoIterator<Item = &'a Scenario>) -> MotionStats {
     motion_stats_at(scenarios, BASELINE_STEPS)
 }
+
+/// The header of the motion-statistics Markdown table (`motion-stats`, `synth-fit`).
+pub const MOTION_TABLE_HEADER: &str = "| data | tracks | baseline s | speed m/s median | p95 | accel m/s² median | p95 | heading rate °/s median | p95 |\n|---|---|---|---|---|---|---|---|---|";
+
+/// One Markdown row per baseline of a data set's statistics (`step_s`: seconds
+/// per frame), each ending in a newline.
+pub fn motion_table_rows(data: &str, tracks: usize, rows: &[MotionStats], step_s: f64) -> String {
+    rows.iter()
+        .map(|m| {
+            format!(
+                "| {data} | {tracks} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} |\n",
+                m.baseline_steps as f64 * step_s,
+                m.speed_mps.median,
+                m.speed_mps.p95,
+                m.accel_mps2.median,
+                m.accel_mps2.p95,
+                m.heading_rate_dps.median,
+                m.heading_rate_dps.p95
+            )
+        })
+        .collect()
+}
