@@ -65,3 +65,11 @@ pub trait Forecaster {
     /// re-normalize along).
     fn predict(&self, samples: &[&Sample], k: usize) -> Result<Vec<Forecast>, ModelError>;
 }
+
+/// Softmax of mode scores (logits), in f64.
+pub(crate) fn softmax(x: &[f32]) -> Vec<f64> {
+    let max = x.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let e: Vec<f64> = x.iter().map(|&v| f64::from(v - max).exp()).collect();
+    let s: f64 = e.iter().sum();
+    e.iter().map(|v| v / s).collect()
+}

@@ -27,6 +27,7 @@ pub mod batch;
 pub mod data;
 pub mod forecast;
 pub mod hivt;
+pub mod lanegcn;
 pub mod lstm_ed;
 pub mod network;
 pub mod nn;

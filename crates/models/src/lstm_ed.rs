@@ -142,7 +142,11 @@ impl Network for LstmEd {
         let _ = self.forward(dummy).into_data();
     }
 
-    fn prepare(samples: &[Sample], _shape: DataShape) -> Result<TrajectorySet, ModelError> {
+    fn prepare(
+        _config: &LstmEdConfig,
+        samples: &[Sample],
+        _shape: DataShape,
+    ) -> Result<TrajectorySet, ModelError> {
         TrajectorySet::from_samples(samples)
     }
 

@@ -51,6 +51,24 @@ impl DataShape {
     }
 }
 
+impl DataShape {
+    /// Checks that `sample` has this shape's observed steps.
+    ///
+    /// # Errors
+    /// Another number of observed steps; the message names the sample.
+    pub fn check_sample(&self, sample: &Sample) -> Result<(), ModelError> {
+        if sample.focal_history.len() != self.obs_steps {
+            return Err(ModelError::Data(format!(
+                "sample {} has {} observed steps, the model {}",
+                sample.scenario_id,
+                sample.focal_history.len(),
+                self.obs_steps
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// A model's own config: serde with defaults, checked before use, never clamped.
 pub trait ModelConfig:
     Clone + std::fmt::Debug + PartialEq + Default + Serialize + DeserializeOwned + Send + Sync + 'static
@@ -94,11 +112,16 @@ pub trait Network: Module + 'static {
     /// weight now (inside the caller's seeding lock).
     fn touch(&self, device: &Device);
 
-    /// Builds the training data from the samples that have a future.
+    /// Builds the training data from the samples that have a future (once per
+    /// run: a model may cache per-sample inputs that depend on its config).
     ///
     /// # Errors
     /// Samples the model cannot use.
-    fn prepare(samples: &[Sample], shape: DataShape) -> Result<Self::Data, ModelError>;
+    fn prepare(
+        config: &Self::Config,
+        samples: &[Sample],
+        shape: DataShape,
+    ) -> Result<Self::Data, ModelError>;
 
     /// Training items in `data`.
     fn len(data: &Self::Data) -> usize;

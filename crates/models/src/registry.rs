@@ -91,6 +91,11 @@ pub fn registry() -> &'static [ModelEntry] {
             "HiVT: local agent-agent and lane-actor attention, temporal transformer, global interactor, 6 Laplace modes",
             prep::Frame::Cartesian,
         ),
+        neural::<crate::lanegcn::LaneGcn>(
+            "lanegcn",
+            "LaneGCN: 1-D CNN actors, dilated lane-graph convolutions, actor-map fusion (A2M, M2M, M2A, A2A), 6 modes with scores",
+            prep::Frame::Cartesian,
+        ),
     ];
     MODELS
 }

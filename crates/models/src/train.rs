@@ -58,6 +58,10 @@ pub enum LrSchedule {
     /// Cosine annealing from `learning_rate` to 0 over `epochs` (PyTorch's
     /// `CosineAnnealingLR` with `T_max = epochs`, stepped per epoch).
     Cosine,
+    /// `learning_rate`, then a tenth of it for the last ninth of the epochs
+    /// (from epoch `round(epochs · 8 / 9)`): LaneGCN's 1e-3, then 1e-4 from
+    /// epoch 32 of 36.
+    StepDrop,
 }
 
 impl<C> TrainConfig<C> {
@@ -68,6 +72,14 @@ impl<C> TrainConfig<C> {
             LrSchedule::Cosine => {
                 let x = epoch as f64 / self.epochs.max(1) as f64;
                 0.5 * self.learning_rate * (1.0 + (std::f64::consts::PI * x).cos())
+            }
+            LrSchedule::StepDrop => {
+                let drop_at = (self.epochs as f64 * 8.0 / 9.0).round() as usize;
+                if epoch >= drop_at {
+                    0.1 * self.learning_rate
+                } else {
+                    self.learning_rate
+                }
             }
         }
     }
@@ -335,8 +347,8 @@ pub fn train<N: Network>(
             val_shape.obs_steps, val_shape.pred_steps, shape.obs_steps, shape.pred_steps
         )));
     }
-    let train_data = N::prepare(train, shape)?;
-    let val_data = N::prepare(val, shape)?;
+    let train_data = N::prepare(&config.model, train, shape)?;
+    let val_data = N::prepare(&config.model, val, shape)?;
     let (n_train, n_val) = (N::len(&train_data), N::len(&val_data));
     if n_train == 0 || n_val == 0 {
         return Err(ModelError::Data(
@@ -507,7 +519,7 @@ pub fn time_steps<N: Network>(
     ConfigError::positive("batch_size", batch_size)?;
     let shape = DataShape::of(samples)?;
     let device = training_device();
-    let data = N::prepare(samples, shape)?;
+    let data = N::prepare(&config.model, samples, shape)?;
     let items = N::len(&data);
     if items == 0 {
         return Err(ModelError::Data("no training sample".into()));

@@ -44,6 +44,7 @@ fn scene(id: &str, neighbours: usize, lanes: usize) -> Sample {
             is_intersection: true,
             turn: -1,
             has_traffic_control: false,
+            ..LaneAttributes::default()
         });
     }
     s

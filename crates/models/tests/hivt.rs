@@ -61,6 +61,7 @@ fn scene(id: usize, speed: f32, turn: f32) -> Sample {
             is_intersection: lane == 1,
             turn: if lane == 1 { 1 } else { 0 },
             has_traffic_control: false,
+            ..LaneAttributes::default()
         });
     }
     s

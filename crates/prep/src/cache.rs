@@ -13,9 +13,17 @@ use scene::dataset::{self, FileFailure, ReadOptions};
 use crate::PrepError;
 use crate::normalize::{NormalizerConfig, Sample, normalize};
 
-/// The cache key of a config: frame name and the hash of its canonical JSON.
+/// Version of the cached sample layout: part of every cache key, so a cache
+/// written by an older layout is never decoded as the new one (2: lane topology).
+pub const SAMPLE_LAYOUT: u32 = 2;
+
+/// The cache key of a config: frame name and the hash of the layout version and
+/// the config's canonical JSON.
 pub fn config_key(config: &NormalizerConfig) -> String {
-    let json = serde_json::to_string(config).unwrap_or_default();
+    let json = format!(
+        "{SAMPLE_LAYOUT}:{}",
+        serde_json::to_string(config).unwrap_or_default()
+    );
     format!(
         "{}-{:016x}",
         config.frame.as_str(),

@@ -10,6 +10,8 @@
 //! Coordinates are f64 until the sample is written; the sample holds f32 in its own
 //! frame (small numbers) and the f64 metadata needed to go back.
 
+use std::collections::HashMap;
+
 use frenet::{Point2, ReferencePath};
 use scene::{Scenario, Track};
 use serde::{Deserialize, Serialize};
@@ -181,8 +183,8 @@ impl NormalizerConfig {
     }
 }
 
-/// Attributes of one lane in a sample.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+/// Attributes of one lane in a sample, with its topology among the sample's lanes.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LaneAttributes {
     /// Dataset lane id.
     pub lane_id: i64,
@@ -192,6 +194,15 @@ pub struct LaneAttributes {
     pub turn: i8,
     /// Governed by a traffic control.
     pub has_traffic_control: bool,
+    /// Lanes of the sample leading into this one (indices into the sample's
+    /// `lane_attributes`; lanes of the map outside the sample are left out).
+    pub predecessors: Vec<u32>,
+    /// Lanes of the sample this one leads into.
+    pub successors: Vec<u32>,
+    /// The same-direction neighbour to the left, if it is in the sample.
+    pub left: Option<u32>,
+    /// The same-direction neighbour to the right, if it is in the sample.
+    pub right: Option<u32>,
 }
 
 /// How to go from sample coordinates back to the city frame.
@@ -490,8 +501,18 @@ impl Sample {
                 .iter()
                 .any(|&l| l as usize >= self.lane_attributes.len())
             || self.lane_vectors.iter().flatten().any(|x| !x.is_finite())
+            || self.lane_attributes.iter().any(|a| {
+                a.predecessors
+                    .iter()
+                    .chain(&a.successors)
+                    .chain(a.left.iter())
+                    .chain(a.right.iter())
+                    .any(|&l| l as usize >= self.lane_attributes.len())
+            })
         {
-            return Err("lane vectors inconsistent with their lanes or not finite".into());
+            return Err(
+                "lane vectors or lane topology inconsistent with the lanes, or not finite".into(),
+            );
         }
         Ok(())
     }
@@ -745,6 +766,15 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
     if let Some(lane_map) = &scenario.map {
         let mut near = lane_map.lanes_within(last, config.lane_radius_m);
         near.truncate(config.max_lanes);
+        // Map lane index → index in the sample, for the topology.
+        let local: HashMap<usize, u32> = near
+            .iter()
+            .enumerate()
+            .map(|(li, &(lane_index, _))| (lane_index, li as u32))
+            .collect();
+        let in_sample = |lanes: &[usize]| -> Vec<u32> {
+            lanes.iter().filter_map(|l| local.get(l).copied()).collect()
+        };
         for (li, &(lane_index, _)) in near.iter().enumerate() {
             let lane = lane_map.lane(lane_index);
             let pts = map.to_sample_many(&lane.centerline)?;
@@ -766,6 +796,10 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
                     scene::TurnDirection::Right => 1,
                 },
                 has_traffic_control: lane.has_traffic_control,
+                predecessors: in_sample(&lane.predecessors),
+                successors: in_sample(&lane.successors),
+                left: lane.left_neighbor.and_then(|l| local.get(&l).copied()),
+                right: lane.right_neighbor.and_then(|l| local.get(&l).copied()),
             });
         }
     }

@@ -43,6 +43,7 @@ use common::SplitMix64;
 use prep::Sample;
 use serde::{Deserialize, Serialize};
 
+use crate::forecast::softmax;
 use crate::network::{DataShape, ModelConfig, Network, ValidError};
 use crate::{ConfigError, Forecast, Mode, ModelError};
 pub use graph::SceneBatch;
@@ -528,25 +529,6 @@ impl Hivt {
     }
 }
 
-fn softmax(x: &[f32]) -> Vec<f64> {
-    let max = x.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-    let e: Vec<f64> = x.iter().map(|&v| f64::from(v - max).exp()).collect();
-    let s: f64 = e.iter().sum();
-    e.iter().map(|v| v / s).collect()
-}
-
-fn check_steps(sample: &Sample, shape: DataShape) -> Result<(), ModelError> {
-    if sample.focal_history.len() != shape.obs_steps {
-        return Err(ModelError::Data(format!(
-            "sample {} has {} observed steps, the model {}",
-            sample.scenario_id,
-            sample.focal_history.len(),
-            shape.obs_steps
-        )));
-    }
-    Ok(())
-}
-
 impl Network for Hivt {
     type Config = HivtConfig;
     type Data = Vec<Sample>;
@@ -611,14 +593,18 @@ impl Network for Hivt {
             .into_data();
     }
 
-    fn prepare(samples: &[Sample], shape: DataShape) -> Result<Vec<Sample>, ModelError> {
+    fn prepare(
+        _config: &HivtConfig,
+        samples: &[Sample],
+        shape: DataShape,
+    ) -> Result<Vec<Sample>, ModelError> {
         let kept: Vec<Sample> = samples
             .iter()
             .filter(|s| s.focal_future.is_some())
             .cloned()
             .collect();
         for s in &kept {
-            check_steps(s, shape)?;
+            shape.check_sample(s)?;
         }
         Ok(kept)
     }
@@ -694,7 +680,7 @@ impl Network for Hivt {
             pred_steps: self.pred_steps,
         };
         for s in samples {
-            check_steps(s, shape)?;
+            shape.check_sample(s)?;
         }
         let k = k.min(self.modes);
         if !self.spread_over_paths {
