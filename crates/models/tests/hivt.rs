@@ -2,9 +2,7 @@
 //! invariance, gradients reaching every weight, overfitting one batch, and
 //! deterministic training with dropout.
 
-use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::{AdamConfig, GradientsParams};
-use burn::tensor::Tensor;
 use models::hivt::{Hivt, HivtConfig, SceneBatch};
 use models::network::{DataShape, Network};
 use models::train::{TrainConfig, seeded_init, train, training_device};
@@ -256,44 +254,15 @@ fn predictions_rotate_with_the_scene_and_ignore_batch_mates() {
     }
 }
 
-struct GradCheck<'a> {
-    grads: &'a burn::tensor::Gradients,
-    zero: Vec<String>,
-    count: usize,
-}
-
-impl ModuleVisitor for GradCheck<'_> {
-    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        self.count += 1;
-        let g = param.val().grad(self.grads);
-        let nonzero = g.is_some_and(|g| {
-            g.into_data()
-                .try_to_vec::<f32>()
-                .unwrap_or_default()
-                .iter()
-                .any(|v| *v != 0.0)
-        });
-        if !nonzero {
-            self.zero.push(format!("{:?}", param.val().dims()));
-        }
-    }
-}
-
 #[test]
 fn every_parameter_gets_a_gradient() {
     let device = training_device();
     let model = seeded_init::<Hivt>(&small(), SHAPE, 1, &device);
     let data: Vec<Sample> = (0..4).map(|i| scene(i, 3.0 + i as f32, 0.5)).collect();
     let loss = model.loss(&data, &[0, 1, 2, 3], &device);
-    let grads = loss.backward();
-    let mut check = GradCheck {
-        grads: &grads,
-        zero: Vec::new(),
-        count: 0,
-    };
-    model.visit(&mut check);
-    assert!(check.count > 50, "{} parameters", check.count);
-    assert!(check.zero.is_empty(), "no gradient for {:?}", check.zero);
+    let (count, zero) = support::params_without_gradient(&model, &loss.backward());
+    assert!(count > 50, "{count} parameters");
+    assert!(zero.is_empty(), "no gradient for {zero:?}");
 }
 
 #[test]

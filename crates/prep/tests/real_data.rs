@@ -145,3 +145,39 @@ fn cache_writes_reads_and_resumes() {
         "no stale sample from another config"
     );
 }
+
+#[test]
+fn samples_carry_their_lanes_topology() {
+    for (sub, kind) in [
+        ("argoverse2", DatasetKind::Av2),
+        ("commonroad", DatasetKind::CommonRoad),
+    ] {
+        let all = scenarios(sub, kind);
+        let (mut links, mut sides, mut lanes) = (0usize, 0usize, 0usize);
+        for s in &all {
+            let sample = normalize(s, &NormalizerConfig::default()).expect("normalize");
+            sample.check().expect("consistent");
+            let a = &sample.lane_attributes;
+            lanes += a.len();
+            for (i, lane) in a.iter().enumerate() {
+                // A successor link is seen from both ends.
+                for &j in &lane.successors {
+                    assert!(
+                        a[j as usize].predecessors.contains(&(i as u32)),
+                        "{sub} {}: lane {} → {} but not back",
+                        sample.scenario_id,
+                        lane.lane_id,
+                        a[j as usize].lane_id
+                    );
+                    links += 1;
+                }
+                sides += usize::from(lane.left.is_some()) + usize::from(lane.right.is_some());
+                assert!(lane.left != Some(i as u32) && lane.right != Some(i as u32));
+            }
+        }
+        eprintln!("{sub}: {lanes} lanes, {links} successor links, {sides} side neighbours");
+        if !all.is_empty() {
+            assert!(links > 0, "{sub}: no lane links in any sample");
+        }
+    }
+}
