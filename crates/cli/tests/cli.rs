@@ -546,42 +546,43 @@ fn train_and_predict_both_baselines_on_a_tiny_benchmark() {
 }
 
 #[test]
-fn bench_train_times_hivt_against_lstm_ed() {
+fn bench_train_times_hivt_and_lanegcn_against_lstm_ed() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let o = frenetshift(
-        &[
-            "bench",
-            "train",
-            "--model",
-            "hivt",
-            "--frame",
-            "frenet",
-            "--scenarios",
-            "40",
-            "--steps",
-            "2",
-            "--batch",
-            "4",
-            "--json",
-        ],
-        dir.path(),
-    );
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
-    assert_eq!(v["model"], "hivt");
-    assert!(v["scenarios"].as_u64().is_some_and(|n| n > 0), "{v}");
-    for part in ["timing", "baseline"] {
-        assert_eq!(v[part]["steps"], 2, "{v}");
+    for model in ["hivt", "lanegcn"] {
+        let o = frenetshift(
+            &[
+                "bench",
+                "train",
+                "--model",
+                model,
+                "--frame",
+                "frenet",
+                "--scenarios",
+                "40",
+                "--steps",
+                "2",
+                "--batch",
+                "4",
+                "--json",
+            ],
+            dir.path(),
+        );
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+        assert_eq!(v["model"], model);
+        assert!(v["scenarios"].as_u64().is_some_and(|n| n > 0), "{v}");
+        for part in ["timing", "baseline"] {
+            assert_eq!(v[part]["steps"], 2, "{v}");
+            for rate in ["samples_per_s", "prepare_samples_per_s"] {
+                assert!(v[part][rate].as_f64().is_some_and(|x| x > 0.0), "{v}");
+            }
+        }
         assert!(
-            v[part]["samples_per_s"].as_f64().is_some_and(|x| x > 0.0),
-            "{v}"
+            v["timing"]["parameters"]
+                .as_u64()
+                .is_some_and(|p| p > 100_000)
         );
     }
-    assert!(
-        v["timing"]["parameters"]
-            .as_u64()
-            .is_some_and(|p| p > 100_000)
-    );
     // A model without training is a usage error.
     let o = frenetshift(&["bench", "train", "--model", "nn"], dir.path());
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
@@ -611,7 +612,7 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
         serde_json::from_slice(&std::fs::read(r.join("results.json")).expect("results"))
             .expect("json");
     let rows = results["rows"].as_array().expect("rows");
-    assert_eq!(rows.len(), 9, "3 models x 3 frames");
+    assert_eq!(rows.len(), 12, "4 models x 3 frames");
     for row in rows {
         for key in ["model", "frame", "k"] {
             assert!(!row[key].is_null(), "row lacks {key}");
@@ -621,8 +622,8 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
                 assert!(row[part][key].is_number(), "{part}.{key} in {row}");
             }
             assert!(row[part].get("brier_min_fde").is_some());
-            if row["model"] == "hivt" {
-                // HiVT's mode probabilities feed brier-minFDE.
+            if row["model"] == "hivt" || row["model"] == "lanegcn" {
+                // HiVT's and LaneGCN's mode probabilities feed brier-minFDE.
                 assert!(row[part]["brier_min_fde"].is_number(), "{row}");
             }
         }
@@ -1019,7 +1020,7 @@ fn models_lists_the_registry_and_bad_configs_are_usage_errors() {
         .iter()
         .filter_map(|m| m["name"].as_str())
         .collect();
-    assert_eq!(names, vec!["nn", "lstm-ed", "hivt"]);
+    assert_eq!(names, vec!["nn", "lstm-ed", "hivt", "lanegcn"]);
     let lstm = &v[1]["presets"][0];
     // 2→8 embedding, LSTM 8→16, twice, and the 16→2 head.
     let lstm_params = (2 * 8 + 8) * 2 + 2 * 4 * (8 * 16 + 16 * 16 + 2 * 16) + (16 * 2 + 2);

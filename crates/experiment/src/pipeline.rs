@@ -924,15 +924,16 @@ impl Profile {
         }
     }
 
-    /// HiVT's epochs: fewer than the others'. It is supervised on every agent of
-    /// a scene (about 8 per synthetic scene, not 1), and one of its epochs costs
-    /// as much as about 13 of LSTM ED's (quick profile, 2 cores: 104–117 s
-    /// against 8 s).
-    pub fn hivt_epochs(self) -> usize {
+    /// The models trained for fewer epochs than the others, with their epochs.
+    /// HiVT and LaneGCN are supervised on every agent of a scene (about 8 per
+    /// synthetic scene, not 1): one HiVT epoch costs as much as about 13 of
+    /// LSTM ED's (quick profile, 2 cores: 104–117 s against 8 s), one LaneGCN
+    /// epoch about 8 (62 s).
+    pub fn own_epochs(self) -> [(&'static str, usize); 2] {
         match self {
-            Profile::Tiny => 1,
-            Profile::Quick => 4,
-            Profile::Full => 12,
+            Profile::Tiny => [("hivt", 1), ("lanegcn", 1)],
+            Profile::Quick => [("hivt", 4), ("lanegcn", LANEGCN_QUICK_EPOCHS)],
+            Profile::Full => [("hivt", 12), ("lanegcn", 20)],
         }
     }
 
@@ -948,18 +949,25 @@ impl Profile {
         models.iter().map(|m| (*m).to_string()).collect()
     }
 
-    /// The demo's training config: the shared epochs and seed, HiVT's epochs.
+    /// The demo's training config: the shared epochs and seed, the models' own epochs.
     pub fn train_config(self, seed: u64) -> serde_json::Value {
         serde_json::json!({
             "epochs": self.size().1,
             "seed": seed,
-            "per_model": {"hivt": {"epochs": self.hivt_epochs()}},
+            "per_model": self
+                .own_epochs()
+                .iter()
+                .map(|&(m, e)| (m.to_string(), serde_json::json!({"epochs": e})))
+                .collect::<serde_json::Map<_, _>>(),
         })
     }
 }
 
 /// The models and frames of the demo.
-pub const DEMO_MODELS: [&str; 3] = ["nn", "lstm-ed", "hivt"];
+pub const DEMO_MODELS: [&str; 4] = ["nn", "lstm-ed", "hivt", "lanegcn"];
+
+/// LaneGCN's epochs in the quick profile.
+const LANEGCN_QUICK_EPOCHS: usize = 6;
 
 /// The whole pipeline on the built-in synthetic benchmark: generate it into
 /// `out/synth`, split it into 10 domains in `out/bench`, train and evaluate
@@ -1063,8 +1071,13 @@ pub fn run_demo(
             (
                 "synthetic benchmark".to_string(),
                 format!(
-                    "{scenarios} scenarios, {epochs} epochs (HiVT {})",
-                    profile.hivt_epochs()
+                    "{scenarios} scenarios, {epochs} epochs ({})",
+                    profile
+                        .own_epochs()
+                        .iter()
+                        .map(|(m, e)| format!("{m} {e}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
             ),
         ],

@@ -17,6 +17,10 @@
 //!   temporal transformer, global interactor, 6 Laplace modes with scores),
 //!   supervised on every agent; `hivt-64` is the paper's size, the default a
 //!   CPU-sized one.
+//! * [`lanegcn::LaneGcn`]: LaneGCN (1-D CNN actors with a feature pyramid,
+//!   dilated lane-graph convolutions over the map's topology, A2M / M2M / M2A /
+//!   A2A fusion, 6 modes with AttDest scores), supervised on every actor;
+//!   `lanegcn` is the paper's size (3.70M parameters), the default CPU-sized.
 //! * [`batch`]: the batch builders the graph models share (agents, futures, lanes,
 //!   edge lists of one disjoint batch graph).
 //!

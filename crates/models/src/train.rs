@@ -502,6 +502,10 @@ pub struct StepTiming {
     pub samples_per_s: f64,
     /// Loss of the first and of the last timed step.
     pub loss_first_last: (f64, f64),
+    /// Samples per second through the model's data preparation
+    /// ([`Network::prepare`]: LaneGCN's lane graphs, LSTM ED's trajectories),
+    /// on the threads rayon has.
+    pub prepare_samples_per_s: f64,
 }
 
 /// Times `steps` training steps of network `N` at `batch_size` on `samples`
@@ -519,7 +523,9 @@ pub fn time_steps<N: Network>(
     ConfigError::positive("batch_size", batch_size)?;
     let shape = DataShape::of(samples)?;
     let device = training_device();
+    let prepare_started = Instant::now();
     let data = N::prepare(&config.model, samples, shape)?;
+    let prepare_s = prepare_started.elapsed().as_secs_f64();
     let items = N::len(&data);
     if items == 0 {
         return Err(ModelError::Data("no training sample".into()));
@@ -557,5 +563,6 @@ pub fn time_steps<N: Network>(
             losses.get(1).copied().unwrap_or(f64::NAN),
             losses.last().copied().unwrap_or(f64::NAN),
         ),
+        prepare_samples_per_s: samples.len() as f64 / prepare_s.max(1e-12),
     })
 }

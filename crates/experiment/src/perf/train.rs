@@ -150,6 +150,13 @@ impl std::fmt::Display for TrainBenchReport {
             "  one epoch over 10,000 scenes: {:.1} min   target <= 5",
             r.epoch_10k_minutes
         )?;
+        writeln!(
+            f,
+            "  data preparation ({} inputs): {:.0} samples/s on {} thread(s)",
+            r.model,
+            r.timing.prepare_samples_per_s,
+            rayon::current_num_threads()
+        )?;
         match r.peak_rss_mib {
             Some(m) => writeln!(f, "  peak memory (whole process): {m:.0} MiB"),
             None => writeln!(f, "  peak memory: not reported by this OS"),

@@ -192,8 +192,11 @@ impl ModelConfig for LaneGcnConfig {
     }
 
     fn training_defaults(train: &mut crate::train::TrainConfig<Self>) {
-        // LaneGCN's optimiser: Adam 1e-3, a tenth of it at the end, batch 32.
-        train.learning_rate = 1e-3;
+        // LaneGCN's optimiser: Adam, a tenth of the rate at the end, batch 32.
+        // The reference's 1e-3 is for ~57k steps at batch 128; at the quick
+        // profile's ~1k steps 3e-3 learns faster (measured, Frenét+, 6 epochs,
+        // val_select minFDE: 1e-3 1.854 m, 2e-3 1.575 m, 3e-3 1.567 m).
+        train.learning_rate = 3e-3;
         train.lr_schedule = crate::train::LrSchedule::StepDrop;
         train.batch_size = 32;
     }
