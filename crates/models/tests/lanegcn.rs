@@ -388,6 +388,15 @@ fn batch_mates_and_unobserved_agents_change_nothing() {
     hidden.neighbour_future.push(vec![[0.0, 0.0]; PRED]);
     hidden.neighbour_future_mask.push(vec![false; PRED]);
     assert!(close(&alone[0], &forecast_points(&model, &[&hidden])[0]));
+    // A lane far from every actor and linked to no lane of the scene is never read.
+    let mut far = a.clone();
+    for v in 0..5 {
+        let x = 300.0 + 4.0 * v as f32;
+        far.lane_vectors.push([x, 300.0, x + 4.0, 300.0]);
+        far.lane_of_vector.push(3);
+    }
+    far.lane_attributes.push(LaneAttributes::default());
+    assert!(close(&alone[0], &forecast_points(&model, &[&far])[0]));
     // Probabilities: a softmax over the scores, most probable first.
     let f = model.forecast(&[&a], 6, &device).expect("forecast");
     let p = f[0].probabilities.as_ref().expect("probabilities");
