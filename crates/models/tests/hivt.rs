@@ -2,7 +2,6 @@
 //! invariance, gradients reaching every weight, overfitting one batch, and
 //! deterministic training with dropout.
 
-use burn::optim::{AdamConfig, GradientsParams};
 use models::hivt::{Hivt, HivtConfig, SceneBatch};
 use models::network::{DataShape, Network};
 use models::train::{TrainConfig, seeded_init, train, training_device};
@@ -268,24 +267,12 @@ fn every_parameter_gets_a_gradient() {
 #[test]
 fn overfits_one_batch() {
     let device = training_device();
-    let mut model = seeded_init::<Hivt>(&small(), SHAPE, 2, &device);
+    let model = seeded_init::<Hivt>(&small(), SHAPE, 2, &device);
     let data: Vec<Sample> = (0..8)
         .map(|i| scene(i, 1.0 + 0.2 * i as f32, if i % 2 == 0 { 1.0 } else { -1.0 }))
         .collect();
     let idx: Vec<usize> = (0..8).collect();
-    let mut optim = AdamConfig::new().init();
-    let (mut first_loss, mut last_loss) = (f64::NAN, f64::NAN);
-    for step in 0..300 {
-        let loss = model.loss(&data, &idx, &device);
-        let value = f64::from(loss.clone().into_data().try_to_vec::<f32>().expect("loss")[0]);
-        if step == 0 {
-            first_loss = value;
-        }
-        last_loss = value;
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        model = optim.step(if step < 200 { 3e-3 } else { 1e-3 }, model, grads);
-    }
-    // The loss (Laplace NLL + soft-target CE) falls by more than 90%.
+    let (model, first_loss, last_loss) = support::overfit(model, &data, &idx, 3e-3);
     assert!(
         last_loss < 0.1 * first_loss,
         "loss {first_loss} -> {last_loss}"

@@ -3,7 +3,6 @@
 //! reaching every weight, overfitting one batch, padding invariance and
 //! deterministic training.
 
-use burn::optim::{AdamConfig, GradientsParams};
 use models::batch::Edges;
 use models::lanegcn::graph::dilate;
 use models::lanegcn::layers::interpolation_matrix;
@@ -313,24 +312,13 @@ fn every_parameter_gets_a_gradient() {
 fn overfits_one_batch() {
     let device = training_device();
     let config = small();
-    let mut model = seeded_init::<LaneGcn>(&config, SHAPE, 2, &device);
+    let model = seeded_init::<LaneGcn>(&config, SHAPE, 2, &device);
     let samples: Vec<Sample> = (0..8)
         .map(|i| scene(i, 1.0 + 0.4 * i as f32, if i % 2 == 0 { 1.0 } else { -1.0 }))
         .collect();
     let data = LaneGcn::prepare(&config, &samples, SHAPE).expect("prepare");
     let idx: Vec<usize> = (0..8).collect();
-    let mut optim = AdamConfig::new().init();
-    let (mut first_loss, mut last_loss) = (f64::NAN, f64::NAN);
-    for step in 0..300 {
-        let loss = model.loss(&data, &idx, &device);
-        let value = f64::from(loss.clone().into_data().try_to_vec::<f32>().expect("loss")[0]);
-        if step == 0 {
-            first_loss = value;
-        }
-        last_loss = value;
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        model = optim.step(if step < 200 { 1e-2 } else { 2e-3 }, model, grads);
-    }
+    let (model, first_loss, last_loss) = support::overfit(model, &data, &idx, 6e-3);
     assert!(
         last_loss < 0.1 * first_loss,
         "loss {first_loss} -> {last_loss}"

@@ -517,6 +517,33 @@ impl Sample {
         Ok(())
     }
 
+    /// A Cartesian sample (the identity transform) with a focal history and
+    /// future and nothing else: for tests, probes and warm-up passes.
+    pub fn focal_only(id: String, history: Vec<[f32; 2]>, future: Vec<[f32; 2]>) -> Self {
+        Sample {
+            scenario_id: id,
+            city: String::new(),
+            frame: Frame::Cartesian,
+            obs_steps: history.len(),
+            pred_steps: future.len(),
+            focal_history: history,
+            focal_heading: None,
+            focal_future: Some(future),
+            neighbour_ids: Vec::new(),
+            neighbour_history: Vec::new(),
+            neighbour_history_mask: Vec::new(),
+            neighbour_future: Vec::new(),
+            neighbour_future_mask: Vec::new(),
+            lane_vectors: Vec::new(),
+            lane_of_vector: Vec::new(),
+            lane_attributes: Vec::new(),
+            transform: SampleTransform::Cartesian {
+                origin: [0.0, 0.0],
+                heading_rad: 0.0,
+            },
+        }
+    }
+
     /// Reference paths the sample holds (1 for a Cartesian sample).
     pub fn path_count(&self) -> usize {
         match &self.transform {

@@ -224,13 +224,9 @@ pub struct LaneGcn {
     modes: usize,
     obs_steps: usize,
     pred_steps: usize,
-    scales: usize,
-    max_actors: usize,
-    max_lane_nodes: usize,
-    cross_lane_m: f32,
-    actor_to_map_m: f32,
-    map_to_actor_m: f32,
-    actor_to_actor_m: f32,
+    /// The host graph's config (not a weight: rebuilt from the config on load).
+    #[module(skip)]
+    graph: GraphConfig,
 }
 
 /// The network's output: `[N, K, P, 2]` positions in the sample frame (metres)
@@ -264,15 +260,7 @@ fn endpoint_distance(
 impl LaneGcn {
     /// The graph config this network was built with.
     pub fn graph_config(&self) -> GraphConfig {
-        GraphConfig {
-            max_actors: self.max_actors,
-            max_lane_nodes: self.max_lane_nodes,
-            scales: self.scales,
-            cross_lane_m: self.cross_lane_m,
-            actor_to_map_m: self.actor_to_map_m,
-            map_to_actor_m: self.map_to_actor_m,
-            actor_to_actor_m: self.actor_to_actor_m,
-        }
+        self.graph
     }
 
     /// The scene graph of one sample for this network.
@@ -534,13 +522,7 @@ impl Network for LaneGcn {
             modes: k,
             obs_steps: shape.obs_steps,
             pred_steps: p,
-            scales: config.scales,
-            max_actors: config.max_actors,
-            max_lane_nodes: config.max_lane_nodes,
-            cross_lane_m: config.cross_lane_m,
-            actor_to_map_m: config.actor_to_map_m,
-            map_to_actor_m: config.map_to_actor_m,
-            actor_to_actor_m: config.actor_to_actor_m,
+            graph: config.graph(),
         }
     }
 
@@ -549,28 +531,10 @@ impl Network for LaneGcn {
         let future: Vec<[f32; 2]> = (0..self.pred_steps)
             .map(|t| [(self.obs_steps + t) as f32, 0.0])
             .collect();
-        let s = Sample {
-            scenario_id: "touch".into(),
-            city: String::new(),
-            frame: prep::Frame::Cartesian,
-            obs_steps: self.obs_steps,
-            pred_steps: self.pred_steps,
-            focal_history: history,
-            focal_heading: None,
-            focal_future: Some(future),
-            neighbour_ids: Vec::new(),
-            neighbour_history: Vec::new(),
-            neighbour_history_mask: Vec::new(),
-            neighbour_future: Vec::new(),
-            neighbour_future_mask: Vec::new(),
-            lane_vectors: vec![[0.0, 0.0, 1.0, 0.0], [1.0, 0.0, 2.0, 0.0]],
-            lane_of_vector: vec![0, 0],
-            lane_attributes: vec![prep::LaneAttributes::default()],
-            transform: prep::SampleTransform::Cartesian {
-                origin: [0.0, 0.0],
-                heading_rad: 0.0,
-            },
-        };
+        let mut s = Sample::focal_only("touch".into(), history, future);
+        s.lane_vectors = vec![[0.0, 0.0, 1.0, 0.0], [1.0, 0.0, 2.0, 0.0]];
+        s.lane_of_vector = vec![0, 0];
+        s.lane_attributes = vec![prep::LaneAttributes::default()];
         let g = self.scene(&s);
         let _ = self
             .forward(&GraphBatch::build(&[&g]), device)

@@ -4,32 +4,11 @@
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::tensor::Tensor;
-use prep::{Frame, Sample, SampleTransform};
+use prep::Sample;
 
 /// A Cartesian sample with only a focal history and future.
 pub fn sample(id: String, history: Vec<[f32; 2]>, future: Vec<[f32; 2]>) -> Sample {
-    Sample {
-        scenario_id: id,
-        city: "toy".into(),
-        frame: Frame::Cartesian,
-        obs_steps: history.len(),
-        pred_steps: future.len(),
-        focal_history: history,
-        focal_heading: None,
-        focal_future: Some(future),
-        neighbour_ids: Vec::new(),
-        neighbour_history: Vec::new(),
-        neighbour_history_mask: Vec::new(),
-        neighbour_future: Vec::new(),
-        neighbour_future_mask: Vec::new(),
-        lane_vectors: Vec::new(),
-        lane_of_vector: Vec::new(),
-        lane_attributes: Vec::new(),
-        transform: SampleTransform::Cartesian {
-            origin: [0.0, 0.0],
-            heading_rad: 0.0,
-        },
-    }
+    Sample::focal_only(id, history, future)
 }
 
 struct GradCheck<'a> {
@@ -68,4 +47,29 @@ pub fn params_without_gradient<M: Module>(
     };
     model.visit(&mut check);
     (check.count, check.zero)
+}
+
+/// Trains `model` on the items `indices` of `data` for 300 Adam steps (rate
+/// `lr` for 200, then `lr / 3`) and returns it with its first and last loss.
+pub fn overfit<N: models::Network>(
+    mut model: N,
+    data: &N::Data,
+    indices: &[usize],
+    lr: f64,
+) -> (N, f64, f64) {
+    use burn::optim::{AdamConfig, GradientsParams};
+    let device = models::train::training_device();
+    let mut optim = AdamConfig::new().init();
+    let (mut first, mut last) = (f64::NAN, f64::NAN);
+    for step in 0..300 {
+        let loss = model.loss(data, indices, &device);
+        let value = f64::from(loss.clone().into_data().try_to_vec::<f32>().expect("loss")[0]);
+        if step == 0 {
+            first = value;
+        }
+        last = value;
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(if step < 200 { lr } else { lr / 3.0 }, model, grads);
+    }
+    (model, first, last)
 }
