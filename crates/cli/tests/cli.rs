@@ -671,7 +671,7 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
     let splits = results["selection_split"]
         .as_array()
         .expect("selection_split");
-    assert_eq!(splits.len(), 9);
+    assert_eq!(splits.len(), rows.len(), "one split per pair");
     for (sp, row) in splits.iter().zip(rows) {
         assert_eq!(sp["model"], row["model"]);
         let counted = n(&sp["stays"]["count"]) + n(&sp["leaves"]["count"]);
@@ -706,7 +706,12 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
     let o = frenetshift(&["demo", "--out", "demo", "--profile", "tiny"], d);
     assert!(o.status.success(), "{}", stderr(&o));
     let again = String::from_utf8_lossy(&o.stdout).into_owned();
-    assert_eq!(again.matches("already done").count(), 9 + 3, "{again}");
+    // Every pair and NN+map's three oracles.
+    assert_eq!(
+        again.matches("already done").count(),
+        rows.len() + 3,
+        "{again}"
+    );
     // Another seed into the same folder is refused, naming the difference.
     let o = frenetshift(
         &["demo", "--out", "demo", "--profile", "tiny", "--seed", "2"],
