@@ -223,9 +223,10 @@ fn the_lane_graph_follows_lanegcn() {
     assert_eq!(reads(&g.left, 0), vec![20]);
     assert_eq!(reads(&g.left, 15), vec![35]);
     assert_eq!(reads(&g.right, 20), vec![0]);
-    // Lane 2's node 30 (x = 22) is 5.3 m from lane 0's last node, the rest farther.
-    assert_eq!(reads(&g.right, 30), vec![9]);
-    assert_eq!(g.right.len(), 11);
+    // The neighbour's successors are candidates too (LaneGCN's `preprocess`):
+    // lane 2's node 30 (x = 22) reads lane 1's first node, 3.5 m to its right.
+    assert_eq!(reads(&g.right, 30), vec![10]);
+    assert_eq!(g.right.len(), 20);
     // Turn / control / intersection attributes per node.
     assert_eq!(g.node_meta[10], [0.0, 1.0, 0.0, 0.0]);
     assert_eq!(g.node_meta[20], [0.0, 0.0, 0.0, 1.0]);
@@ -303,8 +304,14 @@ fn every_parameter_gets_a_gradient() {
         .collect();
     let data = LaneGcn::prepare(&config, &samples, SHAPE).expect("prepare");
     let loss = model.loss(&data, &(0..16).collect::<Vec<_>>(), &device);
-    let (count, zero) = support::params_without_gradient(&model, &loss.backward());
+    let (count, mut zero) = support::params_without_gradient(&model, &loss.backward());
     assert!(count > 60, "{count} parameters");
+    // The score head's bias (`[1]`): the max-margin loss sees score differences
+    // only, so its gradient is zero by construction, as in the reference (up to
+    // rounding). Every other weight must receive one.
+    if let Some(i) = zero.iter().position(|z| z == "[1]") {
+        zero.remove(i);
+    }
     assert!(zero.is_empty(), "no gradient for {zero:?}");
 }
 

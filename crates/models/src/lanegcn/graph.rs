@@ -317,8 +317,9 @@ pub fn dilate(adj: &[Vec<u32>], nodes: usize, scales: usize) -> Vec<Edges> {
 }
 
 /// Left and right edges: each node of a lane with a left (right) neighbour lane
-/// reads the nearest node of that lane within `radius_m`, if their directions
-/// differ by less than 45°.
+/// reads the nearest node of that lane, its predecessors and its successors
+/// (LaneGCN's `preprocess` widens the neighbour set so, for nodes near a lane
+/// end) within `radius_m`, if their directions differ by less than 45°.
 fn cross_lane_edges(
     sample: &Sample,
     lanes: &[LaneNodes],
@@ -329,7 +330,12 @@ fn cross_lane_edges(
         let mut e = Edges::default();
         for (li, attr) in sample.lane_attributes.iter().enumerate() {
             let Some(other) = pick(attr) else { continue };
-            let targets = &lanes[other as usize].nodes;
+            let neighbour = &sample.lane_attributes[other as usize];
+            let targets: Vec<u32> = std::iter::once(other)
+                .chain(neighbour.predecessors.iter().copied())
+                .chain(neighbour.successors.iter().copied())
+                .flat_map(|l| lanes[l as usize].nodes.iter().copied())
+                .collect();
             for &u in &lanes[li].nodes {
                 let p = g.node_ctrs[u as usize];
                 let nearest = targets

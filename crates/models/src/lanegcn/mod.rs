@@ -31,10 +31,20 @@
 //!
 //! Deliberate differences from the reference: `Att` always applies its
 //! GroupNorm (the reference skips it when a whole batch has no pair, so a
-//! prediction would depend on its batch mates); MapNet's centre and edge weights
-//! of one iteration are one `n → (1 + E) n` matrix (the same parameters, one
-//! product); the FPN upsampling is an exact interpolation matrix (PyTorch's
-//! `linear`, `align_corners = false`).
+//! prediction would depend on its batch mates); each sample's pairs are offset
+//! by its own actor and node counts (the reference's `Att` advances its offsets
+//! only past samples that have pairs, so after a sample without any, later
+//! samples' indices point into the wrong sample), and MapNet runs whatever
+//! edges a batch has (the reference returns empty features without a
+//! `pre[-1]` edge); MapNet's centre and edge weights of one iteration are one
+//! `n → (1 + E) n` matrix (the same parameters, one product); the FPN upsampling
+//! is an exact interpolation matrix (PyTorch's `linear`, `align_corners =
+//! false`); the learning rate is 3e-3, not 1e-3 ([`LaneGcnConfig`]'s training
+//! defaults). The scene is the shared normalizer's (`prep::NormalizerConfig`):
+//! neighbours within 50 m (at most 64) and lanes within 50 m (at most 128)
+//! instead of LaneGCN's ±100 m box, and the frame's heading from the last point
+//! at least 0.5 m back instead of `traj[19] − traj[18]`, so that every model
+//! sees the same samples.
 
 pub mod graph;
 pub mod layers;
@@ -406,7 +416,9 @@ impl LaneGcn {
         let (mut win, mut lose) = (Vec::new(), Vec::new());
         for a in 0..n {
             let known = &b.has_future[a * p..(a + 1) * p];
-            let Some(last) = (0..p).rev().find(|&t| known[t]) else {
+            // LaneGCN's `max_last > 1.0`: actors whose last known step is the
+            // first are left out too.
+            let Some(last) = (0..p).rev().find(|&t| known[t]).filter(|&t| t > 0) else {
                 continue;
             };
             let target = [
