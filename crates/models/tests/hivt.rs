@@ -4,7 +4,7 @@
 
 use models::hivt::{Hivt, HivtConfig, SceneBatch};
 use models::network::{DataShape, Network};
-use models::train::{TrainConfig, seeded_init, train, training_device};
+use models::train::{TrainConfig, seeded_init, training_device};
 use prep::{LaneAttributes, Sample};
 
 mod support;
@@ -301,20 +301,7 @@ fn training_with_dropout_is_deterministic() {
         batch_size: 4,
         ..TrainConfig::default()
     };
-    let run = |dir: &std::path::Path| {
-        train::<Hivt>(dir, &config, &train_set, &val_set, false)
-            .expect("train")
-            .into_iter()
-            .map(|m| (m.train_loss, m.val_ade_m))
-            .collect::<Vec<_>>()
-    };
-    let (a, b) = (
-        tempfile::tempdir().expect("tmp"),
-        tempfile::tempdir().expect("tmp"),
-    );
-    let first = run(a.path());
-    assert_eq!(first, run(b.path()));
-    assert!(first.iter().all(|(l, v)| l.is_finite() && v.is_finite()));
+    support::trains_deterministically::<Hivt>(&config, &train_set, &val_set);
     // HiVT's own training defaults: AdamW, weight decay 1e-4, cosine.
     let defaults = TrainConfig::<HivtConfig>::default();
     assert_eq!(defaults.weight_decay, 1e-4);

@@ -8,7 +8,7 @@ use models::lanegcn::graph::dilate;
 use models::lanegcn::layers::interpolation_matrix;
 use models::lanegcn::{LaneGcn, LaneGcnConfig, SceneGraph};
 use models::network::{DataShape, Network};
-use models::train::{LrSchedule, TrainConfig, seeded_init, train, training_device};
+use models::train::{LrSchedule, TrainConfig, seeded_init, training_device};
 use prep::{LaneAttributes, Sample};
 
 mod support;
@@ -411,20 +411,7 @@ fn training_is_deterministic_and_uses_lanegcns_schedule() {
         batch_size: 4,
         ..TrainConfig::default()
     };
-    let run = |dir: &std::path::Path| {
-        train::<LaneGcn>(dir, &config, &train_set, &val_set, false)
-            .expect("train")
-            .into_iter()
-            .map(|m| (m.train_loss, m.val_fde_m))
-            .collect::<Vec<_>>()
-    };
-    let (a, b) = (
-        tempfile::tempdir().expect("tmp"),
-        tempfile::tempdir().expect("tmp"),
-    );
-    let first = run(a.path());
-    assert_eq!(first, run(b.path()));
-    assert!(first.iter().all(|(l, v)| l.is_finite() && v.is_finite()));
+    support::trains_deterministically::<LaneGcn>(&config, &train_set, &val_set);
     // Adam, a tenth of the rate from epoch 32 of 36, batch 32.
     let defaults = TrainConfig::<LaneGcnConfig> {
         epochs: 36,

@@ -73,3 +73,32 @@ pub fn overfit<N: models::Network>(
     }
     (model, first, last)
 }
+
+/// Trains network `N` twice with `config` in two temporary run folders, checks
+/// that both give the same per-epoch metrics and that they are finite, and
+/// returns them as `(train_loss, val_ade_m, val_fde_m)` per epoch.
+pub fn trains_deterministically<N: models::Network>(
+    config: &models::train::TrainConfig<N::Config>,
+    train_set: &[Sample],
+    val_set: &[Sample],
+) -> Vec<(f64, f64, f64)> {
+    let run = |dir: &std::path::Path| {
+        models::train::train::<N>(dir, config, train_set, val_set, false)
+            .expect("train")
+            .into_iter()
+            .map(|m| (m.train_loss, m.val_ade_m, m.val_fde_m))
+            .collect::<Vec<_>>()
+    };
+    let (a, b) = (
+        tempfile::tempdir().expect("tmp"),
+        tempfile::tempdir().expect("tmp"),
+    );
+    let first = run(a.path());
+    assert_eq!(first, run(b.path()), "the same config trained twice");
+    assert!(
+        first
+            .iter()
+            .all(|(l, a, f)| l.is_finite() && a.is_finite() && f.is_finite())
+    );
+    first
+}
