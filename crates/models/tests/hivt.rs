@@ -120,21 +120,12 @@ const SHAPE: DataShape = DataShape {
 
 #[test]
 fn hivt64_has_the_reference_parameter_count() {
-    let entry = models::find("hivt").expect("registered");
-    let presets = (entry.presets)();
-    let p = presets
-        .iter()
-        .find(|p| p.name == "hivt-64")
-        .expect("hivt-64 preset");
+    let [p, cpu] = support::preset_parameters("hivt", ["hivt-64", "cpu"]);
     // The reference HiVT-64 has 653,369 parameters (Argoverse 1: 20 + 30 steps).
     let reference = 653_369.0;
-    let rel = (p.parameters as f64 - reference).abs() / reference;
-    assert!(rel < 0.02, "hivt-64 has {} parameters", p.parameters);
-    let cpu = presets
-        .iter()
-        .find(|p| p.name == "cpu")
-        .expect("cpu preset");
-    assert!(cpu.parameters < p.parameters / 3, "{}", cpu.parameters);
+    let rel = (p as f64 - reference).abs() / reference;
+    assert!(rel < 0.02, "hivt-64 has {p} parameters");
+    assert!(cpu < p / 3, "{cpu}");
 }
 
 #[test]

@@ -123,21 +123,12 @@ fn small() -> LaneGcnConfig {
 
 #[test]
 fn the_paper_config_has_the_reference_parameter_count() {
-    let entry = models::find("lanegcn").expect("registered");
-    let presets = (entry.presets)();
-    let paper = presets
-        .iter()
-        .find(|p| p.name == "lanegcn")
-        .expect("preset");
+    let [paper, cpu] = support::preset_parameters("lanegcn", ["lanegcn", "cpu"]);
     // uber-research/LaneGCN's `Net` has 3,701,161 parameters.
     let reference = 3_701_161.0;
-    let rel = (paper.parameters as f64 - reference).abs() / reference;
-    assert!(rel < 0.02, "{} parameters", paper.parameters);
-    let cpu = presets
-        .iter()
-        .find(|p| p.name == "cpu")
-        .expect("cpu preset");
-    assert!(cpu.parameters < paper.parameters / 5, "{}", cpu.parameters);
+    let rel = (paper as f64 - reference).abs() / reference;
+    assert!(rel < 0.02, "{paper} parameters");
+    assert!(cpu < paper / 5, "{cpu}");
 }
 
 /// Dense boolean matrix product.

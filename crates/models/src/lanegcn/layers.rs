@@ -183,14 +183,6 @@ impl ActorNet {
     }
 }
 
-/// Edge index lists on the device: `dst` rows receive `W_k f[src]`.
-pub struct DeviceEdges {
-    /// Receiving rows.
-    pub dst: Tensor<1, Int>,
-    /// Rows read.
-    pub src: Tensor<1, Int>,
-}
-
 /// The lane graph's edge types on the device, in MapNet's weight order, with the
 /// flat row of each edge's source in `[M · E, n]` (node · E + type), all types
 /// in one list.

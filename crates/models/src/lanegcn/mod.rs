@@ -336,7 +336,7 @@ impl LaneGcn {
 
         // MapNet.
         let lane = Self::lane_edges(b, device);
-        let mut nodes = if m > 0 {
+        let nodes = if m > 0 {
             let ctrs = floats(b.node_ctrs.clone(), [m, 2], device);
             let feats = floats(b.node_feats.clone(), [m, 2], device);
             let mut feat = activation::relu(
@@ -372,7 +372,6 @@ impl LaneGcn {
                 None => att.forward(actors.clone(), actors, None),
             };
         }
-        nodes.take();
         let a2a = Self::pairs(&b.actor_to_actor, &b.actor_ctrs, &b.actor_ctrs, device);
         for att in &self.a2a {
             actors = att.forward(actors.clone(), actors, a2a.as_ref());

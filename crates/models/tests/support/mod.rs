@@ -102,3 +102,15 @@ pub fn trains_deterministically<N: models::Network>(
     );
     first
 }
+
+/// The parameter counts of the registered model `model`'s presets `names`.
+pub fn preset_parameters<const N: usize>(model: &str, names: [&str; N]) -> [usize; N] {
+    let presets = (models::find(model).expect("registered").presets)();
+    names.map(|name| {
+        presets
+            .iter()
+            .find(|p| p.name == name)
+            .unwrap_or_else(|| panic!("{model} has no preset {name}"))
+            .parameters
+    })
+}
