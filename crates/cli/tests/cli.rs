@@ -546,9 +546,9 @@ fn train_and_predict_both_baselines_on_a_tiny_benchmark() {
 }
 
 #[test]
-fn bench_train_times_hivt_and_lanegcn_against_lstm_ed() {
+fn bench_train_times_the_graph_models_against_lstm_ed() {
     let dir = tempfile::tempdir().expect("tempdir");
-    for model in ["hivt", "lanegcn"] {
+    for model in ["hivt", "lanegcn", "wimp"] {
         let o = frenetshift(
             &[
                 "bench",
@@ -612,7 +612,7 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
         serde_json::from_slice(&std::fs::read(r.join("results.json")).expect("results"))
             .expect("json");
     let rows = results["rows"].as_array().expect("rows");
-    assert_eq!(rows.len(), 12, "4 models x 3 frames");
+    assert_eq!(rows.len(), 15, "5 models x 3 frames");
     for row in rows {
         for key in ["model", "frame", "k"] {
             assert!(!row[key].is_null(), "row lacks {key}");
@@ -622,8 +622,8 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
                 assert!(row[part][key].is_number(), "{part}.{key} in {row}");
             }
             assert!(row[part].get("brier_min_fde").is_some());
-            if row["model"] == "hivt" || row["model"] == "lanegcn" {
-                // HiVT's and LaneGCN's mode probabilities feed brier-minFDE.
+            if ["hivt", "lanegcn", "wimp"].contains(&row["model"].as_str().unwrap_or("")) {
+                // HiVT's, LaneGCN's and WIMP's mode probabilities feed brier-minFDE.
                 assert!(row[part]["brier_min_fde"].is_number(), "{row}");
             }
         }
@@ -1025,7 +1025,7 @@ fn models_lists_the_registry_and_bad_configs_are_usage_errors() {
         .iter()
         .filter_map(|m| m["name"].as_str())
         .collect();
-    assert_eq!(names, vec!["nn", "lstm-ed", "hivt", "lanegcn"]);
+    assert_eq!(names, vec!["nn", "lstm-ed", "hivt", "lanegcn", "wimp"]);
     let lstm = &v[1]["presets"][0];
     // 2→8 embedding, LSTM 8→16, twice, and the 16→2 head.
     let lstm_params = (2 * 8 + 8) * 2 + 2 * 4 * (8 * 16 + 16 * 16 + 2 * 16) + (16 * 2 + 2);

@@ -928,12 +928,17 @@ impl Profile {
     /// HiVT and LaneGCN are supervised on every agent of a scene (about 8 per
     /// synthetic scene, not 1): one HiVT epoch costs as much as about 13 of
     /// LSTM ED's (quick profile, 2 cores: 104–117 s against 8 s), one LaneGCN
-    /// epoch about 8 (62 s).
-    pub fn own_epochs(self) -> [(&'static str, usize); 2] {
+    /// epoch about 8 (62 s). WIMP's autoregressive decoder and per-step
+    /// encoder make one of its epochs about 7 (55 s).
+    pub fn own_epochs(self) -> [(&'static str, usize); 3] {
         match self {
-            Profile::Tiny => [("hivt", 1), ("lanegcn", 1)],
-            Profile::Quick => [("hivt", 4), ("lanegcn", LANEGCN_QUICK_EPOCHS)],
-            Profile::Full => [("hivt", 12), ("lanegcn", 20)],
+            Profile::Tiny => [("hivt", 1), ("lanegcn", 1), ("wimp", 1)],
+            Profile::Quick => [
+                ("hivt", 4),
+                ("lanegcn", LANEGCN_QUICK_EPOCHS),
+                ("wimp", WIMP_QUICK_EPOCHS),
+            ],
+            Profile::Full => [("hivt", 12), ("lanegcn", 20), ("wimp", 12)],
         }
     }
 
@@ -964,10 +969,14 @@ impl Profile {
 }
 
 /// The models and frames of the demo.
-pub const DEMO_MODELS: [&str; 4] = ["nn", "lstm-ed", "hivt", "lanegcn"];
+pub const DEMO_MODELS: [&str; 5] = ["nn", "lstm-ed", "hivt", "lanegcn", "wimp"];
 
 /// LaneGCN's epochs in the quick profile.
 const LANEGCN_QUICK_EPOCHS: usize = 6;
+
+/// WIMP's epochs in the quick profile (one costs about 7 of LSTM ED's: 55 s
+/// against 8 s on 2 cores).
+const WIMP_QUICK_EPOCHS: usize = 4;
 
 /// The whole pipeline on the built-in synthetic benchmark: generate it into
 /// `out/synth`, split it into 10 domains in `out/bench`, train and evaluate

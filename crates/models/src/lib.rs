@@ -21,6 +21,11 @@
 //!   dilated lane-graph convolutions over the map's topology, A2M / M2M / M2A /
 //!   A2A fusion, 6 modes with AttDest scores), supervised on every actor;
 //!   `lanegcn` is the paper's size (3.70M parameters), the default CPU-sized.
+//! * [`wimp::Wimp`]: WIMP (per-agent conv + LSTM encoders with attention over
+//!   each agent's heuristic centerline, graph attention over the agents, an
+//!   autoregressive decoder of 6 mixtures with centerline attention), trained
+//!   with evolving winner-takes-k on the focal agent; `wimp` is the README's
+//!   size (57.8M parameters), the default CPU-sized.
 //! * [`batch`]: the batch builders the graph models share (agents, futures, lanes,
 //!   edge lists of one disjoint batch graph).
 //!
@@ -37,9 +42,10 @@ pub mod network;
 pub mod nn;
 pub mod registry;
 pub mod train;
+pub mod wimp;
 
 pub use forecast::{Forecast, Forecaster, Mode};
-pub use network::{DataShape, ModelConfig, Network, ValidError};
+pub use network::{DataShape, ModelConfig, Network, TrainStep, ValidError};
 pub use registry::{ModelEntry, Preset, TrainJob, find, registry};
 
 use std::path::{Path, PathBuf};

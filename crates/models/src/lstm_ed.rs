@@ -154,7 +154,13 @@ impl Network for LstmEd {
         data.len()
     }
 
-    fn loss(&self, data: &TrajectorySet, indices: &[usize], device: &Device) -> Tensor<1> {
+    fn loss(
+        &self,
+        data: &TrajectorySet,
+        indices: &[usize],
+        _step: crate::network::TrainStep,
+        device: &Device,
+    ) -> Tensor<1> {
         let x = rows(&data.histories, data.obs, indices, device);
         let y = rows(&data.futures, data.pred, indices, device);
         (self.forward(x) - y).powi_scalar(2).mean()

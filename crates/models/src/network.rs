@@ -98,6 +98,32 @@ pub struct ValidError {
     pub fde_m: f64,
 }
 
+/// Where a training step is in its run: models with a schedule over training
+/// (WIMP's evolving winner-takes-k) or their own randomness (augmentation) read it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TrainStep {
+    /// Epoch, from 0.
+    pub epoch: usize,
+    /// Epochs of the run.
+    pub epochs: usize,
+    /// Step within the epoch, from 0.
+    pub step: usize,
+    /// The run's seed.
+    pub seed: u64,
+}
+
+impl TrainStep {
+    /// A seed for this step's randomness: different for every step of a run,
+    /// the same when the run is repeated or resumed.
+    pub fn rng_seed(&self) -> u64 {
+        let mut h = common::SplitMix64::new(self.seed ^ 0x5749_4d50).next_u64();
+        for x in [self.epoch as u64, self.step as u64] {
+            h = common::SplitMix64::new(h ^ x).next_u64();
+        }
+        h
+    }
+}
+
 /// A burn network the shared loop can train, checkpoint and predict with.
 pub trait Network: Module + 'static {
     /// Its config.
@@ -126,8 +152,15 @@ pub trait Network: Module + 'static {
     /// Training items in `data`.
     fn len(data: &Self::Data) -> usize;
 
-    /// Mean training loss of the items `indices` (a scalar with a graph).
-    fn loss(&self, data: &Self::Data, indices: &[usize], device: &Device) -> Tensor<1>;
+    /// Mean training loss of the items `indices` (a scalar with a graph) at
+    /// training step `step`.
+    fn loss(
+        &self,
+        data: &Self::Data,
+        indices: &[usize],
+        step: TrainStep,
+        device: &Device,
+    ) -> Tensor<1>;
 
     /// Validation errors of the items `indices`, in order.
     fn validate(&self, data: &Self::Data, indices: &[usize], device: &Device) -> Vec<ValidError>;

@@ -96,6 +96,11 @@ pub fn registry() -> &'static [ModelEntry] {
             "LaneGCN: 1-D CNN actors, dilated lane-graph convolutions, actor-map fusion (A2M, M2M, M2A, A2A), 6 modes with scores",
             prep::Frame::Cartesian,
         ),
+        neural::<crate::wimp::Wimp>(
+            "wimp",
+            "WIMP: conv + LSTM encoders with centerline attention, graph attention over agents, an autoregressive 6-mixture decoder, EWTA",
+            prep::Frame::Cartesian,
+        ),
     ];
     MODELS
 }

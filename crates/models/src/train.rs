@@ -21,7 +21,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use prep::Sample;
 use serde::{Deserialize, Serialize};
 
-use crate::network::{DataShape, ModelConfig, Network};
+use crate::network::{DataShape, ModelConfig, Network, TrainStep};
 use crate::{ConfigError, ModelError, io_error, write_file};
 
 /// Everything that determines a training run: the model's config and the optimisation.
@@ -425,7 +425,13 @@ pub fn train<N: Network>(
             .into_iter()
             .enumerate()
         {
-            let loss = model.loss(&train_data, &indices, &device);
+            let at = TrainStep {
+                epoch,
+                epochs: config.epochs,
+                step,
+                seed: config.seed,
+            };
+            let loss = model.loss(&train_data, &indices, at, &device);
             let value = scalar(loss.clone());
             if !value.is_finite() {
                 return Err(ModelError::Data(format!(
@@ -544,7 +550,13 @@ pub fn time_steps<N: Network>(
         if i == 1 {
             started = Instant::now();
         }
-        let loss = model.loss(&data, indices, &device);
+        let at = TrainStep {
+            epoch: 0,
+            epochs: 1,
+            step: i,
+            seed: config.seed,
+        };
+        let loss = model.loss(&data, indices, at, &device);
         losses.push(scalar(loss.clone()));
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(config.learning_rate, model, grads);

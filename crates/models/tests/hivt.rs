@@ -249,7 +249,7 @@ fn every_parameter_gets_a_gradient() {
     let device = training_device();
     let model = seeded_init::<Hivt>(&small(), SHAPE, 1, &device);
     let data: Vec<Sample> = (0..4).map(|i| scene(i, 3.0 + i as f32, 0.5)).collect();
-    let loss = model.loss(&data, &[0, 1, 2, 3], &device);
+    let loss = model.loss(&data, &[0, 1, 2, 3], models::TrainStep::default(), &device);
     let (count, zero) = support::params_without_gradient(&model, &loss.backward());
     assert!(count > 50, "{count} parameters");
     assert!(zero.is_empty(), "no gradient for {zero:?}");

@@ -294,7 +294,12 @@ fn every_parameter_gets_a_gradient() {
         })
         .collect();
     let data = LaneGcn::prepare(&config, &samples, SHAPE).expect("prepare");
-    let loss = model.loss(&data, &(0..16).collect::<Vec<_>>(), &device);
+    let loss = model.loss(
+        &data,
+        &(0..16).collect::<Vec<_>>(),
+        models::TrainStep::default(),
+        &device,
+    );
     let (count, mut zero) = support::params_without_gradient(&model, &loss.backward());
     assert!(count > 60, "{count} parameters");
     // The score head's bias (`[1]`): the max-margin loss sees score differences

@@ -613,7 +613,13 @@ impl Network for Hivt {
         data.len()
     }
 
-    fn loss(&self, data: &Vec<Sample>, indices: &[usize], device: &Device) -> Tensor<1> {
+    fn loss(
+        &self,
+        data: &Vec<Sample>,
+        indices: &[usize],
+        _step: crate::network::TrainStep,
+        device: &Device,
+    ) -> Tensor<1> {
         let samples: Vec<&Sample> = indices.iter().map(|&i| &data[i]).collect();
         let b = self.scene(&samples);
         // Dropout seeded by the batch's content: reproducible, different per batch.

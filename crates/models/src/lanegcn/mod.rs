@@ -576,7 +576,13 @@ impl Network for LaneGcn {
         data.len()
     }
 
-    fn loss(&self, data: &Vec<SceneGraph>, indices: &[usize], device: &Device) -> Tensor<1> {
+    fn loss(
+        &self,
+        data: &Vec<SceneGraph>,
+        indices: &[usize],
+        _step: crate::network::TrainStep,
+        device: &Device,
+    ) -> Tensor<1> {
         let graphs: Vec<&SceneGraph> = indices.iter().map(|&i| &data[i]).collect();
         self.batch_loss(&GraphBatch::build(&graphs), device)
     }

@@ -62,7 +62,13 @@ pub fn overfit<N: models::Network>(
     let mut optim = AdamConfig::new().init();
     let (mut first, mut last) = (f64::NAN, f64::NAN);
     for step in 0..300 {
-        let loss = model.loss(data, indices, &device);
+        let at = models::TrainStep {
+            epoch: step,
+            epochs: 300,
+            step: 0,
+            seed: 1,
+        };
+        let loss = model.loss(data, indices, at, &device);
         let value = f64::from(loss.clone().into_data().try_to_vec::<f32>().expect("loss")[0]);
         if step == 0 {
             first = value;
