@@ -119,10 +119,11 @@ pub struct WimpConfig {
     /// saturation).
     pub input_unit_m: f32,
     /// Waypoints and positions are predicted as offsets from a constant-velocity
-    /// rollout (the agent's position and last displacement at the step the
-    /// encoder's waypoint starts from; the focal agent's last observed ones for
-    /// the decoder's points and waypoints) instead of absolutely (the
-    /// reference): a CPU-length run learns them in a few epochs (README, "WIMP").
+    /// rollout (the agent's position and median displacement over the last
+    /// `waypoint_step` steps at the step the encoder's waypoint starts from;
+    /// the focal agent's last observed ones for the decoder's points and
+    /// waypoints) instead of absolutely (the reference): a CPU-length run
+    /// learns them in a few epochs (README, "WIMP").
     pub predict_offsets: bool,
     /// EWTA: epochs per decrement of `k` (the reference's `k_value_threshold`,
     /// 10); 0 spreads `k` from `mixtures` down to 1 evenly over the run.
@@ -504,15 +505,23 @@ impl<'a> WimpBatch<'a> {
         &self.scenes[self.scene_of[row]].centerlines[self.agent_of[row]]
     }
 
-    /// Row `row`'s displacement into step `t` (zero unless both ends are observed).
-    fn velocity(&self, row: usize, t: usize) -> [f32; 2] {
+    /// Row `row`'s velocity at step `t`: the per-coordinate median of its
+    /// displacements over the `span` steps into `t` (those with both ends
+    /// observed; zero without any). A median, not a mean: one step can jump
+    /// (tracking noise, or a lane frame whose path passes the same place
+    /// twice, as in a roundabout: README, "WIMP").
+    fn velocity(&self, row: usize, t: usize, span: usize) -> [f32; 2] {
         let s = self.scenes[self.scene_of[row]];
-        let i = self.agent_of[row] * s.obs + t;
-        if t == 0 || !s.observed[i] || !s.observed[i - 1] {
-            return [0.0, 0.0];
+        let base = self.agent_of[row] * s.obs;
+        let (mut xs, mut ys) = (Vec::with_capacity(span), Vec::with_capacity(span));
+        for k in t.saturating_sub(span) + 1..=t {
+            let (i, j) = (base + k - 1, base + k);
+            if k >= 1 && s.observed[i] && s.observed[j] {
+                xs.push(s.positions[j][0] - s.positions[i][0]);
+                ys.push(s.positions[j][1] - s.positions[i][1]);
+            }
         }
-        let (a, b) = (s.positions[i - 1], s.positions[i]);
-        [b[0] - a[0], b[1] - a[1]]
+        [median(&mut xs), median(&mut ys)]
     }
 
     /// The part of row `row`'s centerline the encoder attends to.
@@ -602,6 +611,20 @@ fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
 
 fn pairs(v: &[f32]) -> Vec<[f32; 2]> {
     v.chunks_exact(2).map(|c| [c[0], c[1]]).collect()
+}
+
+/// The median of `v` (the mean of the middle two for an even count; 0 when empty).
+fn median(v: &mut [f32]) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f32::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// Indices of the `k` smallest of `values[b · m .. (b + 1) · m]` for every `b`,
@@ -707,7 +730,7 @@ impl Wimp {
                 (0..n).map(|r| batch.position(r, t + ws)).collect()
             } else {
                 let (out, _) = self.enc_wp_lstm.step(cur.clone(), &state, drop);
-                let velocity: Vec<[f32; 2]> = (0..n).map(|r| batch.velocity(r, t)).collect();
+                let velocity: Vec<[f32; 2]> = (0..n).map(|r| batch.velocity(r, t, ws)).collect();
                 let wp = self.offset(
                     self.enc_wp.forward(out),
                     &here,
@@ -784,7 +807,7 @@ impl Wimp {
             .map(|r| batch.position(batch.focal_rows[r / m] as usize, t_obs - 1))
             .collect();
         let last_velocity: Vec<[f32; 2]> = (0..rows)
-            .map(|r| batch.velocity(batch.focal_rows[r / m] as usize, t_obs - 1))
+            .map(|r| batch.velocity(batch.focal_rows[r / m] as usize, t_obs - 1, ws))
             .collect();
         let (mut preds, mut waypoints) = (Vec::new(), Vec::new());
         for step in 0..self.pred_steps {
