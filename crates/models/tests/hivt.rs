@@ -8,7 +8,7 @@ use models::train::{TrainConfig, seeded_init, training_device};
 use prep::{LaneAttributes, Sample};
 
 mod support;
-use support::sample;
+use support::{forecast_points, sample};
 
 const OBS: usize = 6;
 const PRED: usize = 4;
@@ -175,15 +175,6 @@ fn the_scene_graph_follows_hivt() {
     let t0 = &b.target[0..2];
     assert!((t0[0] - 5.0).abs() < 1e-4 && t0[1].abs() < 1e-4, "{t0:?}");
     assert!(b.target_mask[..PRED].iter().all(|&m| m));
-}
-
-fn forecast_points(model: &Hivt, samples: &[&Sample]) -> Vec<Vec<[f32; 2]>> {
-    model
-        .forecast(samples, 6, &training_device())
-        .expect("forecast")
-        .into_iter()
-        .map(|f| f.modes.into_iter().flat_map(|m| m.points_sample).collect())
-        .collect()
 }
 
 #[test]

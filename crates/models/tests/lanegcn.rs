@@ -12,7 +12,7 @@ use models::train::{LrSchedule, TrainConfig, seeded_init, training_device};
 use prep::{LaneAttributes, Sample};
 
 mod support;
-use support::sample;
+use support::{close, forecast_points, sample};
 
 const OBS: usize = 6;
 const PRED: usize = 4;
@@ -335,15 +335,6 @@ fn overfits_one_batch() {
     assert!(mean < 0.3, "minFDE after overfitting {mean} m");
 }
 
-fn forecast_points(model: &LaneGcn, samples: &[&Sample]) -> Vec<Vec<[f32; 2]>> {
-    model
-        .forecast(samples, 6, &training_device())
-        .expect("forecast")
-        .into_iter()
-        .map(|f| f.modes.into_iter().flat_map(|m| m.points_sample).collect())
-        .collect()
-}
-
 #[test]
 fn batch_mates_and_unobserved_agents_change_nothing() {
     let device = training_device();
@@ -360,11 +351,6 @@ fn batch_mates_and_unobserved_agents_change_nothing() {
     }
     let alone = forecast_points(&model, &[&a]);
     let together = forecast_points(&model, &[&big, &a, &big]);
-    let close = |x: &[[f32; 2]], y: &[[f32; 2]]| {
-        x.iter()
-            .zip(y)
-            .all(|(p, q)| (p[0] - q[0]).abs() < 1e-4 && (p[1] - q[1]).abs() < 1e-4)
-    };
     assert!(
         close(&alone[0], &together[1]),
         "a batch mate changed a prediction"

@@ -10,7 +10,7 @@ use models::wimp::{Wimp, WimpConfig, WimpScene};
 use prep::{LaneAttributes, Sample};
 
 mod support;
-use support::sample;
+use support::{close, forecast_points, sample};
 
 const OBS: usize = 8;
 const PRED: usize = 6;
@@ -292,15 +292,6 @@ fn overfits_one_batch() {
     );
 }
 
-fn forecast_points(model: &Wimp, samples: &[&Sample]) -> Vec<Vec<[f32; 2]>> {
-    model
-        .forecast(samples, 6, &training_device())
-        .expect("forecast")
-        .into_iter()
-        .map(|f| f.modes.into_iter().flat_map(|m| m.points_sample).collect())
-        .collect()
-}
-
 #[test]
 fn batch_mates_and_padding_change_nothing() {
     let device = training_device();
@@ -318,11 +309,6 @@ fn batch_mates_and_padding_change_nothing() {
     }
     let alone = forecast_points(&model, &[&a]);
     let together = forecast_points(&model, &[&big, &a, &big]);
-    let close = |x: &[[f32; 2]], y: &[[f32; 2]]| {
-        x.iter()
-            .zip(y)
-            .all(|(p, q)| (p[0] - q[0]).abs() < 1e-4 && (p[1] - q[1]).abs() < 1e-4)
-    };
     assert!(
         close(&alone[0], &together[1]),
         "a batch mate changed a prediction"

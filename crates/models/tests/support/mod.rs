@@ -120,3 +120,21 @@ pub fn preset_parameters<const N: usize>(model: &str, names: [&str; N]) -> [usiz
             .parameters
     })
 }
+
+/// Every mode's points of `model`'s 6-mode forecasts, flattened per sample.
+pub fn forecast_points<N: models::Network>(model: &N, samples: &[&Sample]) -> Vec<Vec<[f32; 2]>> {
+    model
+        .forecast(samples, 6, &models::train::training_device())
+        .expect("forecast")
+        .into_iter()
+        .map(|f| f.modes.into_iter().flat_map(|m| m.points_sample).collect())
+        .collect()
+}
+
+/// Whether two point lists agree to 1e-4 m in both coordinates.
+pub fn close(x: &[[f32; 2]], y: &[[f32; 2]]) -> bool {
+    x.len() == y.len()
+        && x.iter()
+            .zip(y)
+            .all(|(p, q)| (p[0] - q[0]).abs() < 1e-4 && (p[1] - q[1]).abs() < 1e-4)
+}
