@@ -1,6 +1,7 @@
 //! The graph models on the shared real Argoverse 2 scenarios (50 observed + 60
-//! future steps at 10 Hz, the map's own lane graph): LaneGCN and HiVT train one
-//! epoch, predict every scenario in both frames and give finite city-frame modes.
+//! future steps at 10 Hz, the map's own lane graph): LaneGCN, HiVT and WIMP
+//! train one epoch, predict every scenario in both frames and give finite
+//! city-frame modes.
 //! Skips with a message when `../shared/data` is absent.
 
 use prep::{Frame, NormalizerConfig, Sample, normalize};
@@ -46,7 +47,7 @@ fn graph_models_train_and_predict_on_real_av2_scenes() {
             "no lane links in any AV2 sample"
         );
         let refs: Vec<&Sample> = samples.iter().collect();
-        for model in ["lanegcn", "hivt"] {
+        for model in ["lanegcn", "hivt", "wimp"] {
             let entry = models::find(model).expect("registered");
             let dir = tempfile::tempdir().expect("tempdir");
             let config = serde_json::json!({"epochs": 1, "batch_size": 4});
