@@ -652,6 +652,7 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
             "frenet_leaves",
             "route_in_top_k",
             "tie_within",
+            "frenet_track_jumps",
         ] {
             assert!(n(&c[key]) <= n(&c["scenarios"]), "{side}.{key}: {diag}");
         }

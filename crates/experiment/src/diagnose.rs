@@ -198,7 +198,7 @@ pub fn mean_scenario_errors(runs: &[SplitPrediction], k: usize) -> Result<Scenar
 }
 
 /// The columns of a diagnostics table, in [`cells`] order.
-const COLUMNS: [&str; 13] = [
+const COLUMNS: [&str; 14] = [
     "group",
     "scenarios",
     "candidates (mean)",
@@ -212,6 +212,7 @@ const COLUMNS: [&str; 13] = [
     "route in candidates",
     "tie exact",
     "tie ≤ 1%",
+    "s jumps (Frenét+)",
 ];
 
 /// One group's row of a diagnostics table ([`COLUMNS`]).
@@ -230,6 +231,7 @@ fn cells(name: &str, c: &DiagnosisCounts) -> Vec<String> {
         pct(c, c.route_in_candidates),
         pct(c, c.tie_exact),
         pct(c, c.tie_within),
+        pct(c, c.frenet_track_jumps),
     ]
 }
 
@@ -246,13 +248,15 @@ pub fn diagnostics_markdown(d: &Diagnostics, splits: &[SelectionSplit]) -> Strin
          A future *leaves* a path when its last point is more than {:.0} m from it. \
          *Route in top {}*: one of the Frenét+ top {} keeps the last point within {:.0} m. \
          *Tie*: the second Frenét+ score equals the best (exact) or is within {:.0}% of it. \
-         *Kinematic tie-break*: among candidates within {:.0}% of the best score, the one nearest to the observed motion continued at constant speed and yaw rate (observed steps only).\n",
+         *Kinematic tie-break*: among candidates within {:.0}% of the best score, the one nearest to the observed motion continued at constant speed and yaw rate (observed steps only). \
+         *s jumps*: the focal track, projected step by step onto the Frenét+ path, changes `s` by more than it moved plus {:.0} m between two steps (the path passes the same place twice, as around a roundabout).\n",
         d.leave_distance_m,
         d.top_k,
         d.top_k,
         d.leave_distance_m,
         100.0 * d.tie_relative,
-        100.0 * d.tie_relative
+        100.0 * d.tie_relative,
+        prep::diagnose::JUMP_M
     ));
     let header = format!(
         "| {} |\n|{}\n",

@@ -33,6 +33,9 @@ pub const LEAVE_DISTANCE_M: f64 = 3.0;
 pub const TIE_RELATIVE: f64 = 0.01;
 /// The window the kinematic extrapolation reads its speed and yaw rate from, seconds.
 pub const KINEMATIC_WINDOW_S: f64 = 1.0;
+/// A track's `s` *jumps* when it changes between two consecutive steps by more
+/// than the point moved plus this, metres ([`track_jumps`]).
+pub const JUMP_M: f64 = 10.0;
 
 /// The diagnosis of one scenario.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -61,6 +64,29 @@ pub struct PathDiagnosis {
     pub tie_within: bool,
     /// Distance of the future's last point from the Frenét+ path, metres.
     pub frenet_final_offset_m: f64,
+    /// The focal track (observed and future), projected step by step onto the
+    /// Frenét+ path, jumps in `s` ([`track_jumps`]): the path passes the same
+    /// place twice (a loop around a roundabout), and the projection, exact
+    /// both ways, puts the point on either pass.
+    #[serde(default)]
+    pub frenet_track_jumps: bool,
+}
+
+/// Whether `track`'s arc length along `path` (projected step by step, as the
+/// normalizer does) changes between two consecutive steps by more than the
+/// point moved plus [`JUMP_M`].
+pub fn track_jumps(path: &ReferencePath, track: &[Point2]) -> bool {
+    let mut sweep = path.sweep();
+    let s: Vec<Option<f64>> = track
+        .iter()
+        .map(|&p| sweep.to_frenet(p).ok().map(|f| f.s))
+        .collect();
+    s.windows(2)
+        .zip(track.windows(2))
+        .any(|(w, p)| match (w[0], w[1]) {
+            (Some(a), Some(b)) => (b - a).abs() > p[0].distance(p[1]) + JUMP_M,
+            _ => false,
+        })
 }
 
 /// Distance from `p` to the foot of its Frenét projection on `path`, metres
@@ -205,6 +231,7 @@ pub fn diagnose(
         tie_exact: second.is_some_and(|s| s == best),
         tie_within: second.is_some_and(|s| s >= best * (1.0 - TIE_RELATIVE)),
         frenet_final_offset_m: offsets[frenet[0].index],
+        frenet_track_jumps: track_jumps(&candidates[frenet[0].index].path, &track),
     })
 }
 
@@ -237,6 +264,9 @@ pub struct DiagnosisCounts {
     pub tie_exact: usize,
     /// See [`PathDiagnosis::tie_within`].
     pub tie_within: usize,
+    /// See [`PathDiagnosis::frenet_track_jumps`].
+    #[serde(default)]
+    pub frenet_track_jumps: usize,
 }
 
 impl DiagnosisCounts {
@@ -259,6 +289,7 @@ impl DiagnosisCounts {
         flag(&mut self.route_in_candidates, d.route_in_candidates);
         flag(&mut self.tie_exact, d.tie_exact);
         flag(&mut self.tie_within, d.tie_within);
+        flag(&mut self.frenet_track_jumps, d.frenet_track_jumps);
     }
 
     /// `count / scenarios` (0 for an empty group).
@@ -274,6 +305,44 @@ impl DiagnosisCounts {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_track_on_a_path_that_passes_twice_jumps_and_on_a_plain_one_does_not() {
+        // A 20 m lead-in along +x, once around a circle of radius 16 m
+        // tangent to it at the origin, then on along +x: the path passes the
+        // origin at s = 20 and again at s ≈ 20 + 100.5.
+        let mut loop_path: Vec<Point2> = (0..=10)
+            .map(|i| Point2::new(-20.0 + 2.0 * i as f64, 0.0))
+            .collect();
+        for k in 1..=60 {
+            let a = -std::f64::consts::FRAC_PI_2 + std::f64::consts::TAU * k as f64 / 60.0;
+            loop_path.push(Point2::new(16.0 * a.cos(), 16.0 + 16.0 * a.sin()));
+        }
+        loop_path.extend((1..=10).map(|i| Point2::new(2.0 * i as f64, 0.0)));
+        let looped = ReferencePath::new(&loop_path).expect("path");
+        let plain =
+            ReferencePath::new(&[Point2::new(-20.0, 0.0), Point2::new(40.0, 0.0)]).expect("path");
+        // A track through the origin along +x at 1 m per step.
+        let track: Vec<Point2> = (0..30)
+            .map(|t| Point2::new(-15.0 + t as f64, 0.0))
+            .collect();
+        assert!(!track_jumps(&plain, &track));
+        // Before the origin the track lies on the lead-in (s = 5 … 19); past
+        // it, on the second pass (d = 0 there, ~x²/32 on the circle): s
+        // leaps by the circle's length while the point moves 1 m.
+        let mut sweep = looped.sweep();
+        let s: Vec<f64> = track
+            .iter()
+            .map(|&p| sweep.to_frenet(p).expect("frenet").s)
+            .collect();
+        assert!(track_jumps(&looped, &track), "s along the track: {s:?}");
+        assert!((s[14] - 19.0).abs() < 1e-6 && s[16] > 115.0, "{s:?}");
+        // A slow track off the path's far side never comes near the second pass.
+        let away: Vec<Point2> = (0..10)
+            .map(|t| Point2::new(-15.0 + t as f64, -3.0))
+            .collect();
+        assert!(!track_jumps(&looped, &away));
+    }
 
     #[test]
     fn kinematic_endpoint_continues_a_straight_line_and_a_circle() {
