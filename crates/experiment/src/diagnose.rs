@@ -320,12 +320,13 @@ pub fn page_sections(d: &Diagnostics, splits: &[SelectionSplit]) -> Vec<report::
         header: COLUMNS.iter().map(|h| (*h).to_string()).collect(),
         rows,
         note: format!(
-            "Oracle path: the candidate S1 + S2 ranks first on the whole focal track, future included (analysis only). A future leaves a path when its last point is more than {:.0} m from it; route in top {}: one of the Frenét+ top {} keeps it within {:.0} m; tie: the second Frenét+ score equals the best (exact) or is within {:.0}% of it. Groups below the first two are road families (or cities), seen and unseen together; per domain in diagnostics.md.",
+            "Oracle path: the candidate S1 + S2 ranks first on the whole focal track, future included (analysis only). A future leaves a path when its last point is more than {:.0} m from it; route in top {}: one of the Frenét+ top {} keeps it within {:.0} m; tie: the second Frenét+ score equals the best (exact) or is within {:.0}% of it; s jumps: the focal track, projected step by step onto the Frenét+ path, changes s by more than it moved plus {:.0} m between two steps (the path passes the same place twice). Groups below the first two are road families (or cities), seen and unseen together; per domain in diagnostics.md.",
             d.leave_distance_m,
             d.top_k,
             d.top_k,
             d.leave_distance_m,
-            100.0 * d.tie_relative
+            100.0 * d.tie_relative,
+            prep::diagnose::JUMP_M
         ),
         text_columns: 1,
     }];
