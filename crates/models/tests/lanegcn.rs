@@ -376,9 +376,7 @@ fn batch_mates_and_unobserved_agents_change_nothing() {
     assert!(close(&alone[0], &forecast_points(&model, &[&far])[0]));
     // Probabilities: a softmax over the scores, most probable first.
     let f = model.forecast(&[&a], 6, &device).expect("forecast");
-    let p = f[0].probabilities.as_ref().expect("probabilities");
-    assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-9);
-    assert!(p.windows(2).all(|w| w[0] >= w[1]));
+    support::assert_sorted_probabilities(&f[0]);
 }
 
 #[test]

@@ -323,10 +323,8 @@ fn batch_mates_and_padding_change_nothing() {
     assert!(close(&alone[0], &forecast_points(&model, &[&hidden])[0]));
     // Probabilities: a softmax over the mixtures, most probable first.
     let f = model.forecast(&[&a], 6, &device).expect("forecast");
-    let p = f[0].probabilities.as_ref().expect("probabilities");
-    assert_eq!(p.len(), 6);
-    assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-9);
-    assert!(p.windows(2).all(|w| w[0] >= w[1]));
+    assert_eq!(f[0].probabilities.as_ref().map(Vec::len), Some(6));
+    support::assert_sorted_probabilities(&f[0]);
 }
 
 #[test]

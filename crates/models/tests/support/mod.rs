@@ -138,3 +138,10 @@ pub fn close(x: &[[f32; 2]], y: &[[f32; 2]]) -> bool {
             .zip(y)
             .all(|(p, q)| (p[0] - q[0]).abs() < 1e-4 && (p[1] - q[1]).abs() < 1e-4)
 }
+
+/// Checks that a forecast's probabilities sum to 1 and come most probable first.
+pub fn assert_sorted_probabilities(f: &models::Forecast) {
+    let p = f.probabilities.as_ref().expect("probabilities");
+    assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{p:?}");
+    assert!(p.windows(2).all(|w| w[0] >= w[1]), "{p:?}");
+}
