@@ -52,6 +52,14 @@ impl DataShape {
 }
 
 impl DataShape {
+    /// [`DataShape::check_sample`] for every sample.
+    ///
+    /// # Errors
+    /// The first sample with another number of observed steps.
+    pub fn check_samples(&self, samples: &[&Sample]) -> Result<(), ModelError> {
+        samples.iter().try_for_each(|s| self.check_sample(s))
+    }
+
     /// Checks that `sample` has this shape's observed steps.
     ///
     /// # Errors

@@ -59,6 +59,11 @@ pub fn floats<const D: usize>(values: Vec<f32>, shape: [usize; D], device: &Devi
     Tensor::from_data(TensorData::new(values, shape), device)
 }
 
+/// A tensor's values on the host (row-major).
+pub fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().unwrap_or_default()
+}
+
 /// An index tensor from host data.
 pub fn ints(values: &[u32], device: &Device) -> Tensor<1, Int> {
     let v: Vec<i64> = values.iter().map(|&x| i64::from(x)).collect();

@@ -49,6 +49,7 @@ use crate::{ConfigError, Forecast, Mode, ModelError};
 pub use graph::SceneBatch;
 use layers::{
     Dropper, GraphAttention, Keys, MultiEmbedding, SingleEmbedding, TemporalLayer, linear, norm,
+    to_host,
 };
 
 /// The decoder's Laplace locations and scales are in units of this, metres: the
@@ -510,10 +511,6 @@ struct FocalHost {
     pi: Vec<f32>,
 }
 
-fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().unwrap_or_default()
-}
-
 impl Hivt {
     /// Decodes the focal agents of `samples`; `self` is the inference copy
     /// (`Module::valid`, made once per call) and `device` its plain device.
@@ -681,13 +678,11 @@ impl Network for Hivt {
         k: usize,
         device: &Device,
     ) -> Result<Vec<Forecast>, ModelError> {
-        let shape = DataShape {
+        DataShape {
             obs_steps: self.obs_steps,
             pred_steps: self.pred_steps,
-        };
-        for s in samples {
-            shape.check_sample(s)?;
         }
+        .check_samples(samples)?;
         let k = k.min(self.modes);
         if !self.spread_over_paths {
             return Ok(self

@@ -57,7 +57,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::forecast::softmax;
-use crate::hivt::layers::{floats, ints};
+use crate::hivt::layers::{floats, ints, to_host};
 use crate::network::{DataShape, ModelConfig, Network, ValidError};
 use crate::{ConfigError, Forecast, Mode, ModelError};
 pub use graph::{GraphBatch, GraphConfig, SceneGraph};
@@ -246,10 +246,6 @@ pub struct Output {
     pub reg: Tensor<4>,
     /// Mode scores.
     pub cls: Tensor<2>,
-}
-
-fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().unwrap_or_default()
 }
 
 /// Distance from mode `m`'s point at step `t` to `target`, for rows of `reg`
@@ -629,10 +625,7 @@ impl Network for LaneGcn {
         k: usize,
         device: &Device,
     ) -> Result<Vec<Forecast>, ModelError> {
-        let shape = self.shape();
-        for s in samples {
-            shape.check_sample(s)?;
-        }
+        self.shape().check_samples(samples)?;
         let (modes, p) = (self.modes, self.pred_steps);
         let k = k.min(modes);
         let (plain, plain_device) = (self.valid(), device.clone().inner());

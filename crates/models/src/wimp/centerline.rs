@@ -289,13 +289,8 @@ pub fn windows(
         .enumerate()
     {
         let (a, b) = (closest(line, p), closest(line, w));
-        let span: Box<dyn Iterator<Item = usize>> = if b >= a {
-            Box::new(a..=b)
-        } else {
-            Box::new((b..=a).rev())
-        };
-        for i in span {
-            points.push(i as u32);
+        for j in 0..=a.abs_diff(b) {
+            points.push((if b >= a { a + j } else { a - j }) as u32);
             rows.push(r as u32);
         }
     }

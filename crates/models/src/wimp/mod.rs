@@ -67,7 +67,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::forecast::softmax;
-use crate::hivt::layers::{Dropper, bools, floats, ints, linear};
+use crate::hivt::layers::{Dropper, bools, floats, ints, linear, to_host};
 use crate::network::{DataShape, ModelConfig, Network, TrainStep, ValidError};
 use crate::{ConfigError, Forecast, Mode, ModelError};
 use centerline::{CenterlineConfig, heuristic_centerline, lane_polylines, windows};
@@ -466,14 +466,13 @@ impl WimpScene {
 }
 
 /// A batch of scenes on the host: agents packed into rows (row `r` is agent
-/// `agent_of[r]` of scene `scene_of[r]`), centerlines padded to `points`.
+/// `agent_of[r]` of scene `scene_of[r]`).
 struct WimpBatch<'a> {
     scenes: Vec<&'a WimpScene>,
     /// Agent slots per scene in the dense graph.
     slots: usize,
     scene_of: Vec<usize>,
     agent_of: Vec<usize>,
-
     /// `[B]` the focal agents' rows.
     focal_rows: Vec<u32>,
 }
@@ -546,8 +545,8 @@ impl<'a> WimpBatch<'a> {
             offsets.push(xs.len());
             xs.extend(line.iter().map(|p| p[0] * scale));
             ys.extend(line.iter().map(|p| p[1] * scale));
-            xs.extend([0.0; MAX_KERNEL / 2]);
-            ys.extend([0.0; MAX_KERNEL / 2]);
+            xs.extend(std::iter::repeat_n(0.0, gap));
+            ys.extend(std::iter::repeat_n(0.0, gap));
         }
         let len = xs.len();
         xs.extend(ys);
@@ -593,20 +592,11 @@ pub struct Wimp {
     dec_wp_lstm: StackedLstm,
     dec_wp: Linear,
     dec_out: Linear,
-    hidden: usize,
-    layers: usize,
-    mixtures: usize,
-    waypoint_step: usize,
     obs_steps: usize,
     pred_steps: usize,
-    dropout: f64,
-    /// The scene and training settings (not weights: rebuilt from the config on load).
+    /// Sizes, scene and training settings (not weights: rebuilt from the config on load).
     #[module(skip)]
     config: WimpConfig,
-}
-
-fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().unwrap_or_default()
 }
 
 fn pairs(v: &[f32]) -> Vec<[f32; 2]> {
@@ -650,11 +640,11 @@ impl Wimp {
 
     fn zero_state(&self, rows: usize, device: &Device) -> LstmState {
         LstmState {
-            layers: (0..self.layers)
+            layers: (0..self.config.layers)
                 .map(|_| {
                     (
-                        Tensor::zeros([rows, self.hidden], device),
-                        Tensor::zeros([rows, self.hidden], device),
+                        Tensor::zeros([rows, self.config.hidden], device),
+                        Tensor::zeros([rows, self.config.hidden], device),
                     )
                 })
                 .collect(),
@@ -664,9 +654,9 @@ impl Wimp {
     /// The centerline features of packed points `[1, 2, S]` as a gather table
     /// `[S, 2d]` of queries and values.
     fn centerline_table(convs: &PointConvs, qv: &Linear, points: Tensor<3>) -> Tensor<2> {
-        let s = points.dims()[2];
-        qv.forward(convs.forward(points))
-            .reshape([s, 2 * qv.weight.dims()[0]])
+        let table = qv.forward(convs.forward(points));
+        let [_, s, width] = table.dims();
+        table.reshape([s, width])
     }
 
     /// Window gather indices into a packed table (`offsets` per table row):
@@ -693,9 +683,9 @@ impl Wimp {
         let (n, t_obs, d, m, ws) = (
             batch.rows(),
             self.obs_steps,
-            self.hidden,
-            self.mixtures,
-            self.waypoint_step,
+            self.config.hidden,
+            self.config.mixtures,
+            self.config.waypoint_step,
         );
         let b = batch.scenes.len();
         let scale = 1.0 / self.config.input_unit_m;
@@ -776,7 +766,9 @@ impl Wimp {
             .forward(dense, bools(adjacency, [b, a, a], device), drop);
         let g = graph.slice([0..b, 0..1, 0..d]).reshape([b, d]);
         let mut state = LstmState {
-            layers: (0..self.layers).map(|_| (g.clone(), g.clone())).collect(),
+            layers: (0..self.config.layers)
+                .map(|_| (g.clone(), g.clone()))
+                .collect(),
         };
 
         // Decoder: rows b · M + mixture.
@@ -917,7 +909,11 @@ impl Wimp {
         drop: &mut Dropper,
         device: &Device,
     ) -> Tensor<1> {
-        let (m, p, ws) = (self.mixtures, self.pred_steps, self.waypoint_step);
+        let (m, p, ws) = (
+            self.config.mixtures,
+            self.pred_steps,
+            self.config.waypoint_step,
+        );
         let k = k.clamp(1, m);
         let b = scenes.len();
         let future: Vec<f32> = scenes
@@ -983,7 +979,7 @@ impl Wimp {
     /// Positions `[B · M · P · 2]` and sequence logits `[B · M]` of `scenes` on
     /// the host; `self` is the inference copy, `device` its plain device.
     fn predict_host(&self, scenes: Vec<&WimpScene>, device: &Device) -> (Vec<f32>, Vec<f32>) {
-        let (m, p) = (self.mixtures, self.pred_steps);
+        let (m, p) = (self.config.mixtures, self.pred_steps);
         let b = scenes.len();
         let batch = WimpBatch::new(scenes);
         let out = self.forward(&batch, &mut Dropper::off(), device);
@@ -1044,13 +1040,8 @@ impl Network for Wimp {
             dec_wp_lstm: StackedLstm::new(d * m, d, lay, device),
             dec_wp: linear(d, 2 * m, device),
             dec_out: linear(d, 3 * m, device),
-            hidden: d,
-            layers: lay,
-            mixtures: m,
-            waypoint_step: config.waypoint_step,
             obs_steps: shape.obs_steps,
             pred_steps: shape.pred_steps,
-            dropout: config.dropout,
             config: config.clone(),
         }
     }
@@ -1118,7 +1109,7 @@ impl Network for Wimp {
                 data[i].augmented(&mut rng, c.augment_rotation_deg, c.augment_shift_m)
             })
             .collect();
-        let mut drop = Dropper::train(self.dropout, SplitMix64::new(seed).next_u64());
+        let mut drop = Dropper::train(self.config.dropout, SplitMix64::new(seed).next_u64());
         self.batch_loss(
             noisy.iter().collect(),
             c.ewta_k(step.epoch, step.epochs),
@@ -1133,7 +1124,7 @@ impl Network for Wimp {
         indices: &[usize],
         device: &Device,
     ) -> Vec<ValidError> {
-        let (m, p) = (self.mixtures, self.pred_steps);
+        let (m, p) = (self.config.mixtures, self.pred_steps);
         let (plain, plain_device) = (self.valid(), device.clone().inner());
         let mut out = Vec::with_capacity(indices.len());
         for chunk in indices.chunks(PREDICT_CHUNK) {
@@ -1164,11 +1155,8 @@ impl Network for Wimp {
         k: usize,
         device: &Device,
     ) -> Result<Vec<Forecast>, ModelError> {
-        let shape = self.shape();
-        for s in samples {
-            shape.check_sample(s)?;
-        }
-        let (m, p) = (self.mixtures, self.pred_steps);
+        self.shape().check_samples(samples)?;
+        let (m, p) = (self.config.mixtures, self.pred_steps);
         let k = k.min(m);
         let (plain, plain_device) = (self.valid(), device.clone().inner());
         let mut out = Vec::with_capacity(samples.len());
