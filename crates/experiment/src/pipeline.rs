@@ -233,13 +233,20 @@ fn prepare_job(
     let dir = spec.out.join("runs").join(name);
     let config = seeded_config(spec, model, seed)?;
     let resolved = (models::find(model)?.resolve)(&config)?;
+    let normalizer = prep::NormalizerConfig {
+        frame,
+        ..prep::NormalizerConfig::default()
+    };
     let stamp = Stamp::new(
         step,
         serde_json::json!({
             "model": model,
             "frame": frame.as_str(),
             "train_config": resolved,
-            "normalizer": prep::NormalizerConfig { frame, ..prep::NormalizerConfig::default() },
+            // The cache key holds the sample layout version: samples made by
+            // other code (another candidate search) are another run.
+            "sample_cache_key": prep::cache::config_key(&normalizer),
+            "normalizer": normalizer,
             "bench_manifest_fnv64": bench.fingerprint,
         }),
     );

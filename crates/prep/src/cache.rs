@@ -14,8 +14,9 @@ use crate::PrepError;
 use crate::normalize::{NormalizerConfig, Sample, normalize};
 
 /// Version of the cached sample layout: part of every cache key, so a cache
-/// written by an older layout is never decoded as the new one (2: lane topology).
-pub const SAMPLE_LAYOUT: u32 = 2;
+/// written by an older layout is never decoded as the new one (2: lane topology;
+/// 3: candidate paths cut where they come back to themselves).
+pub const SAMPLE_LAYOUT: u32 = 3;
 
 /// The cache key of a config: frame name and the hash of the layout version and
 /// the config's canonical JSON.

@@ -11,6 +11,14 @@
 //! covered or the graph ends. Sequences are concatenated into polylines;
 //! duplicates and sequences contained in others are removed; the rest are sorted
 //! by their lane-index sequence. Work is bounded by `max_per_seed` and `max_depth`.
+//!
+//! A polyline that comes back to itself (once around a ring: the search never
+//! revisits a lane, but the last ring lane ends where the first began) is cut
+//! ahead of the agent, where neither it nor its straight extension passes
+//! within [`COME_BACK_M`] of the road [`COME_BACK_GAP_M`] or more behind
+//! ([`cut_loop`]). Otherwise a point near the closure has two projections a
+//! circumference apart, and a track across it jumps in `s` (see
+//! [`crate::diagnose::track_jumps`]).
 
 use frenet::{Point2, ReferencePath};
 use scene::LaneMap;
@@ -162,7 +170,8 @@ pub fn candidate_paths(
         radius = (radius * 2.0).min(config.max_seed_radius_m);
     };
 
-    let mut sequences: Vec<Vec<usize>> = Vec::new();
+    // Each lane sequence with its polyline, cut where it comes back to itself.
+    let mut sequences: Vec<(Vec<usize>, Vec<Point2>)> = Vec::new();
     let mut capped_seeds = 0;
     for &seed in &seeds {
         let lane = map.lane(seed);
@@ -186,21 +195,23 @@ pub fn candidate_paths(
             current = p;
         }
         back.reverse();
+        let agent_m: f64 = back.iter().map(|&l| map.lane(l).length_m).sum::<f64>() + s_on_seed;
         back.push(seed);
         // Forwards: depth-first over successors.
         let remaining = forward_m - (lane.length_m - s_on_seed);
         let mut found = Vec::new();
         extend_forward(map, &mut back, remaining, config, &mut found);
         capped_seeds += usize::from(found.len() >= config.max_per_seed);
-        sequences.extend(found);
+        sequences.extend(found.into_iter().map(|seq| cut_sequence(map, seq, agent_m)));
     }
 
-    sequences.sort();
-    sequences.dedup();
+    sequences.sort_by(|a, b| a.0.cmp(&b.0));
+    sequences.dedup_by(|a, b| a.0 == b.0);
     let keep: Vec<bool> = (0..sequences.len())
         .map(|i| {
-            !sequences.iter().enumerate().any(|(j, other)| {
-                j != i && other.len() > sequences[i].len() && contains_run(other, &sequences[i])
+            let seq = &sequences[i].0;
+            !sequences.iter().enumerate().any(|(j, (other, _))| {
+                j != i && other.len() > seq.len() && contains_run(other, seq)
             })
         })
         .collect();
@@ -208,11 +219,11 @@ pub fn candidate_paths(
         capped_seeds,
         ..Candidates::default()
     };
-    for (seq, keep) in sequences.into_iter().zip(keep) {
+    for ((seq, points), keep) in sequences.into_iter().zip(keep) {
         if !keep {
             continue;
         }
-        match ReferencePath::new(&polyline(map, &seq)) {
+        match ReferencePath::new(&points) {
             Ok(path) => out.paths.push(CandidatePath { lanes: seq, path }),
             Err(_) => out.rejected += 1,
         }
@@ -250,6 +261,143 @@ fn extend_forward(
             return;
         }
     }
+}
+
+/// A path is cut where it comes back within this of itself, metres.
+pub const COME_BACK_M: f64 = 3.0;
+
+/// Only parts of the path at least this far behind along it count as coming
+/// back, metres: closer parts are the same stretch of road (a chord of any
+/// curve with a radius above 2 m spans more than [`COME_BACK_M`] here).
+pub const COME_BACK_GAP_M: f64 = 15.0;
+
+/// The polyline of `seq` cut by [`cut_loop`] ahead of `agent_m` (the agent's
+/// distance along it, metres), and the lanes it still reaches.
+fn cut_sequence(map: &LaneMap, mut seq: Vec<usize>, agent_m: f64) -> (Vec<usize>, Vec<Point2>) {
+    let mut points = polyline(map, &seq);
+    if let Some(cut_m) = cut_loop(&mut points, agent_m) {
+        let mut start_m = 0.0;
+        let reached = seq
+            .iter()
+            .take_while(|&&l| {
+                let reached = start_m < cut_m;
+                start_m += map.lane(l).length_m;
+                reached
+            })
+            .count();
+        seq.truncate(reached.max(1));
+    }
+    (seq, points)
+}
+
+/// How far a path's end is taken to reach along its end direction when its
+/// straight extension is checked (what the projection uses beyond the end), metres.
+const EXTENSION_M: f64 = 10_000.0;
+
+/// Cuts a polyline that comes back to itself. The closure is its first segment
+/// that starts beyond `keep_m` (the agent, along the polyline, metres) and
+/// passes within [`COME_BACK_M`] of a segment ending at least
+/// [`COME_BACK_GAP_M`] earlier. The polyline ends at the last vertex between
+/// the agent and the closure from which its straight extension (what a
+/// projection beyond the end uses) also stays that clear of the road behind;
+/// at the closure when there is none. Returns the cut polyline's length,
+/// metres, when it cut; a polyline that does not come back is left alone.
+pub fn cut_loop(points: &mut Vec<Point2>, keep_m: f64) -> Option<f64> {
+    // Cheap exit: while every direction stays within ±α of one axis, a chord is
+    // at least cos α times its arc; with the headings spread over less than
+    // 150° (cos 75° · 15 m = 3.9 m) nothing can come back.
+    let mut heading: Option<(f64, f64, f64)> = None; // (current, min, max), radians
+    for w in points.windows(2) {
+        let (dx, dy) = (w[1].x - w[0].x, w[1].y - w[0].y);
+        if dx == 0.0 && dy == 0.0 {
+            continue;
+        }
+        let h = dy.atan2(dx);
+        heading = Some(match heading {
+            None => (h, h, h),
+            Some((c, lo, hi)) => {
+                let c = c + (h - c + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+                (c, lo.min(c), hi.max(c))
+            }
+        });
+    }
+    if heading.is_none_or(|(_, lo, hi)| hi - lo < 150f64.to_radians()) {
+        return None;
+    }
+    let mut arc = Vec::with_capacity(points.len());
+    let mut s = 0.0;
+    arc.push(s);
+    for w in points.windows(2) {
+        s += w[0].distance(w[1]);
+        arc.push(s);
+    }
+    // Whether segment `ab`, taken to start at vertex `k`, comes back. Segments
+    // that cannot be near `ab` are skipped: a point q of segment j' ≥ j within
+    // COME_BACK_M of `ab` has |a − p_j| ≤ |ab| + COME_BACK_M + arc(q) − arc(p_j),
+    // since no chord is longer than its arc.
+    let comes_back = |k: usize, a: Point2, b: Point2| {
+        let limit = arc[k] - COME_BACK_GAP_M;
+        let reach = a.distance(b) + COME_BACK_M;
+        let mut j = 0;
+        while j < k && arc[j + 1] <= limit {
+            if segment_distance(points[j], points[j + 1], a, b) < COME_BACK_M {
+                return true;
+            }
+            let slack = a.distance(points[j]) - reach;
+            let next = if slack > 0.0 {
+                arc[j + 1..].partition_point(|&end| end < arc[j] + slack) + j
+            } else {
+                j
+            };
+            j = next.max(j + 1);
+        }
+        false
+    };
+    let closure = (1..points.len().saturating_sub(1))
+        .find(|&k| arc[k] > keep_m && comes_back(k, points[k], points[k + 1]))?;
+    let end = (2..=closure)
+        .rev()
+        .take_while(|&k| arc[k] > keep_m)
+        .find(|&k| {
+            let (a, b) = (points[k - 1], points[k]);
+            let len = a.distance(b);
+            len > 0.0 && {
+                let t = EXTENSION_M / len;
+                let far = Point2::new(b.x + t * (b.x - a.x), b.y + t * (b.y - a.y));
+                !comes_back(k, b, far)
+            }
+        })
+        .unwrap_or(closure);
+    points.truncate(end + 1);
+    Some(arc[end])
+}
+
+/// Distance between segments `p0p1` and `q0q1`, metres (0 where they cross).
+fn segment_distance(p0: Point2, p1: Point2, q0: Point2, q1: Point2) -> f64 {
+    let cross =
+        |o: Point2, a: Point2, b: Point2| (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
+    let (d1, d2) = (cross(q0, q1, p0), cross(q0, q1, p1));
+    let (d3, d4) = (cross(p0, p1, q0), cross(p0, p1, q1));
+    if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
+        return 0.0;
+    }
+    point_segment_distance(p0, q0, q1)
+        .min(point_segment_distance(p1, q0, q1))
+        .min(point_segment_distance(q0, p0, p1))
+        .min(point_segment_distance(q1, p0, p1))
+}
+
+/// Distance from `p` to segment `ab`, metres.
+fn point_segment_distance(p: Point2, a: Point2, b: Point2) -> f64 {
+    let (dx, dy) = (b.x - a.x, b.y - a.y);
+    let len2 = dx * dx + dy * dy;
+    let u = if len2 > 0.0 {
+        (((p.x - a.x) * dx + (p.y - a.y) * dy) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    p.distance(Point2::new(a.x + u * dx, a.y + u * dy))
 }
 
 /// Whether `run` occurs as a contiguous run inside `seq`.

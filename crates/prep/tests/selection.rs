@@ -537,3 +537,90 @@ fn a_reframed_sample_is_the_same_scene_along_another_path() {
     assert!(sample.reframed(2).is_err());
     assert_eq!(sample.reframed(0).expect("same"), sample);
 }
+
+/// A roundabout: approach lane 1 from the west to (0, −12), then four quarter
+/// lanes 10 → 11 → 12 → 13 → 10 counter-clockwise around (0, 0), radius 12 m.
+fn ring() -> LaneMap {
+    let quarter = |id, a0: f64, next, prev| {
+        lane(
+            id,
+            arc((0.0, 0.0), 12.0, a0, a0 + 90.0, 19),
+            &[next],
+            &[prev],
+        )
+    };
+    LaneMap::new(
+        "TEST",
+        vec![
+            lane(1, line((-60.0, -12.0), (0.0, -12.0), 31), &[10], &[]),
+            quarter(10, -90.0, 11, 13),
+            quarter(11, 0.0, 12, 10),
+            quarter(12, 90.0, 13, 11),
+            quarter(13, 180.0, 10, 12),
+        ],
+    )
+    .expect("map")
+}
+
+#[test]
+fn a_path_around_a_ring_is_cut_before_it_meets_itself() {
+    let map = ring();
+    let observed: Vec<Point2> = drive(-12.0, -40.0, 8.0).into_iter().take(20).collect();
+    let c = prep::candidate_paths(&map, &observed, 0.1, 3.0, &prep::CandidateConfig::default());
+    assert_eq!(c.paths.len(), 1, "one way around");
+    let path = &c.paths[0].path;
+    assert_eq!(
+        c.paths[0].lanes,
+        vec![0, 1, 2, 3],
+        "lane indices, in map order: the last quarter is cut off"
+    );
+    // The whole loop is 60 + 75.4 m. The ring comes within 3 m of the approach
+    // lane 8.5 m before it closes, and the straight extension from any point
+    // past about 110° (200° around) crosses the approach lane: it ends there.
+    let ring_m = 2.0 * std::f64::consts::PI * 12.0;
+    let around = (path.length_m() - 60.0) / ring_m * 360.0;
+    assert!((190.0..205.0).contains(&around), "{around}° around");
+    // A track along the approach, 1 m inside it, then around the ring to the
+    // path's end projects without a jump in s. On the uncut loop it jumps: near
+    // (0, −12) the loop's end is closer than the approach lane.
+    let track: Vec<Point2> = drive(-11.0, -30.0, 8.0)
+        .into_iter()
+        .take(35)
+        .chain(arc((0.0, 0.0), 11.0, -90.0, 105.0, 40))
+        .collect();
+    assert!(!prep::diagnose::track_jumps(path, &track));
+    let full = frenet::ReferencePath::new(&prep::candidates::polyline(&map, &[0, 1, 2, 3, 4]))
+        .expect("full loop");
+    assert!(
+        prep::diagnose::track_jumps(&full, &track),
+        "the uncut loop is the case that jumps"
+    );
+}
+
+#[test]
+fn cut_loop_leaves_curves_and_hairpins_alone() {
+    // A hairpin of radius 5 m: its legs are 10 m apart.
+    let hairpin: Vec<Point2> = line((-40.0, -5.0), (0.0, -5.0), 21)
+        .into_iter()
+        .chain(arc((0.0, 0.0), 5.0, -90.0, 90.0, 19).into_iter().skip(1))
+        .chain(line((0.0, 5.0), (-40.0, 5.0), 21).into_iter().skip(1))
+        .collect();
+    let mut points = hairpin.clone();
+    assert_eq!(prep::candidates::cut_loop(&mut points, 0.0), None);
+    assert_eq!(points, hairpin);
+    // A figure of eight crosses itself. It ends before the crossing (at 130.7 +
+    // 15 m), where its straight extension still misses the first leg: around
+    // 206° of the 270° arc; the cut polyline does not come back.
+    let eight: Vec<Point2> = line((0.0, -30.0), (0.0, 30.0), 31)
+        .into_iter()
+        .chain(arc((-15.0, 30.0), 15.0, 0.0, 270.0, 40).into_iter().skip(1))
+        .chain(line((-15.0, 15.0), (30.0, 15.0), 46).into_iter().skip(1))
+        .collect();
+    let mut points = eight.clone();
+    let cut = prep::candidates::cut_loop(&mut points, 10.0).expect("crosses itself");
+    assert!((60.0 + 50.0..60.0 + 58.0).contains(&cut), "{cut}");
+    assert_eq!(prep::candidates::cut_loop(&mut points, 10.0), None);
+    // Nothing behind the agent is cut.
+    let mut points = eight.clone();
+    assert_eq!(prep::candidates::cut_loop(&mut points, 150.0), None);
+}
