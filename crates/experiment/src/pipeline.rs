@@ -932,16 +932,16 @@ impl Profile {
     }
 
     /// The models trained for fewer epochs than the others, with their epochs.
-    /// HiVT and LaneGCN are supervised on every agent of a scene (about 8 per
-    /// synthetic scene, not 1): one HiVT epoch costs as much as about 13 of
-    /// LSTM ED's (quick profile, 2 cores: 104–117 s against 8 s), one LaneGCN
-    /// epoch about 8 (62 s). WIMP's autoregressive decoder and per-step
-    /// encoder make one of its epochs about 7 (55 s).
+    /// One HiVT epoch costs as much as about 6 of LSTM ED's (quick profile, two
+    /// pairs at once on 2 cores: 45 s against 8 s; its graph holds every agent
+    /// even when it trains on the focal one), one LaneGCN epoch about 8 (62 s).
+    /// WIMP's autoregressive decoder and per-step encoder make one of its
+    /// epochs about 7 (55 s).
     pub fn own_epochs(self) -> [(&'static str, usize); 3] {
         match self {
             Profile::Tiny => [("hivt", 1), ("lanegcn", 1), ("wimp", 1)],
             Profile::Quick => [
-                ("hivt", 4),
+                ("hivt", 6),
                 ("lanegcn", LANEGCN_QUICK_EPOCHS),
                 ("wimp", WIMP_QUICK_EPOCHS),
             ],

@@ -171,10 +171,43 @@ fn the_scene_graph_follows_hivt() {
         assert!(rel[0].hypot(rel[1]) < 30.0);
         assert!(t <= 2);
     }
+    // Velocity priors in each agent's frame: 5 and 8 m per step straight ahead
+    // (the oncoming car's too), the median of the last displacements.
+    let v = &b.velocity;
+    assert!((v[0] - 5.0).abs() < 1e-4 && v[1].abs() < 1e-4, "{v:?}");
+    assert!((v[6] - 8.0).abs() < 1e-4 && v[7].abs() < 1e-3, "{v:?}");
+    // A single outlier among the last five steps does not move the median.
+    let mut jolted = s.clone();
+    jolted.focal_history[OBS - 3][1] += 4.0;
+    let j = SceneBatch::build(&[&jolted], &config, OBS, PRED);
+    let heading = (j.heading[0].1).atan2(j.heading[0].0);
+    assert!(
+        heading.abs() < 1e-6,
+        "the last two steps still set the heading"
+    );
+    assert!(
+        (j.velocity[0] - 5.0).abs() < 1e-4 && j.velocity[1].abs() < 1e-4,
+        "{:?}",
+        &j.velocity[..2]
+    );
     // Targets in the agent frame: the focal agent goes straight on.
     let t0 = &b.target[0..2];
     assert!((t0[0] - 5.0).abs() < 1e-4 && t0[1].abs() < 1e-4, "{t0:?}");
     assert!(b.target_mask[..PRED].iter().all(|&m| m));
+    // The CPU default trains on the focal agent only; the reference on every
+    // agent observed at the last step (neighbour 1 too, which appears late).
+    assert!(config.train_focal_only);
+    assert!(b.target_mask[PRED..].iter().all(|&m| !m));
+    let every = SceneBatch::build(
+        &[&s],
+        &HivtConfig {
+            train_focal_only: false,
+            ..config.clone()
+        },
+        OBS,
+        PRED,
+    );
+    assert_eq!(every.predicted_nodes().0, vec![0, 1, 2, 3]);
 }
 
 #[test]
@@ -374,4 +407,54 @@ fn multi_path_forecasts_keep_the_best_paths_modes_and_add_one_per_other_path() {
         single.forecast(&[&cart], 6, &device).expect("forecast"),
         spread.forecast(&[&cart], 6, &device).expect("forecast")
     );
+}
+
+#[test]
+fn the_velocity_prior_is_a_constant_velocity_rollout_added_to_the_locations() {
+    let device = training_device();
+    let model = seeded_init::<Hivt>(&small(), SHAPE, 4, &device);
+    let s = scene(3, 4.0, 1.0);
+    let b = model.scene(&[&s]);
+    let mut faster = b.clone();
+    faster.velocity[0] += 1.5; // the focal agent, 1.5 m per step more along its heading
+    let drop = &mut models::hivt::layers::Dropper::off();
+    let host = |b: &SceneBatch, drop: &mut models::hivt::layers::Dropper| -> Vec<f32> {
+        let out = model.forward(b, Some(&[0]), &device, drop);
+        out.loc.into_data().try_to_vec::<f32>().expect("f32")
+    };
+    let (a, f) = (host(&b, drop), host(&faster, drop));
+    // [1, K, P, 2]: every mode's step t moves by (t + 1) · 1.5 m in x, not at all in y.
+    for (i, (x, y)) in a.iter().zip(&f).enumerate() {
+        let t = (i / 2) % PRED;
+        let expect = if i % 2 == 0 {
+            1.5 * (t + 1) as f32
+        } else {
+            0.0
+        };
+        assert!((y - x - expect).abs() < 1e-4, "entry {i}: {x} → {y}");
+    }
+    // Without the prior the velocity is not read at all.
+    let plain = seeded_init::<Hivt>(
+        &HivtConfig {
+            predict_offsets: false,
+            ..small()
+        },
+        SHAPE,
+        4,
+        &device,
+    );
+    let run = |b: &SceneBatch| {
+        plain
+            .forward(
+                b,
+                Some(&[0]),
+                &device,
+                &mut models::hivt::layers::Dropper::off(),
+            )
+            .loc
+            .into_data()
+            .try_to_vec::<f32>()
+            .expect("f32")
+    };
+    assert_eq!(run(&b), run(&faster));
 }

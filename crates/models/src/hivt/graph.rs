@@ -102,6 +102,39 @@ fn norm2(v: [f64; 2]) -> f64 {
     v[0] * v[0] + v[1] * v[1]
 }
 
+/// Displacements that the velocity prior's median takes, at most.
+pub const VELOCITY_STEPS: usize = 5;
+
+/// Per-coordinate median of `values` (0 for none).
+fn median(mut values: Vec<f64>) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    values.sort_by(f64::total_cmp);
+    let m = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[m]
+    } else {
+        0.5 * (values[m - 1] + values[m])
+    }
+}
+
+/// `history`'s velocity in the frame `cs`, metres per step (see
+/// [`SceneBatch::velocity`]).
+fn velocity(history: &[Option<[f64; 2]>], cs: (f64, f64)) -> [f32; 2] {
+    let steps: Vec<[f64; 2]> = history
+        .windows(2)
+        .rev()
+        .filter_map(|w| Some(sub(w[1]?, w[0]?)))
+        .take(VELOCITY_STEPS)
+        .collect();
+    let v = [
+        median(steps.iter().map(|d| d[0]).collect()),
+        median(steps.iter().map(|d| d[1]).collect()),
+    ];
+    rotate_into(v, cs)
+}
+
 /// One batch of scenes as flat host arrays (row-major), ready for tensors.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SceneBatch {
@@ -148,6 +181,11 @@ pub struct SceneBatch {
     pub target: Vec<f32>,
     /// `[N, P]` the target step is observed (and the agent is predicted).
     pub target_mask: Vec<bool>,
+    /// `[N, 2]` each agent's velocity in its own frame, metres per step: the
+    /// per-coordinate median of its last (up to [`VELOCITY_STEPS`]) displacements
+    /// between consecutive observed steps; 0 with fewer than two observations
+    /// (the constant-velocity prior of [`super::HivtConfig::predict_offsets`]).
+    pub velocity: Vec<f32>,
     /// `[N]` `(cos θ, sin θ)` of each agent's heading in the sample frame.
     pub heading: Vec<(f64, f64)>,
     /// `[N]` each agent's last observed position in the sample frame (0 if unobserved there).
@@ -204,6 +242,7 @@ impl SceneBatch {
                 b.last.push(history[obs - 1].unwrap_or_default());
             }
             for (a, (history, future)) in agents.iter().enumerate() {
+                b.velocity.extend(velocity(history, cs[a]));
                 for t in 0..obs {
                     let d = match (t.checked_sub(1).and_then(|p| history[p]), history[t]) {
                         (Some(p), Some(q)) => rotate_into(sub(q, p), cs[a]),
@@ -214,10 +253,12 @@ impl SceneBatch {
                     b.bos
                         .push(history[t].is_some() && (t == 0 || history[t - 1].is_none()));
                 }
-                // Targets: only agents observed at the last step with a heading.
+                // Targets: only agents observed at the last step with a heading
+                // (only the focal agent with `train_focal_only`).
                 let origin = history[obs - 1];
                 for t in 0..pred {
-                    match (observed_last[a], origin, future.get(t).copied().flatten()) {
+                    let trained = observed_last[a] && (a == 0 || !config.train_focal_only);
+                    match (trained, origin, future.get(t).copied().flatten()) {
                         (true, Some(o), Some(p)) => {
                             b.target.extend(rotate_into(sub(p, o), cs[a]));
                             b.target_mask.push(true);
@@ -327,6 +368,7 @@ impl SceneBatch {
             bos: (0..nodes * obs).map(|i| i % obs == 0).collect(),
             target: vec![0.0; nodes * pred * 2],
             target_mask: vec![true; nodes * pred],
+            velocity: vec![0.5; nodes * 2],
             heading: vec![(1.0, 0.0); nodes],
             last: vec![[0.0, 0.0]; nodes],
             focal: vec![0],

@@ -95,6 +95,20 @@ pub struct HivtConfig {
     /// along the selected path.
     #[serde(skip_serializing_if = "is_false")]
     pub spread_over_paths: bool,
+    /// The decoder's locations are offsets from a constant-velocity rollout of
+    /// each agent ([`graph::SceneBatch::velocity`] × steps ahead) instead of
+    /// positions (the reference): a CPU-length run starts from that prior
+    /// instead of from zero motion (README, "HiVT"). The CPU default; off in
+    /// `hivt-64`. Checkpoints written before this field existed must be
+    /// retrained: a stored config without it reads as the CPU default.
+    pub predict_offsets: bool,
+    /// Train on the focal agent only (the reference trains on every agent
+    /// observed at the last step with a future; prediction and metrics are
+    /// on the focal agent either way). The CPU default: with 4 quick-profile
+    /// epochs the neighbours' mostly straight futures dominated the loss and
+    /// the focal agent's turns were not learned (README, "HiVT"); off in
+    /// `hivt-64`.
+    pub train_focal_only: bool,
 }
 
 fn is_false(b: &bool) -> bool {
@@ -116,6 +130,8 @@ impl HivtConfig {
             max_lane_vectors: 100_000,
             dropout: 0.1,
             spread_over_paths: false,
+            predict_offsets: false,
+            train_focal_only: false,
         }
     }
 }
@@ -141,6 +157,8 @@ impl Default for HivtConfig {
             max_lane_vectors: 100,
             dropout: 0.0,
             spread_over_paths: false,
+            predict_offsets: true,
+            train_focal_only: true,
         }
     }
 }
@@ -242,6 +260,8 @@ pub struct Hivt {
     max_lane_vectors: usize,
     dropout: f64,
     spread_over_paths: bool,
+    predict_offsets: bool,
+    train_focal_only: bool,
 }
 
 /// The decoder's output for some agents: `[n, K, P, 2]` locations and scales in
@@ -263,6 +283,7 @@ impl Hivt {
             lane_radius_m: self.lane_radius_m,
             max_agents: self.max_agents,
             max_lane_vectors: self.max_lane_vectors,
+            train_focal_only: self.train_focal_only,
             ..HivtConfig::default()
         }
     }
@@ -438,13 +459,34 @@ impl Hivt {
     ) -> Decoded {
         let local = self.local(b, device, drop);
         let global = self.global(local.clone(), b, device, drop);
-        match only {
+        let mut out = match only {
             Some(rows) => {
                 let idx = layers::ints(rows, device);
                 self.decode(local.select(0, idx.clone()), global.select(0, idx))
             }
             None => self.decode(local, global),
+        };
+        if self.predict_offsets {
+            let all: Vec<u32>;
+            let rows = match only {
+                Some(rows) => rows,
+                None => {
+                    all = (0..b.nodes as u32).collect();
+                    &all
+                }
+            };
+            let p = self.pred_steps;
+            let rollout: Vec<f32> = rows
+                .iter()
+                .flat_map(|&r| {
+                    let v = &b.velocity[2 * r as usize..2 * r as usize + 2];
+                    (1..=p).flat_map(move |t| [t as f32 * v[0], t as f32 * v[1]])
+                })
+                .collect();
+            let [n, k, _, _] = out.loc.dims();
+            out.loc = out.loc + layers::floats(rollout, [n, 1, p, 2], device).expand([n, k, p, 2]);
         }
+        out
     }
 
     /// HiVT's training loss on a batch (a one-element tensor with a graph).
@@ -579,6 +621,8 @@ impl Network for Hivt {
             max_lane_vectors: config.max_lane_vectors,
             dropout: config.dropout,
             spread_over_paths: config.spread_over_paths,
+            predict_offsets: config.predict_offsets,
+            train_focal_only: config.train_focal_only,
         }
     }
 
