@@ -932,11 +932,10 @@ impl Profile {
     }
 
     /// The models trained for fewer epochs than the others, with their epochs.
-    /// One HiVT epoch costs as much as about 6 of LSTM ED's (quick profile, two
-    /// pairs at once on 2 cores: 45 s against 8 s; its graph holds every agent
-    /// even when it trains on the focal one), one LaneGCN epoch about 8 (62 s).
-    /// WIMP's autoregressive decoder and per-step encoder make one of its
-    /// epochs about 7 (55 s).
+    /// Measured on the quick profile, two pairs at once on 2 cores: one LSTM ED
+    /// epoch takes 1.8 s, one HiVT epoch 45 s (its graph holds every agent even
+    /// when it trains on the focal one), LaneGCN 57 s, WIMP 61 s (its
+    /// autoregressive decoder and per-step encoder).
     pub fn own_epochs(self) -> [(&'static str, usize); 3] {
         match self {
             Profile::Tiny => [("hivt", 1), ("lanegcn", 1), ("wimp", 1)],
