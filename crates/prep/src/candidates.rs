@@ -382,22 +382,10 @@ fn segment_distance(p0: Point2, p1: Point2, q0: Point2, q1: Point2) -> f64 {
     if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
         return 0.0;
     }
-    point_segment_distance(p0, q0, q1)
-        .min(point_segment_distance(p1, q0, q1))
-        .min(point_segment_distance(q0, p0, p1))
-        .min(point_segment_distance(q1, p0, p1))
-}
-
-/// Distance from `p` to segment `ab`, metres.
-fn point_segment_distance(p: Point2, a: Point2, b: Point2) -> f64 {
-    let (dx, dy) = (b.x - a.x, b.y - a.y);
-    let len2 = dx * dx + dy * dy;
-    let u = if len2 > 0.0 {
-        (((p.x - a.x) * dx + (p.y - a.y) * dy) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    p.distance(Point2::new(a.x + u * dx, a.y + u * dy))
+    scene::distance_to_segment(p0, q0, q1)
+        .min(scene::distance_to_segment(p1, q0, q1))
+        .min(scene::distance_to_segment(q0, p0, p1))
+        .min(scene::distance_to_segment(q1, p0, p1))
 }
 
 /// Whether `run` occurs as a contiguous run inside `seq`.

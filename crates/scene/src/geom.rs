@@ -79,7 +79,8 @@ pub(crate) fn distance_to_polyline(p: Point2, line: &[Point2]) -> f64 {
     }
 }
 
-fn distance_to_segment(p: Point2, a: Point2, b: Point2) -> f64 {
+/// Distance from `p` to the segment `a`–`b` (clamped projection), metres.
+pub fn distance_to_segment(p: Point2, a: Point2, b: Point2) -> f64 {
     let (ex, ey) = (b.x - a.x, b.y - a.y);
     let len_sq = ex * ex + ey * ey;
     let t = if len_sq > 0.0 {

@@ -42,6 +42,7 @@ use std::sync::Arc;
 
 pub use error::{ErrorKind, Location, Result, SceneError};
 pub use frenet::Point2;
+pub use geom::distance_to_segment;
 pub use geom::{midline, resample_by_arc_length};
 pub use map::{
     DanglingLink, Lane, LaneMap, LaneType, MapError, MapFeature, RawLane, TurnDirection,
