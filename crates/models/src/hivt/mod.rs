@@ -206,13 +206,17 @@ impl ModelConfig for HivtConfig {
     fn training_defaults(train: &mut crate::train::TrainConfig<Self>) {
         // HiVT's optimiser: AdamW, weight decay 1e-4, cosine schedule. The paper's
         // 5e-4 at batch 32 is for 64 epochs (~400k steps); the CPU budget is a few
-        // hundred to a few thousand steps, where 3e-3 at batch 16 learns several
-        // times faster (measured: validation FDE 3.4 m against 17 m after the
-        // same 3 epochs on 1,100 synthetic scenes).
-        train.learning_rate = 3e-3;
+        // thousand steps, where a larger rate learns several times faster
+        // (validation FDE 3.4 m with 3e-3 against 17 m with 5e-4 after the same 3
+        // epochs on 1,100 synthetic scenes). Batch 8 at 2e-3 (README, "HiVT"):
+        // on one core batch 8 trains 138 samples/s against 118 at batch 16 and
+        // 131 at 32, and on the quick profile (Frenét+, 6 epochs) it reached a
+        // seen minFDE of 1.681 m, against 1.737 m at 16 / 3e-3, 1.702 m at
+        // 16 / 1.5e-3, 1.792 m at 8 / 3e-3 and 1.735 m at 8 / 1.5e-3.
+        train.learning_rate = 2e-3;
         train.weight_decay = 1e-4;
         train.lr_schedule = crate::train::LrSchedule::Cosine;
-        train.batch_size = 16;
+        train.batch_size = 8;
     }
 }
 
