@@ -933,9 +933,9 @@ impl Profile {
 
     /// The models trained for fewer epochs than the others, with their epochs.
     /// Measured on the quick profile, two pairs at once on 2 cores: one LSTM ED
-    /// epoch takes 1.8 s, one HiVT epoch 35 s at its batch of 8 (its graph holds
-    /// every agent even when it trains on the focal one), LaneGCN 57 s, WIMP
-    /// 61 s (its autoregressive decoder and per-step encoder).
+    /// epoch takes 1.8 s, one HiVT epoch 37 s at its batch of 8 (45 s at 16;
+    /// its graph holds every agent even when it trains on the focal one),
+    /// LaneGCN 57 s, WIMP 61 s (its autoregressive decoder and per-step encoder).
     pub fn own_epochs(self) -> [(&'static str, usize); 3] {
         match self {
             Profile::Tiny => [("hivt", 1), ("lanegcn", 1), ("wimp", 1)],
@@ -977,8 +977,8 @@ impl Profile {
 /// The models and frames of the demo.
 pub const DEMO_MODELS: [&str; 5] = ["nn", "lstm-ed", "hivt", "lanegcn", "wimp"];
 
-/// HiVT's epochs in the quick profile: 8 at batch 8 take as long as 6 did at
-/// batch 16 (35 s against 45 s an epoch).
+/// HiVT's epochs in the quick profile (at its batch of 8; with 6 its Frénet+
+/// seen minFDE was 1.681 m on seed 1, with 8 1.654 m).
 const HIVT_QUICK_EPOCHS: usize = 8;
 
 /// LaneGCN's epochs in the quick profile.

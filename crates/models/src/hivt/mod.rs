@@ -209,8 +209,10 @@ impl ModelConfig for HivtConfig {
         // thousand steps, where a larger rate learns several times faster
         // (validation FDE 3.4 m with 3e-3 against 17 m with 5e-4 after the same 3
         // epochs on 1,100 synthetic scenes). Batch 8 at 2e-3 (README, "HiVT"):
-        // on one core batch 8 trains 138 samples/s against 118 at batch 16 and
-        // 131 at 32, and on the quick profile (Frenét+, 6 epochs) it reached a
+        // twice the steps at no cost per sample (a quick-profile epoch takes 35 s
+        // alone at batch 8 as at 16, 37 s against 45 s beside a second pair),
+        // and on the quick profile (Frenét+,
+        // 6 epochs) it reached a
         // seen minFDE of 1.681 m, against 1.737 m at 16 / 3e-3, 1.702 m at
         // 16 / 1.5e-3, 1.792 m at 8 / 3e-3 and 1.735 m at 8 / 1.5e-3.
         train.learning_rate = 2e-3;
