@@ -719,7 +719,7 @@ pub struct Variant<'a> {
 }
 
 /// The paper's Fig. 5 with its own key: lanes (grey), observed history (blue
-/// dots), ground truth (green), and every mode of two model variants (vermilion,
+/// dots), ground truth (a wide translucent green band under the modes), and every mode of two model variants (vermilion,
 /// reddish purple; opacity by probability when there are probabilities), in
 /// metres relative to the view centre at equal aspect. Returns the legend
 /// entries drawn, in order.
@@ -776,6 +776,24 @@ pub fn plot_predictions(
                 }
             }
         }
+        chart
+            .draw_series(
+                history
+                    .iter()
+                    .map(|p| Circle::new(rel(p), 4, HISTORY_COLOUR.filled())),
+            )
+            .map_err(|e| e.to_string())?
+            .label(entries[1].as_str())
+            .legend(|(x, y)| Circle::new((x + 10, y), 4, HISTORY_COLOUR.filled()));
+        // The ground truth is a wide translucent band under the modes: drawn on
+        // top, it hid every mode that follows it closely.
+        let band = TRUTH_COLOUR.mix(0.45).stroke_width(10);
+        let line: Vec<(f64, f64)> = truth.iter().map(rel).collect();
+        chart
+            .draw_series(LineSeries::new(line, band))
+            .map_err(|e| e.to_string())?
+            .label(entries[2].as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], band));
         for (k, (v, colour)) in variants
             .iter()
             .zip([VARIANT_A_COLOUR, VARIANT_B_COLOUR])
@@ -805,23 +823,6 @@ pub fn plot_predictions(
                 }
             }
         }
-        let line: Vec<(f64, f64)> = truth.iter().map(rel).collect();
-        chart
-            .draw_series(LineSeries::new(line, TRUTH_COLOUR.stroke_width(4)))
-            .map_err(|e| e.to_string())?
-            .label(entries[2].as_str())
-            .legend(|(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], TRUTH_COLOUR.stroke_width(4))
-            });
-        chart
-            .draw_series(
-                history
-                    .iter()
-                    .map(|p| Circle::new(rel(p), 4, HISTORY_COLOUR.filled())),
-            )
-            .map_err(|e| e.to_string())?
-            .label(entries[1].as_str())
-            .legend(|(x, y)| Circle::new((x + 10, y), 4, HISTORY_COLOUR.filled()));
         draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     })?;
