@@ -719,8 +719,9 @@ pub struct Variant<'a> {
 }
 
 /// The paper's Fig. 5 with its own key: lanes (grey), observed history (blue
-/// dots), ground truth (a wide translucent green band under the modes), and every mode of two model variants (vermilion,
-/// reddish purple; opacity by probability when there are probabilities), in
+/// dots), ground truth (a wide translucent green band under the modes), and
+/// every mode of two model variants (vermilion, reddish purple; opacity by
+/// probability when there are probabilities), in
 /// metres relative to the view centre at equal aspect. Returns the legend
 /// entries drawn, in order.
 ///

@@ -211,10 +211,9 @@ impl ModelConfig for HivtConfig {
         // epochs on 1,100 synthetic scenes). Batch 8 at 2e-3 (README, "HiVT"):
         // twice the steps at no cost per sample (a quick-profile epoch takes 35 s
         // alone at batch 8 as at 16, 37 s against 45 s beside a second pair),
-        // and on the quick profile (Frenét+,
-        // 6 epochs) it reached a
-        // seen minFDE of 1.681 m, against 1.737 m at 16 / 3e-3, 1.702 m at
-        // 16 / 1.5e-3, 1.792 m at 8 / 3e-3 and 1.735 m at 8 / 1.5e-3.
+        // and on the quick profile (Frenét+, 6 epochs) it reached a seen minFDE
+        // of 1.681 m, against 1.737 m at 16 / 3e-3, 1.702 m at 16 / 1.5e-3,
+        // 1.792 m at 8 / 3e-3 and 1.735 m at 8 / 1.5e-3.
         train.learning_rate = 2e-3;
         train.weight_decay = 1e-4;
         train.lr_schedule = crate::train::LrSchedule::Cosine;
