@@ -160,7 +160,7 @@ fn run_pair(
     seed: Option<u64>,
     log: Log<'_>,
 ) -> Result<(TableRow, Option<SplitPrediction>)> {
-    let name = run_name(model, frame, seed);
+    let name = Job::Pair(model, frame, seed).name();
     let (dir, config) = prepare_job(bench, spec, "pair", &name, model, frame, seed)?;
     let done = dir.join("result.json");
     if let Ok(row) = read_json::<TableRow>(&done, "a Table II row") {
@@ -286,6 +286,16 @@ enum Job<'a> {
     Oracle(&'a str, Frame, Option<u64>),
 }
 
+impl Job<'_> {
+    /// Its folder's name under `runs/`.
+    fn name(&self) -> String {
+        match *self {
+            Job::Pair(m, f, seed) => run_name(m, f, seed),
+            Job::Oracle(m, f, seed) => format!("{}-oracle", run_name(m, f, seed)),
+        }
+    }
+}
+
 /// What a [`Job`] produced.
 enum JobOutcome {
     /// The pair's row and, when it ran now, its unseen predictions.
@@ -318,7 +328,7 @@ fn run_oracle(
     seed: Option<u64>,
     log: Log<'_>,
 ) -> Result<Summary> {
-    let name = format!("{}-oracle", run_name(model, frame, seed));
+    let name = Job::Oracle(model, frame, seed).name();
     let (dir, config) = prepare_job(bench, spec, "oracle", &name, model, frame, seed)?;
     let done = dir.join("oracle_b.json");
     if let Ok(summary) = read_json::<Summary>(&done, "an oracle result") {
@@ -559,6 +569,45 @@ fn fig6(path_out: &Path) -> Result<f64> {
     )?)
 }
 
+/// How long an experiment took: this invocation, and the training epochs of
+/// all its runs, those of earlier invocations included.
+struct Timing {
+    /// Wall time of this invocation, seconds.
+    wall_s: f64,
+    /// Pairs (model × frame × seed) trained in this invocation.
+    trained_now: usize,
+    /// Pairs in all.
+    pairs: usize,
+    /// Seconds of every recorded training epoch, summed over runs (pairs and
+    /// oracles; each trains on one core).
+    epochs_s: f64,
+    /// Runs with recorded epochs (NN+map has none), and runs in all.
+    timed_runs: (usize, usize),
+}
+
+impl Timing {
+    /// The page's "wall time" line.
+    fn line(&self) -> String {
+        let Timing {
+            wall_s,
+            trained_now,
+            pairs,
+            epochs_s,
+            timed_runs: (timed, runs),
+        } = self;
+        let mut line = format!(
+            "{wall_s:.0} s for this invocation ({trained_now} of {pairs} pairs (model × frame × seed) trained now, the rest resumed)"
+        );
+        if *timed > 0 {
+            line.push_str(&format!(
+                "; training epochs of {timed} of {runs} runs (pairs and oracles, each on one core, earlier invocations included): {:.2} h summed",
+                epochs_s / 3600.0
+            ));
+        }
+        line
+    }
+}
+
 /// Writes `out/index.html`: what was run (the spec's lines, then models,
 /// frames, config, machine and wall time), the tables and `figures`.
 fn write_page(
@@ -567,8 +616,7 @@ fn write_page(
     rows: &[TableRow],
     figures: &[report::html::Figure],
     sections: &[report::html::Section],
-    wall_s: f64,
-    (trained_now, runs): (usize, usize),
+    timing: &Timing,
 ) -> Result<PathBuf> {
     let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
     let mut about = spec.about.clone();
@@ -593,12 +641,7 @@ fn write_page(
                 env!("CARGO_PKG_VERSION")
             ),
         ),
-        (
-            "wall time".to_string(),
-            format!(
-                "{wall_s:.0} s for this invocation ({trained_now} of {runs} runs (model × frame × seed, oracles aside) trained now, the rest resumed)"
-            ),
-        ),
+        ("wall time".to_string(), timing.line()),
     ]);
     let files = [
         ("table2.md", "Table II, Markdown"),
@@ -891,17 +934,22 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         true,
     );
 
-    let wall_s = started.elapsed().as_secs_f64();
+    let histories: Vec<Vec<models::train::EpochMetrics>> = jobs
+        .iter()
+        .map(|j| models::train::read_history(&spec.out.join("runs").join(j.name())))
+        .collect();
+    let timing = Timing {
+        wall_s: started.elapsed().as_secs_f64(),
+        trained_now,
+        pairs: pairs.len() * seeds.len(),
+        epochs_s: histories.iter().flatten().map(|e| e.seconds).sum(),
+        timed_runs: (
+            histories.iter().filter(|h| !h.is_empty()).count(),
+            jobs.len(),
+        ),
+    };
     let sections = crate::diagnose::page_sections(&diagnostics, &splits);
-    let page = write_page(
-        spec,
-        &bench,
-        &rows,
-        &page_figures,
-        &sections,
-        wall_s,
-        (trained_now, pairs.len() * seeds.len()),
-    )?;
+    let page = write_page(spec, &bench, &rows, &page_figures, &sections, &timing)?;
     Ok(ExperimentOutcome {
         rows,
         figures,
@@ -1107,6 +1155,27 @@ pub fn run_demo(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_wall_time_line_sums_the_runs_epochs() {
+        let timing = Timing {
+            wall_s: 3.2,
+            trained_now: 0,
+            pairs: 15,
+            epochs_s: 9000.0,
+            timed_runs: (12, 18),
+        };
+        assert_eq!(
+            timing.line(),
+            "3 s for this invocation (0 of 15 pairs (model × frame × seed) trained now, the rest resumed); training epochs of 12 of 18 runs (pairs and oracles, each on one core, earlier invocations included): 2.50 h summed"
+        );
+        let untimed = Timing {
+            timed_runs: (0, 3),
+            epochs_s: 0.0,
+            ..timing
+        };
+        assert!(!untimed.line().contains("epochs"), "{}", untimed.line());
+    }
 
     #[test]
     fn per_model_fields_override_the_shared_ones() {

@@ -152,6 +152,19 @@ pub struct EpochMetrics {
     pub samples_per_s: f64,
 }
 
+/// The finished epochs a run directory's `metrics.jsonl` records, in file
+/// order (empty when it has none: a run not trained yet, or NN+map's index).
+/// Lines that do not parse (a write cut short) are left out.
+pub fn read_history(run: &Path) -> Vec<EpochMetrics> {
+    std::fs::read_to_string(run.join("metrics.jsonl"))
+        .map(|text| {
+            text.lines()
+                .filter_map(|l| serde_json::from_str::<EpochMetrics>(l).ok())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize)]
 struct RunState {
     epochs_done: usize,
@@ -392,13 +405,10 @@ pub fn train<N: Network>(
         optim = optim
             .from_bytes(Bytes::from_bytes_vec(bytes))
             .map_err(|e| io_error(&optim_path, format!("not an optimizer state: {e:?}")))?;
-        if let Ok(text) = std::fs::read_to_string(run.join("metrics.jsonl")) {
-            history = text
-                .lines()
-                .filter_map(|l| serde_json::from_str::<EpochMetrics>(l).ok())
-                .filter(|m| m.epoch <= state.epochs_done)
-                .collect();
-        }
+        history = read_history(run)
+            .into_iter()
+            .filter(|m| m.epoch <= state.epochs_done)
+            .collect();
     } else {
         write_json(&config_path, config)?;
         write_json(&shape_path, &shape)?;

@@ -127,6 +127,15 @@ fn checkpoints_round_trip_and_runs_resume_deterministically() {
         rest.iter().map(|m| m.epoch).collect::<Vec<_>>(),
         vec![1, 2, 3, 4, 5, 6]
     );
+    // `metrics.jsonl` holds all six epochs, the first invocation's included.
+    let recorded = models::train::read_history(resumed.path());
+    assert_eq!(
+        recorded.iter().map(|m| m.epoch).collect::<Vec<_>>(),
+        vec![1, 2, 3, 4, 5, 6]
+    );
+    for (a, b) in recorded.iter().zip(&rest) {
+        assert!((a.seconds - b.seconds).abs() <= 1e-9 * b.seconds.max(1.0));
+    }
     for (a, b) in rest.iter().zip(&full) {
         assert!(
             (a.train_loss - b.train_loss).abs() <= 1e-6 * b.train_loss.abs().max(1.0),
