@@ -56,9 +56,10 @@ pub enum EvalError {
     /// Probabilities do not match the trajectories or cannot be normalised.
     #[error("probabilities: {0}")]
     Probabilities(String),
-    /// A coordinate is NaN or infinite.
-    #[error("non-finite coordinate in {0}")]
-    NonFinite(&'static str),
+    /// A coordinate is NaN, infinite or beyond ±[`frenet::MAX_ABS_COORD_M`]
+    /// (no city frame is that large; such a value overflows the metrics).
+    #[error("{0} has a coordinate that is not finite or beyond ±1e9 m")]
+    NonFinite(String),
 }
 
 /// K trajectories (city frame) and, optionally, one probability per trajectory.
@@ -122,8 +123,13 @@ pub fn evaluate(
     if k == 0 {
         return Err(EvalError::Empty("k = 0"));
     }
-    if !gt.iter().all(|p| p.is_finite()) {
-        return Err(EvalError::NonFinite("the ground truth"));
+    let plausible = |p: &Point2| {
+        p.is_finite()
+            && p.x.abs() <= frenet::MAX_ABS_COORD_M
+            && p.y.abs() <= frenet::MAX_ABS_COORD_M
+    };
+    if !gt.iter().all(plausible) {
+        return Err(EvalError::NonFinite("the ground truth".into()));
     }
     for (mode, m) in modes.iter().enumerate() {
         if m.len() < gt.len() {
@@ -133,8 +139,8 @@ pub fn evaluate(
                 want: gt.len(),
             });
         }
-        if !m[..gt.len()].iter().all(|p| p.is_finite()) {
-            return Err(EvalError::NonFinite("a trajectory"));
+        if !m[..gt.len()].iter().all(plausible) {
+            return Err(EvalError::NonFinite(format!("trajectory {mode}")));
         }
     }
     let take = k.min(modes.len());
@@ -208,6 +214,10 @@ pub struct Summary {
     pub brier_min_fde: Option<f64>,
     /// Number of forecasts.
     pub count: usize,
+    /// Number of forecasts with probabilities, over which `brier_min_fde` is
+    /// averaged (0 in files written before it was recorded).
+    #[serde(default)]
+    pub brier_count: usize,
 }
 
 impl Accumulator {
@@ -242,6 +252,7 @@ impl Accumulator {
             mr: self.misses as f64 / n,
             brier_min_fde: (self.brier_count > 0).then(|| self.brier_sum / self.brier_count as f64),
             count: self.count,
+            brier_count: self.brier_count,
         }
     }
 }
@@ -279,13 +290,9 @@ impl<K: Ord + Clone> Grouped<K> {
 }
 
 /// Relative change from `seen` to `unseen`, percent (the parenthesised figure of
-/// the paper's Table II); 0 when `seen` is 0.
-pub fn degradation_percent(seen: f64, unseen: f64) -> f64 {
-    if seen.abs() < 1e-12 {
-        0.0
-    } else {
-        100.0 * (unseen - seen) / seen
-    }
+/// the paper's Table II); `None` when `seen` is 0 (a change from 0 has no ratio).
+pub fn degradation_percent(seen: f64, unseen: f64) -> Option<f64> {
+    (seen.abs() >= 1e-12).then(|| 100.0 * (unseen - seen) / seen)
 }
 
 /// One (model, frame) row of the paper's Table II: seen (validation) and unseen
@@ -382,6 +389,7 @@ pub fn mean_summary(list: &[Summary]) -> (Summary, SummaryStd) {
             mr,
             brier_min_fde: (!briers.is_empty()).then(|| mean_of(briers.into_iter()).0),
             count: list.first().map_or(0, |s| s.count),
+            brier_count: list.first().map_or(0, |s| s.brier_count),
         },
         SummaryStd {
             min_ade: sa,

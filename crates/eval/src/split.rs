@@ -85,19 +85,37 @@ fn points(v: &[[f64; 2]]) -> Vec<Point2> {
     v.iter().map(|p| Point2::new(p[0], p[1])).collect()
 }
 
-/// Scores predictions at K = 1 and K = `predictions.k`, per domain
-/// (argoverse-api rules, [`evaluate`]).
+/// Scores predictions at K = 1 and K = `predictions.k` (once when that is 1),
+/// per domain (argoverse-api rules, [`evaluate`]).
 ///
 /// # Errors
-/// A prediction the metrics reject (no mode, wrong length, non-finite), naming
-/// the scenario.
+/// A prediction the metrics reject (no mode, a trajectory not exactly as long
+/// as the ground truth, a coordinate not finite or beyond ±1e9 m), naming the
+/// scenario.
 pub fn evaluate_split(predictions: &SplitPrediction) -> Result<SplitMetrics, SplitEvalError> {
     let mut out = SplitMetrics::default();
     for p in &predictions.scenarios {
         *out.modes_produced.entry(p.modes.len()).or_insert(0) += 1;
         let gt = points(&p.ground_truth);
+        // The file holds exactly the future's points: a longer trajectory is
+        // another horizon or rate, not something to cut silently.
+        if let Some((mode, m)) = p.modes.iter().enumerate().find(|(_, m)| m.len() > gt.len()) {
+            return Err(SplitEvalError {
+                scenario: p.id.clone(),
+                reason: EvalError::Length {
+                    mode,
+                    got: m.len(),
+                    want: gt.len(),
+                },
+            });
+        }
         let modes: Vec<Vec<Point2>> = p.modes.iter().map(|m| points(m)).collect();
-        for k in [1, predictions.k] {
+        let ks: &[usize] = if predictions.k == 1 {
+            &[1]
+        } else {
+            &[1, predictions.k]
+        };
+        for &k in ks {
             let m = evaluate(
                 &Forecast {
                     modes: &modes,
@@ -106,9 +124,9 @@ pub fn evaluate_split(predictions: &SplitPrediction) -> Result<SplitMetrics, Spl
                 &gt,
                 k,
             )
-            .map_err(|source| SplitEvalError {
+            .map_err(|reason| SplitEvalError {
                 scenario: p.id.clone(),
-                source,
+                reason,
             })?;
             out.by_k.entry(k).or_default().add(p.domain, &m);
         }
@@ -139,9 +157,9 @@ pub fn scenario_metrics(
                 k,
             )
             .map(|m| (p.id.clone(), m))
-            .map_err(|source| SplitEvalError {
+            .map_err(|reason| SplitEvalError {
                 scenario: p.id.clone(),
-                source,
+                reason,
             })
         })
         .collect()
@@ -149,10 +167,11 @@ pub fn scenario_metrics(
 
 /// A scenario whose prediction cannot be scored.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error("scenario {scenario}: {source}")]
+#[error("scenario {scenario}: {reason}")]
 pub struct SplitEvalError {
     /// The scenario id.
     pub scenario: String,
-    /// Why.
-    pub source: EvalError,
+    /// Why (in the message, not a separate error source, so that a printed
+    /// chain says it once).
+    pub reason: EvalError,
 }

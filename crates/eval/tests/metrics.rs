@@ -298,6 +298,20 @@ fn bad_input_is_an_error() {
         ),
         Err(EvalError::NonFinite(_))
     ));
+    // A coordinate beyond ±1e9 m overflows the squares of the metrics: refused,
+    // naming the trajectory.
+    let huge = vec![line(&[(1.0, 0.0), (2.0, 0.0), (1e308, 0.0)])];
+    let err = evaluate(
+        &Forecast {
+            modes: &huge,
+            probabilities: None,
+        },
+        &g,
+        6,
+    )
+    .expect_err("implausible");
+    assert_eq!(err, EvalError::NonFinite("trajectory 0".into()));
+    assert!(err.to_string().contains("beyond ±1e9 m"), "{err}");
 }
 
 #[test]
@@ -342,8 +356,8 @@ fn accumulators_average_and_group() {
         (1, 0.0, 2, 1.0)
     );
     assert_eq!(by_domain.summaries().len(), 3);
-    assert!(close(degradation_percent(1.0, 1.25), 25.0));
-    assert_eq!(degradation_percent(0.0, 3.0), 0.0);
+    assert!(close(degradation_percent(1.0, 1.25).expect("ratio"), 25.0));
+    assert_eq!(degradation_percent(0.0, 3.0), None);
     assert_eq!(Accumulator::default().summary().count, 0);
 }
 
@@ -369,11 +383,55 @@ fn paired_bootstrap_interval_brackets_the_mean_and_is_seeded() {
         mr,
         brier_min_fde: None,
         count: 10,
+        brier_count: 0,
     };
     let g = eval::shift_gap_percent(&s(2.2, 0.3), &s(2.0, 0.0));
     assert!((g.min_fde - 10.0).abs() < 1e-9 && (g.min_ade - 10.0).abs() < 1e-9);
     assert_eq!(
         g.mr, None,
         "no MR gap against an oracle that misses nothing"
+    );
+}
+
+/// A split's metrics count every scenario once per K, also when K is 1, and
+/// say over how many scenarios brier-minFDE is averaged.
+#[test]
+fn split_metrics_count_each_scenario_once_per_k() {
+    use eval::split::{ScenarioPrediction, SplitPrediction, evaluate_split};
+    let scenario = |id: &str, probabilities: Option<Vec<f64>>| ScenarioPrediction {
+        id: id.into(),
+        domain: 0,
+        modes: vec![vec![[1.0, 0.0], [2.0, 0.0]], vec![[1.0, 1.0], [2.0, 1.0]]],
+        probabilities,
+        ground_truth: vec![[1.0, 0.0], [2.0, 0.5]],
+    };
+    let mut p = SplitPrediction {
+        run: "r".into(),
+        split: "test".into(),
+        k: 1,
+        scenarios: vec![scenario("a", Some(vec![0.5, 0.5])), scenario("b", None)],
+    };
+    let m = evaluate_split(&p).expect("scores");
+    assert_eq!(m.by_k.keys().copied().collect::<Vec<_>>(), vec![1]);
+    let all = m.all(1).expect("k1");
+    assert_eq!((all.count, all.brier_count), (2, 1));
+    p.k = 6;
+    let m = evaluate_split(&p).expect("scores");
+    assert_eq!(m.by_k.keys().copied().collect::<Vec<_>>(), vec![1, 6]);
+    assert_eq!(m.all(6).expect("k6").count, 2);
+    // A trajectory longer than the future is another horizon: refused, not cut.
+    p.scenarios[0].modes[0].push([3.0, 0.0]);
+    let err = evaluate_split(&p).expect_err("too long").to_string();
+    assert_eq!(
+        err,
+        "scenario a: trajectory 0 has 3 points, the ground truth 2"
+    );
+    p.scenarios[0].modes[0].pop();
+    // A bad scenario is named once, with the reason once.
+    p.scenarios[1].modes[1][1] = [f64::NAN, 0.0];
+    let err = evaluate_split(&p).expect_err("NaN").to_string();
+    assert_eq!(
+        err,
+        "scenario b: trajectory 1 has a coordinate that is not finite or beyond ±1e9 m"
     );
 }

@@ -115,6 +115,15 @@ impl<C: ModelConfig> TrainConfig<C> {
         ConfigError::positive("epochs", self.epochs)?;
         ConfigError::positive("batch_size", self.batch_size)?;
         ConfigError::finite_positive("learning_rate", self.learning_rate)?;
+        if self.learning_rate > 1.0 {
+            return Err(ConfigError::new(
+                "learning_rate",
+                format!(
+                    "{} is above 1: Adam/AdamW steps that large diverge",
+                    self.learning_rate
+                ),
+            ));
+        }
         if !(self.lr_decay.is_finite() && self.lr_decay > 0.0 && self.lr_decay <= 1.0) {
             return Err(ConfigError::new(
                 "lr_decay",
@@ -465,6 +474,14 @@ pub fn train<N: Network>(
             errors.iter().map(f).sum::<f64>() / errors.len().max(1) as f64
         };
         let (val_ade, val_fde, val_loss) = (mean(|e| e.ade_m), mean(|e| e.fde_m), mean(|e| e.loss));
+        // Finite training losses can still leave weights that predict NaN:
+        // fail before this epoch is checkpointed, as for a NaN training loss.
+        if !(val_ade.is_finite() && val_fde.is_finite() && val_loss.is_finite()) {
+            return Err(ModelError::Data(format!(
+                "epoch {}: the validation error is not finite (ADE {val_ade}, FDE {val_fde}, loss {val_loss}): the weights diverged; lower learning_rate or check the data",
+                epoch + 1
+            )));
+        }
         let metrics = EpochMetrics {
             epoch: epoch + 1,
             train_loss: loss_sum / count.max(1) as f64,

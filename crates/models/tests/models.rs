@@ -292,6 +292,7 @@ fn config_checks_name_the_field() {
         (r#"{"epochs": 0}"#, "epochs"),
         (r#"{"learning_rate": 0.0}"#, "learning_rate"),
         (r#"{"learning_rate": -1e-3}"#, "learning_rate"),
+        (r#"{"learning_rate": 1e30}"#, "learning_rate"),
         (r#"{"lr_decay": 1.5}"#, "lr_decay"),
         (r#"{"lr_decay": 0.0}"#, "lr_decay"),
         (r#"{"weight_decay": -0.1}"#, "weight_decay"),

@@ -100,7 +100,9 @@ td.l{text-align:left}td.r{text-align:right}";
 
 /// A relative change, coloured: higher error unseen than seen is worse.
 fn change(seen: f64, unseen: f64) -> String {
-    let pct = degradation_percent(seen, unseen);
+    let Some(pct) = degradation_percent(seen, unseen) else {
+        return " (–)".into();
+    };
     let class = if pct > 0.0 { "worse" } else { "better" };
     format!(" <span class=\"{class}\">({pct:+.1}%)</span>")
 }

@@ -61,7 +61,7 @@ pub fn table2_markdown(rows: &[TableRow]) -> String {
         let modes: Vec<String> = r.modes_produced.keys().map(usize::to_string).collect();
         let (ss, us) = (r.std.map(|x| x.seen), r.std.map(|x| x.unseen));
         s += &format!(
-            "| {} | {} | {} | {} | {} | {} | {} ({:+.1}%) | {} ({:+.1}%) | {} ({:+.1}%) | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} ({}) | {} ({}) | {} ({}) | {} | {} |\n",
             r.model,
             r.frame,
             modes.join("/"),
@@ -69,11 +69,11 @@ pub fn table2_markdown(rows: &[TableRow]) -> String {
             with_std(r.seen.min_fde, ss.map(|x| x.min_fde)),
             with_std(r.seen.mr, ss.map(|x| x.mr)),
             with_std(r.unseen.min_ade, us.map(|x| x.min_ade)),
-            degradation_percent(r.seen.min_ade, r.unseen.min_ade),
+            pct(degradation_percent(r.seen.min_ade, r.unseen.min_ade)),
             with_std(r.unseen.min_fde, us.map(|x| x.min_fde)),
-            degradation_percent(r.seen.min_fde, r.unseen.min_fde),
+            pct(degradation_percent(r.seen.min_fde, r.unseen.min_fde)),
             with_std(r.unseen.mr, us.map(|x| x.mr)),
-            degradation_percent(r.seen.mr, r.unseen.mr),
+            pct(degradation_percent(r.seen.mr, r.unseen.mr)),
             pct(r.shift_gap_pct.map(|g| g.min_ade)),
             pct(r.shift_gap_pct.map(|g| g.min_fde)),
         );
@@ -95,7 +95,7 @@ pub fn table2_csv(rows: &[TableRow]) -> String {
         let f2 = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.2}"));
         let (a, b, g) = (r.unseen_b.as_ref(), r.oracle_b.as_ref(), r.shift_gap_pct);
         s += &format!(
-            "{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.2},{:.2},{:.2},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.model,
             r.frame,
             r.k,
@@ -105,9 +105,9 @@ pub fn table2_csv(rows: &[TableRow]) -> String {
             r.unseen.min_ade,
             r.unseen.min_fde,
             r.unseen.mr,
-            degradation_percent(r.seen.min_ade, r.unseen.min_ade),
-            degradation_percent(r.seen.min_fde, r.unseen.min_fde),
-            degradation_percent(r.seen.mr, r.unseen.mr),
+            f2(degradation_percent(r.seen.min_ade, r.unseen.min_ade)),
+            f2(degradation_percent(r.seen.min_fde, r.unseen.min_fde)),
+            f2(degradation_percent(r.seen.mr, r.unseen.mr)),
             f4(a.map(|x| x.min_ade)),
             f4(a.map(|x| x.min_fde)),
             f4(a.map(|x| x.mr)),

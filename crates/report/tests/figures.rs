@@ -119,6 +119,7 @@ fn summary(min_fde: f64) -> eval::Summary {
         mr: 0.25,
         brier_min_fde: None,
         count: 10,
+        brier_count: 0,
     }
 }
 
