@@ -84,6 +84,12 @@ pub fn run_preprocess(args: &PreprocessArgs) -> Result<ExitCode> {
         start.elapsed().as_secs_f64(),
         cache.dir().display()
     );
+    if report.fallbacks > 0 {
+        outln!(
+            "  {} of the samples written have no usable lane near the focal agent: their reference path is a straight line along its heading (is the map missing or for another place?)",
+            report.fallbacks
+        );
+    }
     for (file, why) in &report.failures {
         outln!("  {}: {why}", file.display());
     }

@@ -79,7 +79,9 @@ pub fn run(args: &SplitArgs) -> Result<()> {
             ..SplitConfig::default()
         },
     )?;
-    let (manifest, fit_s) = write_bench(records, &config, &args.out)?;
+    let maps = &args.dataset.maps;
+    let read = shift::ReadSpec::new(maps.maps.as_deref(), maps.window, maps.origin);
+    let (manifest, fit_s) = write_bench(records, &config, read, &args.out)?;
     outln!(
         "{} scenarios from {} -> {} ({:.2} s reading + {} features, {:.2} s standardize + PCA + K-Means)",
         manifest.scenarios.len(),

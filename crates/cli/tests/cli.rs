@@ -323,6 +323,33 @@ fn preprocess_resumes_and_plot_selection_writes_a_png() {
         out.contains("3 samples written, 0 files already done, 0 failures"),
         "{out}"
     );
+    assert!(!out.contains("no usable lane"), "{out}");
+    // Argoverse 1 without its city maps: every sample falls back to a straight
+    // reference path, and preprocess says so.
+    let av1 = av2.with_file_name("argoverse1");
+    let o = frenetshift(
+        &[
+            "preprocess",
+            "--data",
+            av1.to_str().expect("utf8"),
+            "--out",
+            "av1",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let written = String::from_utf8_lossy(&o.stdout).into_owned();
+    let n = written
+        .split(" samples written")
+        .next()
+        .and_then(|h| h.rsplit(' ').next())
+        .and_then(|n| n.parse::<usize>().ok())
+        .expect("a count");
+    assert!(n > 0, "{written}");
+    assert!(
+        written.contains(&format!("{n} of the samples written have no usable lane")),
+        "{written}"
+    );
     let o = frenetshift(&["preprocess", "--data", data, "--out", "cache"], d);
     let out = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(
@@ -779,6 +806,50 @@ fn check_page(report: &Path, rows: &[serde_json::Value]) {
             }
         }
     }
+}
+
+/// `split --maps` is recorded in the manifest, and the later steps read the
+/// maps from there: without it they found no map beside the data, trained
+/// without lanes and diagnosed nothing, without a word.
+#[test]
+fn split_records_its_map_folder_for_the_later_steps() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let o = frenetshift(
+        &["synth", "--out", "syn", "--scenarios", "160", "--seed", "4"],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::rename(d.join("syn/map_files"), d.join("city maps")).expect("move the maps");
+    let o = frenetshift(&["split", "--data", "syn", "--out", "bench"], d);
+    assert!(!o.status.success(), "no map beside the data: refused");
+    let o = frenetshift(
+        &[
+            "split",
+            "--data",
+            "syn",
+            "--maps",
+            "city maps",
+            "--out",
+            "bench",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let manifest: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(d.join("bench/manifest.json")).expect("manifest"),
+    )
+    .expect("json");
+    let maps = manifest["read"]["maps"].as_str().expect("read.maps");
+    assert!(
+        Path::new(maps).is_absolute() && maps.ends_with("city maps"),
+        "{maps}"
+    );
+    assert_eq!(manifest["read"]["window"], "2+3");
+    let o = frenetshift(&["diagnose", "--bench", "bench"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(!out.contains("not diagnosed"), "{out}");
 }
 
 /// A 160-scenario synthetic benchmark (seed 4) split into `d/bench`.

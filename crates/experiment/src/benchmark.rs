@@ -61,7 +61,11 @@ impl Benchmark {
         normalizer: &NormalizerConfig,
         subsets: &[Subset],
     ) -> Result<Vec<(Sample, usize)>> {
-        self.samples_of(normalizer, &self.entries(subsets), &format!("{subsets:?}"))
+        self.samples_of(
+            normalizer,
+            &self.entries(subsets),
+            &format!("the {} split", Subset::names(subsets)),
+        )
     }
 
     /// Like [`Benchmark::samples`], for a list of entries (`what` names it in errors).
@@ -74,7 +78,7 @@ impl Benchmark {
         entries: &[&Entry],
         what: &str,
     ) -> Result<Vec<(Sample, usize)>> {
-        let (kind, read) = shift::bench::reader(entries, what)?;
+        let (kind, read) = shift::bench::reader(&self.manifest, entries, what)?;
         let cache = Cache::open(&self.dir.join("cache"), normalizer)?;
         let mut files: Vec<PathBuf> = entries.iter().map(|e| PathBuf::from(&e.file)).collect();
         files.sort();

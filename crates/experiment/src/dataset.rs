@@ -178,7 +178,8 @@ pub fn split_config(
     })
 }
 
-/// Fits the split on `records` and writes `out/manifest.json`, `table1.md`,
+/// Fits the split on `records` read with `read` (recorded in the manifest for
+/// every later step) and writes `out/manifest.json`, `table1.md`,
 /// `table1.csv`, `city_mix.csv`, `domains.png` and `overlap.png`. Returns the
 /// manifest and the fitting time in seconds.
 ///
@@ -187,6 +188,7 @@ pub fn split_config(
 pub fn write_bench(
     records: Vec<Record>,
     config: &SplitConfig,
+    read: shift::ReadSpec,
     out: &Path,
 ) -> Result<(Manifest, f64)> {
     create_dir(out)?;
@@ -202,7 +204,8 @@ pub fn write_bench(
         })
         .collect();
     let fit_start = Instant::now();
-    let manifest = Manifest::build(records, config)?;
+    let mut manifest = Manifest::build(records, config)?;
+    manifest.read = Some(read);
     let fit_s = fit_start.elapsed().as_secs_f64();
     write_json(&out.join("manifest.json"), &manifest)?;
     write_file(

@@ -66,7 +66,7 @@ pub fn diagnose_bench(
     if entries.is_empty() {
         return Ok((out, HashMap::new()));
     }
-    let (kind, read) = shift::bench::reader(&entries, "the evaluated scenarios")?;
+    let (kind, read) = shift::bench::reader(&bench.manifest, &entries, "the evaluated scenarios")?;
     let wanted: HashSet<&str> = entries.iter().map(|e| e.id.as_str()).collect();
     let mut files: Vec<PathBuf> = entries.iter().map(|e| PathBuf::from(&e.file)).collect();
     files.sort();

@@ -466,7 +466,7 @@ fn fig5_scenarios(bench: &Benchmark) -> Result<Vec<scene::Scenario>> {
     if entries.is_empty() {
         return Ok(Vec::new());
     }
-    let (kind, read) = shift::bench::reader(&entries, "the unseen domains")?;
+    let (kind, read) = shift::bench::reader(&bench.manifest, &entries, "the unseen domains")?;
     let mut out = Vec::new();
     for entry in entries {
         let scenarios = scene::dataset::read_file(Path::new(&entry.file), kind, &read)?;
@@ -1111,7 +1111,12 @@ pub fn run_demo(
                 failures[0].1
             )));
         }
-        let (manifest, _) = crate::dataset::write_bench(records, &split_config, &bench)?;
+        let (manifest, _) = crate::dataset::write_bench(
+            records,
+            &split_config,
+            shift::ReadSpec::default(),
+            &bench,
+        )?;
         log(report::tables::table1_markdown(&manifest).trim_end());
     }
     log(&format!(

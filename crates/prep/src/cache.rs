@@ -194,6 +194,10 @@ pub struct PreprocessReport {
     pub written: usize,
     /// Input files skipped because an earlier run finished them.
     pub files_skipped: usize,
+    /// Samples written in this run whose lane frame is the straight-line
+    /// fallback along the focal agent's heading (no usable lane near it: a
+    /// missing or mismatched map, or an agent off the road).
+    pub fallbacks: usize,
     /// Input files (or scenarios in them) that failed, with the reason.
     pub failures: Vec<(PathBuf, String)>,
 }
@@ -214,6 +218,7 @@ pub fn preprocess(
         .cloned()
         .collect();
     let written = AtomicUsize::new(0);
+    let fallbacks = AtomicUsize::new(0);
     let failures = Mutex::new(Vec::new());
     let fail = |file: &Path, message: String| {
         if let Ok(mut f) = failures.lock() {
@@ -223,7 +228,15 @@ pub fn preprocess(
     let read_failures = dataset::for_each_file(&todo, kind, read, progress, |file, scenarios| {
         let mut ids = Vec::with_capacity(scenarios.len());
         for s in &scenarios {
-            match normalize(s, config).and_then(|sample| cache.write(&sample)) {
+            let sample = normalize(s, config).inspect(|sample| {
+                if matches!(
+                    sample.transform,
+                    crate::SampleTransform::Frenet { fallback: true, .. }
+                ) {
+                    fallbacks.fetch_add(1, Ordering::Relaxed);
+                }
+            });
+            match sample.and_then(|sample| cache.write(&sample)) {
                 Ok(len) => {
                     written.fetch_add(1, Ordering::Relaxed);
                     ids.push((s.id.clone(), len));
@@ -247,6 +260,7 @@ pub fn preprocess(
     PreprocessReport {
         written: written.into_inner(),
         files_skipped: files.len() - todo.len(),
+        fallbacks: fallbacks.into_inner(),
         failures,
     }
 }

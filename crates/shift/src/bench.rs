@@ -87,12 +87,19 @@ pub fn entries<'m>(manifest: &'m Manifest, subsets: &[Subset]) -> Vec<&'m Entry>
         .collect()
 }
 
-/// The format and read options of the scenario files of `entries` (their
-/// folder's maps).
+/// The format and read options of the scenario files of `entries`: as `split`
+/// read them (the manifest's [`crate::ReadSpec`]: maps, windows, origin), or,
+/// for a manifest without one, the defaults with the maps found beside or
+/// above the files' folder.
 ///
 /// # Errors
-/// No entries, an unknown file type, or maps that cannot be loaded.
-pub fn reader(entries: &[&Entry], what: &str) -> Result<(DatasetKind, ReadOptions), BenchError> {
+/// No entries, an unknown file type, a recorded window that does not parse,
+/// or maps that cannot be loaded.
+pub fn reader(
+    manifest: &Manifest,
+    entries: &[&Entry],
+    what: &str,
+) -> Result<(DatasetKind, ReadOptions), BenchError> {
     let Some(first) = entries.first() else {
         return Err(BenchError::Data(format!(
             "the manifest has no scenario in {what}"
@@ -102,7 +109,21 @@ pub fn reader(entries: &[&Entry], what: &str) -> Result<(DatasetKind, ReadOption
     let kind = DatasetKind::from_path(first_file)
         .ok_or_else(|| io(first_file, "unknown scenario file type"))?;
     let data_dir = first_file.parent().unwrap_or(Path::new("."));
-    Ok((kind, ReadOptions::for_dir(data_dir, kind, None)?))
+    let Some(spec) = &manifest.read else {
+        return Ok((kind, ReadOptions::for_dir(data_dir, kind, None)?));
+    };
+    let windows = spec
+        .window
+        .parse()
+        .map_err(|e| BenchError::Data(format!("the manifest's read.window: {e}")))?;
+    let maps = spec.maps.as_deref().map(Path::new);
+    let (mut options, failures) =
+        ReadOptions::for_dir_lenient_at(data_dir, kind, maps, spec.origin)?;
+    if let Some(e) = failures.into_iter().next() {
+        return Err(e.into());
+    }
+    options.windows = windows;
+    Ok((kind, options))
 }
 
 /// The focal agent's ground-truth future, city frame, of every scenario of
@@ -115,7 +136,11 @@ pub fn ground_truth(
     subsets: &[Subset],
 ) -> Result<HashMap<String, Vec<Point2>>, BenchError> {
     let entries = entries(manifest, subsets);
-    let (kind, read) = reader(&entries, &format!("{subsets:?}"))?;
+    let (kind, read) = reader(
+        manifest,
+        &entries,
+        &format!("the {} split", Subset::names(subsets)),
+    )?;
     let wanted: HashSet<&str> = entries.iter().map(|e| e.id.as_str()).collect();
     let mut files: Vec<PathBuf> = entries.iter().map(|e| PathBuf::from(&e.file)).collect();
     files.sort();

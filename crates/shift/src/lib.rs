@@ -95,6 +95,15 @@ pub enum Subset {
 }
 
 impl Subset {
+    /// The lowercase names of `subsets`, joined for a message ("val, val_report").
+    pub fn names(subsets: &[Subset]) -> String {
+        subsets
+            .iter()
+            .map(|s| s.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
     /// Lowercase name.
     pub fn as_str(self) -> &'static str {
         match self {
@@ -184,8 +193,58 @@ pub struct Manifest {
     /// empty for geometry domains.
     #[serde(default)]
     pub domain_names: Vec<String>,
+    /// How `split` read the scenario files; every later step reads them the
+    /// same way. Absent in benchmarks made before it was recorded (read with
+    /// the defaults).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub read: Option<ReadSpec>,
     /// Every scenario, sorted by id.
     pub scenarios: Vec<Entry>,
+}
+
+/// The reader options of a benchmark's scenario files, as given to `split`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReadSpec {
+    /// The map folder given with `--maps`, absolute; `None`: the `map_files`
+    /// or `maps` folder found beside or above the data folder.
+    pub maps: Option<String>,
+    /// CommonRoad and INTERACTION: seconds observed + predicted per scenario
+    /// (`OBS+PRED`, as `--window` takes it).
+    pub window: String,
+    /// The origin of the Lanelet2 maps' local frame.
+    pub origin: scene::lanelet2::GeoOrigin,
+}
+
+impl Default for ReadSpec {
+    /// What `split` uses without options: maps found beside or above the
+    /// data, windows of 2 + 3 s, INTERACTION's origin.
+    fn default() -> Self {
+        Self::new(
+            None,
+            scene::commonroad::WindowOptions::default(),
+            scene::lanelet2::GeoOrigin::default(),
+        )
+    }
+}
+
+impl ReadSpec {
+    /// The spec of these options (`maps` made absolute when it can be).
+    pub fn new(
+        maps: Option<&std::path::Path>,
+        window: scene::commonroad::WindowOptions,
+        origin: scene::lanelet2::GeoOrigin,
+    ) -> Self {
+        Self {
+            maps: maps.map(|m| {
+                std::path::absolute(m)
+                    .unwrap_or_else(|_| m.to_path_buf())
+                    .display()
+                    .to_string()
+            }),
+            window: format!("{}+{}", window.obs_s, window.pred_s),
+            origin,
+        }
+    }
 }
 
 /// K-Means domains on the PCA plane, numbered by centre along PC1 then PC2:
@@ -420,6 +479,7 @@ impl Manifest {
             silhouette,
             near_boundary,
             domain_names: names,
+            read: None,
             scenarios,
         })
     }
