@@ -852,6 +852,52 @@ fn split_records_its_map_folder_for_the_later_steps() {
     assert!(!out.contains("not diagnosed"), "{out}");
 }
 
+/// The preprocess cache resumes only files that did not change since, read
+/// with the same windows: a rewritten dataset or another `--window` is
+/// recomputed, not served stale.
+#[test]
+fn preprocess_recomputes_changed_files_and_other_windows() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let run = |args: &[&str]| {
+        let o = frenetshift(args, d);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let synth = |seed: &str| {
+        run(&[
+            "synth",
+            "--out",
+            "syn",
+            "--scenarios",
+            "5",
+            "--seed",
+            seed,
+            "--overwrite",
+        ])
+    };
+    let prep = |extra: &[&str]| {
+        let mut args = vec!["preprocess", "--data", "syn", "--out", "cache"];
+        args.extend_from_slice(extra);
+        run(&args)
+    };
+    synth("1");
+    assert!(prep(&[]).contains("5 samples written, 0 files already done"));
+    assert!(prep(&[]).contains("0 samples written, 5 files already done"));
+    synth("2");
+    let out = prep(&[]);
+    assert!(
+        out.contains("5 samples written, 0 files already done"),
+        "{out}"
+    );
+    // Another window is another set of samples (CommonRoad, INTERACTION).
+    let out = prep(&["--window", "1+3"]);
+    assert!(
+        out.contains("5 samples written, 0 files already done"),
+        "{out}"
+    );
+}
+
 /// A 160-scenario synthetic benchmark (seed 4) split into `d/bench`.
 fn small_bench(d: &Path) {
     let o = frenetshift(

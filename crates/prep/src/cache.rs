@@ -108,14 +108,38 @@ impl Cache {
             .join(format!("{}-{hash:016x}", safe(&stem)))
     }
 
-    /// Whether every sample of input file `source` is already stored: its marker
-    /// lists each sample with its length, and every sample file is still there
-    /// with that length (a deleted or truncated sample makes the file undone).
-    pub fn is_done(&self, source: &Path) -> bool {
-        let Ok(text) = std::fs::read_to_string(self.marker(source)) else {
+    /// Whether every sample of input file `source`, read with `read`, is
+    /// already stored: its marker was written after the file last changed and
+    /// for the same windows and origin ([`read_key`]), it lists each sample
+    /// with its length, and every sample file is still there with that length
+    /// (a deleted or truncated sample makes the file undone). A changed map is
+    /// not detected: preprocess into another folder after changing maps.
+    pub fn is_done(&self, source: &Path, read: &ReadOptions) -> bool {
+        let marker = self.marker(source);
+        let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified());
+        // Rewritten after its marker (e.g. `synth --overwrite`): stale.
+        match (modified(source), modified(&marker)) {
+            (Ok(src), Ok(done)) if src <= done => {}
+            _ => return false,
+        }
+        let Ok(text) = std::fs::read_to_string(&marker) else {
             return false;
         };
-        text.lines().all(|line| {
+        let mut lines = text.lines().peekable();
+        // Markers from before the key was recorded were written with the
+        // default windows and origin.
+        let key = match lines.peek().and_then(|l| l.strip_prefix(READ_KEY_PREFIX)) {
+            Some(k) => {
+                let k = k.to_string();
+                lines.next();
+                k
+            }
+            None => read_key(&ReadOptions::default()),
+        };
+        if key != read_key(read) {
+            return false;
+        }
+        lines.all(|line| {
             let Some((id, len)) = line.split_once('\t') else {
                 return false;
             };
@@ -178,13 +202,30 @@ impl Cache {
         Ok(sample)
     }
 
-    fn mark_done(&self, source: &Path, samples: &[(String, u64)]) -> Result<(), PrepError> {
-        let lines: Vec<String> = samples
-            .iter()
-            .map(|(id, len)| format!("{id}\t{len}"))
+    fn mark_done(
+        &self,
+        source: &Path,
+        read: &ReadOptions,
+        samples: &[(String, u64)],
+    ) -> Result<(), PrepError> {
+        let lines: Vec<String> = std::iter::once(format!("{READ_KEY_PREFIX}{}", read_key(read)))
+            .chain(samples.iter().map(|(id, len)| format!("{id}\t{len}")))
             .collect();
         write_atomic(&self.marker(source), lines.join("\n").as_bytes())
     }
+}
+
+/// The first line of a done marker: the read options it was made with.
+const READ_KEY_PREFIX: &str = "#read ";
+
+/// What of the read options changes a file's samples besides the map: the
+/// CommonRoad / INTERACTION windows and the Lanelet2 origin.
+pub fn read_key(read: &ReadOptions) -> String {
+    let w = &read.windows;
+    format!(
+        "window {}+{}+{} origin {},{}",
+        w.obs_s, w.pred_s, w.stride_s, read.origin.lat_deg, read.origin.lon_deg
+    )
 }
 
 /// What a preprocessing run did.
@@ -214,7 +255,7 @@ pub fn preprocess(
 ) -> PreprocessReport {
     let todo: Vec<PathBuf> = files
         .iter()
-        .filter(|f| !cache.is_done(f))
+        .filter(|f| !cache.is_done(f, read))
         .cloned()
         .collect();
     let written = AtomicUsize::new(0);
@@ -245,7 +286,7 @@ pub fn preprocess(
             }
         }
         if ids.len() == scenarios.len()
-            && let Err(e) = cache.mark_done(file, &ids)
+            && let Err(e) = cache.mark_done(file, read, &ids)
         {
             fail(file, e.to_string());
         }
