@@ -10,6 +10,7 @@ use experiment::pipeline::{ExperimentOutcome, ExperimentSpec, Profile, run_demo,
 
 use crate::prep_cmd::FrameArg;
 use experiment::run::load_train_config;
+use prep::Frame;
 
 /// Arguments of `frenetshift experiment`.
 #[derive(Debug, Args)]
@@ -68,13 +69,34 @@ fn log(line: &str) {
     let _ = writeln!(std::io::stdout().lock(), "{line}");
 }
 
+/// A usage error when `list` (the values of `flag`) names one twice: two jobs
+/// would write the same run folder.
+fn no_repeats<T: std::fmt::Display>(flag: &str, list: &[T]) -> Result<()> {
+    let names: Vec<String> = list.iter().map(ToString::to_string).collect();
+    match names
+        .iter()
+        .enumerate()
+        .find(|(i, n)| names[..*i].contains(n))
+    {
+        Some((_, n)) => Err(crate::usage(format!("{flag}: {n} is repeated"))),
+        None => Ok(()),
+    }
+}
+
 /// Runs `experiment`.
 pub fn run(args: &ExperimentArgs) -> Result<()> {
+    no_repeats("--models", &args.models)?;
+    no_repeats("--seeds", &args.seeds)?;
+    let frames: Vec<Frame> = args.frames.iter().map(|&f| f.into()).collect();
+    no_repeats(
+        "--frames",
+        &frames.iter().map(|f| f.as_str()).collect::<Vec<_>>(),
+    )?;
     let spec = ExperimentSpec {
         bench: args.bench.clone(),
         out: args.out.clone(),
         models: args.models.clone(),
-        frames: args.frames.iter().map(|&f| f.into()).collect(),
+        frames,
         config: {
             let mut c = load_train_config(args.config.as_deref(), args.epochs)?;
             if let ([seed], Some(o)) = (args.seeds.as_slice(), c.as_object_mut()) {
@@ -82,13 +104,7 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
             }
             c
         },
-        seeds: {
-            let unique: std::collections::HashSet<u64> = args.seeds.iter().copied().collect();
-            if unique.len() != args.seeds.len() {
-                return Err(crate::usage("--seeds: a seed is repeated"));
-            }
-            args.seeds.clone()
-        },
+        seeds: args.seeds.clone(),
         overwrite: args.overwrite,
         oracle: if args.oracle.iter().any(|o| o == "all") {
             args.models.clone()

@@ -66,6 +66,9 @@ fn run_interaction(args: &SynthArgs, files: usize) -> Result<()> {
 /// Runs `synth`.
 pub fn run_synth(args: &SynthArgs) -> Result<()> {
     if let Some(files) = args.interaction_files {
+        if files == 0 {
+            return Err(crate::usage("--interaction-files must be at least 1"));
+        }
         return run_interaction(args, files);
     }
     let families = match &args.families {

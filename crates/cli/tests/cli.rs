@@ -411,6 +411,9 @@ fn preprocess_resumes_and_plot_selection_writes_a_png() {
 fn synth_then_split_then_assign() {
     let dir = tempfile::tempdir().expect("tempdir");
     let d = dir.path();
+    let o = frenetshift(&["synth", "--out", "none", "--interaction-files", "0"], d);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!d.join("none").exists(), "nothing written");
     let o = frenetshift(
         &["synth", "--out", "syn", "--scenarios", "240", "--seed", "3"],
         d,
@@ -1594,10 +1597,22 @@ fn experiment_over_seeds_reports_std_intervals_and_the_shift_gap() {
         "--out",
         "r",
     ];
-    for bad in [&["--seeds", "1,1"][..], &["--oracle", "hivt"]] {
+    // Refused before anything runs: a repeated seed, model or frame would run
+    // two jobs into one folder.
+    for (bad, says) in [
+        (&["--seeds", "1,1"][..], "--seeds: 1 is repeated"),
+        (&["--oracle", "hivt"], "--oracle hivt"),
+        (&["--models", "nn,nn"], "--models: nn is repeated"),
+        (
+            &["--frames", "frenet,frenet"],
+            "--frames: frenet is repeated",
+        ),
+    ] {
         let args: Vec<&str> = base.iter().copied().chain(bad.iter().copied()).collect();
         let o = frenetshift(&args, d);
         assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{bad:?}: {}", stderr(&o));
+        assert!(!d.join("r/runs").exists(), "{bad:?}: nothing ran");
     }
     let args: Vec<&str> = base
         .iter()
