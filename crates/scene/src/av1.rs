@@ -78,9 +78,25 @@ impl MapSet {
         let maps: Vec<Result<LaneMap>> = files.par_iter().map(|f| read_map(f)).collect();
         let mut out = Self::default();
         let mut failures = Vec::new();
-        for m in maps {
+        let mut first_file: std::collections::HashMap<String, &Path> = Default::default();
+        for (m, file) in maps.into_iter().zip(&files) {
             match m {
-                Ok(m) => out.insert(m),
+                // Two maps of one city: which one the tracks meant is unknown,
+                // so the second is a failure, not a silent replacement.
+                Ok(m) => match first_file.get(m.city()) {
+                    Some(first) => failures.push(SceneError::in_file(
+                        file,
+                        ErrorKind::Invalid(format!(
+                            "a second map of city {}; {} is the first (one map per city)",
+                            m.city(),
+                            first.display()
+                        )),
+                    )),
+                    None => {
+                        first_file.insert(m.city().to_string(), file);
+                        out.insert(m);
+                    }
+                },
                 Err(e) => failures.push(e),
             }
         }

@@ -303,6 +303,14 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
                             ErrorKind::Invalid(format!("time {time} is not a step index")),
                         ));
                     }
+                    if states.iter().any(|(t, _)| *t == time as usize) {
+                        return Err(err(
+                            s,
+                            ErrorKind::Invalid(format!(
+                                "time step {time} of obstacle {id} appears twice"
+                            )),
+                        ));
+                    }
                     let heading = exact("orientation")?;
                     let speed = exact("velocity")?;
                     states.push((

@@ -182,6 +182,29 @@ fn bad_map_files_give_their_errors() {
     // A map directory with a bad file fails as a whole, naming that file.
     let err = MapSet::load_dir(&dir).expect_err("bad dir");
     assert!(err.file.starts_with(&dir));
+
+    // Two maps of one city: the second is a failure naming both files, never a
+    // silent replacement.
+    let two = tempfile::tempdir().expect("tempdir");
+    let map = fixtures().join("av1_maps/pruned_argoverse_TOY_10001_vector_map.xml");
+    for name in [
+        "pruned_argoverse_TOY_10001_vector_map.xml",
+        "pruned_argoverse_TOY_10002_vector_map.xml",
+    ] {
+        std::fs::copy(&map, two.path().join(name)).expect("copy");
+    }
+    let (maps, failures) = MapSet::load_dir_lenient(two.path()).expect("lists");
+    assert_eq!(maps.len(), 1);
+    assert_eq!(failures.len(), 1);
+    let text = failures[0].to_string();
+    assert!(
+        failures[0]
+            .file
+            .ends_with("pruned_argoverse_TOY_10002_vector_map.xml")
+            && text.contains("TOY_10001_vector_map.xml"),
+        "{text}"
+    );
+    assert!(MapSet::load_dir(two.path()).is_err());
 }
 
 /// A valid Argoverse 1 CSV: `steps` timestamps 0.1 s apart, an AGENT, an AV and one

@@ -163,6 +163,28 @@ fn commonroad_bad_files() {
         "{e}"
     );
 
+    // A time step given twice in one trajectory is an error naming the obstacle
+    // and the line (it replaced a state without a word).
+    let traj = text.find("<trajectory>").expect("a trajectory");
+    let second = traj
+        + text[traj..]
+            .match_indices("<exact>2</exact>")
+            .next()
+            .expect("step 2")
+            .0;
+    let twice = format!(
+        "{}<exact>1</exact>{}",
+        &text[..second],
+        &text[second + "<exact>2</exact>".len()..]
+    );
+    let p = write("twice.xml", &twice);
+    let e = commonroad::read_scene(&p).expect_err("a step twice");
+    assert!(e.to_string().contains("time step 1 of obstacle"), "{e}");
+    assert!(
+        matches!(e.location, Location::Line(l) if l > 1 && l <= twice[..second].lines().count()),
+        "{e}"
+    );
+
     let p = write("root.xml", "<scenario></scenario>");
     assert!(matches!(
         commonroad::read_scene(&p).expect_err("root").kind,
