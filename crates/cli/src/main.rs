@@ -62,6 +62,8 @@ enum Command {
     PlotSelection(prep_cmd::PlotSelectionArgs),
     /// Build the shift benchmark: 21 road features → PCA(2) → K-Means domains →
     /// train/val (seen) and test (unseen) manifests, Table I and figures.
+    /// Exit status 0: files that fail to load are listed and left out, and a
+    /// subset left empty is a warning.
     Split(split_cmd::SplitArgs),
     /// The main job: the whole pipeline on the built-in synthetic benchmark, ending
     /// with Table II and the figures.

@@ -98,5 +98,14 @@ pub fn run(args: &SplitArgs) -> Result<()> {
         manifest.silhouette
     );
     out!("{}", report::tables::table1_markdown(&manifest));
+    let empty = manifest.empty_subsets();
+    if !empty.is_empty() {
+        eprintln!(
+            "warning: the split leaves no scenario in {} ({} scenarios, {} domains): `train` and `experiment` need every subset; use more scenarios or fewer domains",
+            shift::Subset::names(&empty),
+            manifest.scenarios.len(),
+            args.domains
+        );
+    }
     Ok(())
 }

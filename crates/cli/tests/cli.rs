@@ -414,6 +414,33 @@ fn synth_then_split_then_assign() {
     let o = frenetshift(&["synth", "--out", "none", "--interaction-files", "0"], d);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(!d.join("none").exists(), "nothing written");
+    // Five scenarios in two domains leave no validation scenario: split says
+    // so (its manifest still serves `--assign` and the figures).
+    let o = frenetshift(
+        &["synth", "--out", "syn5", "--scenarios", "5", "--seed", "3"],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = frenetshift(
+        &[
+            "split",
+            "--data",
+            "syn5",
+            "--out",
+            "b5",
+            "--domains",
+            "2",
+            "--unseen",
+            "1",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("warning: the split leaves no scenario in val"),
+        "{}",
+        stderr(&o)
+    );
     let o = frenetshift(
         &["synth", "--out", "syn", "--scenarios", "240", "--seed", "3"],
         d,

@@ -206,6 +206,7 @@ pub fn write_bench(
     let fit_start = Instant::now();
     let mut manifest = Manifest::build(records, config)?;
     manifest.read = Some(read);
+
     let fit_s = fit_start.elapsed().as_secs_f64();
     write_json(&out.join("manifest.json"), &manifest)?;
     write_file(

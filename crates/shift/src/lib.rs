@@ -95,6 +95,9 @@ pub enum Subset {
 }
 
 impl Subset {
+    /// Every subset, in manifest order.
+    pub const ALL: [Subset; 4] = [Subset::Train, Subset::Val, Subset::ValReport, Subset::Test];
+
     /// The lowercase names of `subsets`, joined for a message ("val, val_report").
     pub fn names(subsets: &[Subset]) -> String {
         subsets
@@ -336,6 +339,14 @@ pub enum SplitError {
 }
 
 impl Manifest {
+    /// The subsets without any scenario (training and evaluation need all four).
+    pub fn empty_subsets(&self) -> Vec<Subset> {
+        Subset::ALL
+            .into_iter()
+            .filter(|&s| !self.scenarios.iter().any(|e| e.split == s))
+            .collect()
+    }
+
     /// Builds the split from feature records (any order; the result depends only
     /// on the set of records and the config).
     ///
