@@ -600,6 +600,24 @@ fn train_and_predict_both_baselines_on_a_tiny_benchmark() {
         "predict", "--run", "nn", "--bench", "bench", "--split", "val", "--out", "nn-pred",
     ]);
     assert!(nn.contains("{6: "), "NN gives 6 modes: {nn}");
+    // The same files split with other unseen domains: its test set holds the
+    // run's training scenarios, so scoring there is refused, naming them.
+    run(&[
+        "split", "--data", "syn/data", "--out", "other", "--unseen", "0,1,2",
+    ]);
+    let o = frenetshift(
+        &[
+            "predict", "--run", "nn", "--bench", "other", "--split", "test", "--out", "leak",
+        ],
+        d,
+    );
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("training or validation set of nn"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.join("leak/predictions.json").exists());
 }
 
 #[test]

@@ -202,6 +202,44 @@ fn xy(points: &[Point2]) -> Vec<[f64; 2]> {
     points.iter().map(|p| [p.x, p.y]).collect()
 }
 
+/// Refuses to score `subset` of `bench` with a run trained on another
+/// benchmark whose training or validation scenarios (same file, same id) are
+/// in it: the scores would not be held out. A run of the same benchmark, or of
+/// one that cannot be opened any more, passes.
+fn held_out(run: &Path, info: &RunInfo, bench: &Benchmark, subset: Subset) -> Result<()> {
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    };
+    let trained_on = Path::new(&info.bench);
+    if same(trained_on, &bench.dir) {
+        return Ok(());
+    }
+    let Ok(other) = Benchmark::open(trained_on) else {
+        return Ok(());
+    };
+    let seen: std::collections::HashSet<(&str, &str)> = other
+        .entries(&[Subset::Train, Subset::Val])
+        .into_iter()
+        .map(|e| (e.file.as_str(), e.id.as_str()))
+        .collect();
+    let leaked = bench
+        .entries(&[subset])
+        .into_iter()
+        .filter(|e| seen.contains(&(e.file.as_str(), e.id.as_str())))
+        .count();
+    if leaked == 0 {
+        return Ok(());
+    }
+    Err(ExperimentError::Data(format!(
+        "{leaked} of the {} scenarios of {} are in the training or validation set of {} (trained on {}): its scores there would not be held out",
+        subset.as_str(),
+        bench.dir.display(),
+        run.display(),
+        info.bench
+    )))
+}
+
 /// Predicts K = [`K`] city-frame trajectories for every scenario of `subset` with
 /// the run in `run` (scenarios without a ground-truth future are left out of
 /// the result, as they cannot be scored).
@@ -211,6 +249,7 @@ fn xy(points: &[Point2]) -> Vec<[f64; 2]> {
 /// cannot be denormalized.
 pub fn predict_split(run: &Path, bench: &Benchmark, subset: Subset) -> Result<SplitPrediction> {
     let info = RunInfo::load(run)?;
+    held_out(run, &info, bench, subset)?;
     let entry = models::find(&info.model)?;
     let samples = bench.samples(&info.normalizer, &[subset])?;
     let forecaster = (entry.load)(run)?;
