@@ -38,16 +38,38 @@ impl From<FrameArg> for Frame {
 }
 
 fn load_config(path: Option<&PathBuf>, frame: FrameArg) -> Result<NormalizerConfig> {
+    let frame: prep::Frame = frame.into();
     let mut config: NormalizerConfig = match path {
         Some(p) => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            serde_json::from_str(&text)
+            let value: serde_json::Value = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not JSON", p.display()))?;
+            // `--frame` gives the frame: a file naming another one would be
+            // overridden without a word.
+            if let Some(named) = value.get("frame").and_then(serde_json::Value::as_str)
+                && named != frame.as_str()
+            {
+                return Err(crate::usage(format!(
+                    "{}: its \"frame\" is {named}, --frame is {}: give the frame with --frame only",
+                    p.display(),
+                    frame.as_str()
+                )));
+            }
+            serde_json::from_value(value)
                 .with_context(|| format!("{}: not a normalizer config", p.display()))?
         }
         None => NormalizerConfig::default(),
     };
-    config.frame = frame.into();
+    config.frame = frame;
+    // Checked once here, not once per scenario.
+    if let Err(e) = config.check() {
+        let file = path.map_or_else(
+            || "the normalizer config".into(),
+            |p| p.display().to_string(),
+        );
+        return Err(crate::usage(format!("{file}: {e}")));
+    }
     Ok(config)
 }
 

@@ -944,6 +944,30 @@ fn preprocess_recomputes_changed_files_and_other_windows() {
         out.contains("5 samples written, 0 files already done"),
         "{out}"
     );
+    // A bad normalizer config is one error before anything is read or made,
+    // and a config naming another frame than --frame is refused.
+    for (config, says) in [
+        (r#"{"top_k": 0}"#, "top_k"),
+        (r#"{"frame": "cartesian"}"#, "--frame is frenet"),
+    ] {
+        write(d, "n.json", config);
+        let o = frenetshift(
+            &[
+                "preprocess",
+                "--data",
+                "syn",
+                "--config",
+                "n.json",
+                "--out",
+                "bad",
+            ],
+            d,
+        );
+        assert_eq!(o.status.code(), Some(2), "{config}: {}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{config}: {}", stderr(&o));
+        assert_eq!(stderr(&o).matches("n.json").count(), 1, "{}", stderr(&o));
+        assert!(!d.join("bad").exists(), "{config}: nothing made");
+    }
 }
 
 /// A 160-scenario synthetic benchmark (seed 4) split into `d/bench`.
