@@ -85,7 +85,13 @@ enum Want {
 }
 
 fn parquet_err(path: &Path, e: impl std::fmt::Display) -> SceneError {
-    SceneError::in_file(path, ErrorKind::Invalid(format!("parquet: {e}")))
+    let text = e.to_string();
+    let hint = if text.contains("Disabled feature at compile time") {
+        " (frenetshift reads parquet compressed with snappy, zstd, lz4 or gzip, or uncompressed: re-save the file with one of these)"
+    } else {
+        ""
+    };
+    SceneError::in_file(path, ErrorKind::Invalid(format!("parquet: {text}{hint}")))
 }
 
 /// Reads column `index` (`name`) of every row group with the typed column reader.

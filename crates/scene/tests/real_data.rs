@@ -400,3 +400,116 @@ fn whole_folders_scan_without_failures() {
         assert_eq!(count.into_inner(), scenarios, "{sub}");
     }
 }
+
+/// The scenario files re-encoded with every codec a dataset tool writes by
+/// default (polars: zstd; pyarrow: snappy) read back to the same scenario.
+#[test]
+fn argoverse2_parquet_reads_with_every_common_codec() {
+    use parquet::basic::{Compression, GzipLevel, ZstdLevel};
+    use parquet::column::reader::ColumnReader;
+    use parquet::column::writer::ColumnWriter;
+    use parquet::file::properties::WriterProperties;
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+    use parquet::file::writer::SerializedFileWriter;
+
+    let Some(dir) = data_dir("argoverse2") else {
+        return;
+    };
+    let files = dataset::list_files(&dir, DatasetKind::Av2).expect("list");
+    let src = &files[0];
+    let original = av2::read_scenario(src).expect("av2");
+    let tmp = tempfile::tempdir().expect("tempdir");
+    for codec in [
+        Compression::ZSTD(ZstdLevel::default()),
+        Compression::LZ4_RAW,
+        Compression::GZIP(GzipLevel::default()),
+        Compression::UNCOMPRESSED,
+    ] {
+        // The same folder layout: `<id>/scenario_<id>.parquet` beside its map.
+        let folder = tmp
+            .path()
+            .join(format!("{codec:?}").replace(['(', ')', ' '], "_"));
+        let target = folder.join(src.parent().and_then(|p| p.file_name()).expect("id"));
+        std::fs::create_dir_all(&target).expect("mkdir");
+        for f in std::fs::read_dir(src.parent().expect("folder")).expect("list") {
+            let f = f.expect("entry").path();
+            if f.extension().is_some_and(|e| e == "json") {
+                std::fs::copy(&f, target.join(f.file_name().expect("name"))).expect("map");
+            }
+        }
+        let dst = target.join(src.file_name().expect("name"));
+        let reader =
+            SerializedFileReader::new(std::fs::File::open(src).expect("open")).expect("parquet");
+        let schema = reader
+            .metadata()
+            .file_metadata()
+            .schema_descr()
+            .root_schema_ptr();
+        let props = std::sync::Arc::new(WriterProperties::builder().set_compression(codec).build());
+        let mut writer =
+            SerializedFileWriter::new(std::fs::File::create(&dst).expect("create"), schema, props)
+                .expect("writer");
+        for g in 0..reader.num_row_groups() {
+            let group = reader.get_row_group(g).expect("row group");
+            let n = group.metadata().num_rows() as usize;
+            let mut out = writer.next_row_group().expect("row group");
+            for c in 0..group.num_columns() {
+                let mut column = out.next_column().expect("column").expect("a column");
+                let mut defs = Vec::with_capacity(n);
+                macro_rules! copy {
+                    ($r:expr, $w:expr) => {{
+                        let mut values = Vec::with_capacity(n);
+                        $r.read_records(n, Some(&mut defs), None, &mut values)
+                            .expect("read");
+                        $w.write_batch(&values, Some(&defs), None).expect("write");
+                    }};
+                }
+                match (
+                    group.get_column_reader(c).expect("reader"),
+                    column.untyped(),
+                ) {
+                    (ColumnReader::BoolColumnReader(mut r), ColumnWriter::BoolColumnWriter(w)) => {
+                        copy!(r, w)
+                    }
+                    (
+                        ColumnReader::Int32ColumnReader(mut r),
+                        ColumnWriter::Int32ColumnWriter(w),
+                    ) => {
+                        copy!(r, w)
+                    }
+                    (
+                        ColumnReader::Int64ColumnReader(mut r),
+                        ColumnWriter::Int64ColumnWriter(w),
+                    ) => {
+                        copy!(r, w)
+                    }
+                    (
+                        ColumnReader::FloatColumnReader(mut r),
+                        ColumnWriter::FloatColumnWriter(w),
+                    ) => {
+                        copy!(r, w)
+                    }
+                    (
+                        ColumnReader::DoubleColumnReader(mut r),
+                        ColumnWriter::DoubleColumnWriter(w),
+                    ) => copy!(r, w),
+                    (
+                        ColumnReader::ByteArrayColumnReader(mut r),
+                        ColumnWriter::ByteArrayColumnWriter(w),
+                    ) => copy!(r, w),
+                    _ => panic!("column {c}: a type the AV2 schema does not use"),
+                }
+                column.close().expect("close column");
+            }
+            out.close().expect("close row group");
+        }
+        writer.close().expect("close");
+        let again = av2::read_scenario(&dst).unwrap_or_else(|e| panic!("{codec:?}: {e}"));
+        assert_eq!(again.tracks.len(), original.tracks.len(), "{codec:?}");
+        assert_eq!(again.timestamps_s, original.timestamps_s, "{codec:?}");
+        for (a, b) in again.tracks.iter().zip(&original.tracks) {
+            assert_eq!(a.id, b.id);
+            assert_eq!(a.states, b.states, "{codec:?}: track {}", a.id);
+        }
+    }
+}
