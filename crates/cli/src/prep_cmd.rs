@@ -91,9 +91,9 @@ pub struct PreprocessArgs {
 
 /// Runs `preprocess`: exit 0 when every scenario was stored, 1 when any failed.
 pub fn run_preprocess(args: &PreprocessArgs) -> Result<ExitCode> {
-    let (kind, read) = args.dataset.open()?;
     let config = load_config(args.config.as_ref(), args.frame)?;
-    let cache = Cache::open(&args.out, &config)?;
+    let (kind, read) = args.dataset.open()?;
+    let cache = Cache::open_read(&args.out, &config, &prep::cache::read_key(kind, &read))?;
     let files = dataset::list_files(&args.dataset.data, kind)?;
     let start = Instant::now();
     let report = preprocess(&files, kind, &read, &config, &cache, true);

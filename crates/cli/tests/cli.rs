@@ -938,12 +938,38 @@ fn preprocess_recomputes_changed_files_and_other_windows() {
         out.contains("5 samples written, 0 files already done"),
         "{out}"
     );
-    // Another window is another set of samples (CommonRoad, INTERACTION).
+    // Windows do not change Argoverse samples: still done.
     let out = prep(&["--window", "1+3"]);
     assert!(
-        out.contains("5 samples written, 0 files already done"),
+        out.contains("0 samples written, 5 files already done"),
         "{out}"
     );
+    // For CommonRoad another window is another set of samples, kept beside
+    // the first: both resume.
+    let cr =
+        common::manifest_dir(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/commonroad");
+    if cr.is_dir() {
+        let cr = cr.to_str().expect("utf8");
+        let prep_cr = |extra: &[&str]| {
+            let mut args = vec!["preprocess", "--data", cr, "--out", "crcache"];
+            args.extend_from_slice(extra);
+            let o = frenetshift(&args, d);
+            String::from_utf8_lossy(&o.stdout).into_owned()
+        };
+        let first = prep_cr(&[]);
+        assert!(first.contains(" 0 files already done"), "{first}");
+        let other = prep_cr(&["--window", "1+3"]);
+        assert!(other.contains(" 0 files already done"), "{other}");
+        assert_ne!(
+            first.split(" samples").next(),
+            other.split(" samples").next(),
+            "other windows, other counts: {first} / {other}"
+        );
+        for extra in [&[][..], &["--window", "1+3"]] {
+            let again = prep_cr(extra);
+            assert!(again.contains("0 samples written"), "{extra:?}: {again}");
+        }
+    }
     // A bad normalizer config is one error before anything is read or made,
     // and a config naming another frame than --frame is refused.
     for (config, says) in [

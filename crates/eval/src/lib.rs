@@ -43,7 +43,8 @@ pub enum EvalError {
     /// No trajectory, or an empty ground truth, or `k` = 0.
     #[error("nothing to evaluate: {0}")]
     Empty(&'static str),
-    /// A trajectory is shorter than the ground truth.
+    /// A trajectory is shorter than the ground truth (or, in a split's
+    /// predictions file, longer).
     #[error("trajectory {mode} has {got} points, the ground truth {want}")]
     Length {
         /// Mode index.

@@ -96,19 +96,8 @@ pub fn evaluate_split(predictions: &SplitPrediction) -> Result<SplitMetrics, Spl
     let mut out = SplitMetrics::default();
     for p in &predictions.scenarios {
         *out.modes_produced.entry(p.modes.len()).or_insert(0) += 1;
+        exactly_as_long(p)?;
         let gt = points(&p.ground_truth);
-        // The file holds exactly the future's points: a longer trajectory is
-        // another horizon or rate, not something to cut silently.
-        if let Some((mode, m)) = p.modes.iter().enumerate().find(|(_, m)| m.len() > gt.len()) {
-            return Err(SplitEvalError {
-                scenario: p.id.clone(),
-                reason: EvalError::Length {
-                    mode,
-                    got: m.len(),
-                    want: gt.len(),
-                },
-            });
-        }
         let modes: Vec<Vec<Point2>> = p.modes.iter().map(|m| points(m)).collect();
         let ks: &[usize] = if predictions.k == 1 {
             &[1]
@@ -134,6 +123,29 @@ pub fn evaluate_split(predictions: &SplitPrediction) -> Result<SplitMetrics, Spl
     Ok(out)
 }
 
+/// A split's file holds exactly the future's points per trajectory: a longer
+/// one is another horizon or rate, not something to cut silently (the
+/// metrics refuse a shorter one).
+fn exactly_as_long(p: &ScenarioPrediction) -> Result<(), SplitEvalError> {
+    let want = p.ground_truth.len();
+    match p
+        .modes
+        .iter()
+        .enumerate()
+        .find(|(_, m)| m.len() > want && want > 0)
+    {
+        Some((mode, m)) => Err(SplitEvalError {
+            scenario: p.id.clone(),
+            reason: EvalError::Length {
+                mode,
+                got: m.len(),
+                want,
+            },
+        }),
+        None => Ok(()),
+    }
+}
+
 /// Each scenario's metrics at `k`, by id.
 ///
 /// # Errors
@@ -146,6 +158,7 @@ pub fn scenario_metrics(
         .scenarios
         .iter()
         .map(|p| {
+            exactly_as_long(p)?;
             let gt = points(&p.ground_truth);
             let modes: Vec<Vec<Point2>> = p.modes.iter().map(|m| points(m)).collect();
             evaluate(

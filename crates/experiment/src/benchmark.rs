@@ -79,7 +79,11 @@ impl Benchmark {
         what: &str,
     ) -> Result<Vec<(Sample, usize)>> {
         let (kind, read) = shift::bench::reader(&self.manifest, entries, what)?;
-        let cache = Cache::open(&self.dir.join("cache"), normalizer)?;
+        let cache = Cache::open_read(
+            &self.dir.join("cache"),
+            normalizer,
+            &prep::cache::read_key(kind, &read),
+        )?;
         let mut files: Vec<PathBuf> = entries.iter().map(|e| PathBuf::from(&e.file)).collect();
         files.sort();
         files.dedup();

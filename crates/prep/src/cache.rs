@@ -70,7 +70,29 @@ impl Cache {
     /// # Errors
     /// The folder cannot be created, or holds a different config (a hash collision).
     pub fn open(root: &Path, config: &NormalizerConfig) -> Result<Self, PrepError> {
-        let dir = root.join(config_key(config));
+        Self::open_read(root, config, "")
+    }
+
+    /// Like [`Cache::open`] for files read with options of [`read_key`]
+    /// `read_key`: another window or origin gives other samples under the same
+    /// scenario ids, so they get their own folder (`<config key>-r<hash>`; the
+    /// default options keep the plain one).
+    ///
+    /// # Errors
+    /// As [`Cache::open`].
+    pub fn open_read(
+        root: &Path,
+        config: &NormalizerConfig,
+        read_key: &str,
+    ) -> Result<Self, PrepError> {
+        let mut name = config_key(config);
+        if !read_key.is_empty() {
+            name.push_str(&format!(
+                "-r{:08x}",
+                common::fnv1a64(read_key.as_bytes()) as u32
+            ));
+        }
+        let dir = root.join(name);
         std::fs::create_dir_all(dir.join("samples"))
             .map_err(|e| cache_err(&dir, format!("cannot create: {e}")))?;
         std::fs::create_dir_all(dir.join("done"))
@@ -108,44 +130,40 @@ impl Cache {
             .join(format!("{}-{hash:016x}", safe(&stem)))
     }
 
-    /// Whether every sample of input file `source`, read with `read`, is
-    /// already stored: its marker was written after the file last changed and
-    /// for the same windows and origin ([`read_key`]), it lists each sample
-    /// with its length, and every sample file is still there with that length
-    /// (a deleted or truncated sample makes the file undone). A changed map is
-    /// not detected: preprocess into another folder after changing maps.
-    pub fn is_done(&self, source: &Path, read: &ReadOptions) -> bool {
+    /// Beside a marker: the size and modification time of its source when it
+    /// was read ([`source_stamp`]).
+    fn stamp_path(marker: &Path) -> PathBuf {
+        let mut p = marker.as_os_str().to_owned();
+        p.push(".source");
+        PathBuf::from(p)
+    }
+
+    /// Whether every sample of input file `source` is already stored: the file has the size and
+    /// modification time it had when it was read (markers from before that was
+    /// recorded: it is not newer than its marker), its marker lists each
+    /// sample with its length, and every sample file is still there with that
+    /// length (a deleted or truncated sample makes the file undone). A changed
+    /// map is not detected: preprocess into another folder after changing maps.
+    pub fn is_done(&self, source: &Path) -> bool {
         let marker = self.marker(source);
-        let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified());
-        // Rewritten after its marker (e.g. `synth --overwrite`): stale.
-        match (modified(source), modified(&marker)) {
-            (Ok(src), Ok(done)) if src <= done => {}
-            _ => return false,
-        }
         let Ok(text) = std::fs::read_to_string(&marker) else {
             return false;
         };
-        let mut lines = text.lines().peekable();
-        // Markers from before the key was recorded were written with the
-        // default windows and origin.
-        let key = match lines.peek().and_then(|l| l.strip_prefix(READ_KEY_PREFIX)) {
-            Some(k) => {
-                let k = k.to_string();
-                lines.next();
-                k
+        let unchanged = match std::fs::read_to_string(Self::stamp_path(&marker)) {
+            Ok(stamp) => source_stamp(source).is_some_and(|now| now == stamp),
+            Err(_) => {
+                let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified());
+                matches!((modified(source), modified(&marker)), (Ok(src), Ok(done)) if src <= done)
             }
-            None => read_key(&ReadOptions::default()),
         };
-        if key != read_key(read) {
-            return false;
-        }
-        lines.all(|line| {
-            let Some((id, len)) = line.split_once('\t') else {
-                return false;
-            };
-            let size = std::fs::metadata(self.sample_path(id)).map(|m| m.len());
-            len.parse::<u64>().is_ok_and(|l| size.is_ok_and(|s| s == l))
-        })
+        unchanged
+            && text.lines().all(|line| {
+                let Some((id, len)) = line.split_once('\t') else {
+                    return false;
+                };
+                let size = std::fs::metadata(self.sample_path(id)).map(|m| m.len());
+                len.parse::<u64>().is_ok_and(|l| size.is_ok_and(|s| s == l))
+            })
     }
 
     /// Forgets that `source` is done, so the next [`preprocess`] recomputes it.
@@ -202,30 +220,62 @@ impl Cache {
         Ok(sample)
     }
 
+    /// Records `source` as done: first its stamp taken before it was read,
+    /// then the marker listing its samples (the marker is what counts).
     fn mark_done(
         &self,
         source: &Path,
-        read: &ReadOptions,
+        stamp: Option<&str>,
         samples: &[(String, u64)],
     ) -> Result<(), PrepError> {
-        let lines: Vec<String> = std::iter::once(format!("{READ_KEY_PREFIX}{}", read_key(read)))
-            .chain(samples.iter().map(|(id, len)| format!("{id}\t{len}")))
+        let marker = self.marker(source);
+        let stamp_path = Self::stamp_path(&marker);
+        match stamp {
+            Some(stamp) => write_atomic(&stamp_path, stamp.as_bytes())?,
+            None => {
+                let _ = std::fs::remove_file(&stamp_path);
+            }
+        }
+        let lines: Vec<String> = samples
+            .iter()
+            .map(|(id, len)| format!("{id}\t{len}"))
             .collect();
-        write_atomic(&self.marker(source), lines.join("\n").as_bytes())
+        write_atomic(&marker, lines.join("\n").as_bytes())
     }
 }
 
-/// The first line of a done marker: the read options it was made with.
-const READ_KEY_PREFIX: &str = "#read ";
+/// A file's size and modification time (nanoseconds since the epoch), or
+/// `None` when they cannot be read.
+fn source_stamp(source: &Path) -> Option<String> {
+    let meta = std::fs::metadata(source).ok()?;
+    let since = meta
+        .modified()
+        .ok()?
+        .duration_since(std::time::UNIX_EPOCH)
+        .ok()?;
+    Some(format!("{} {}", meta.len(), since.as_nanos()))
+}
 
-/// What of the read options changes a file's samples besides the map: the
-/// CommonRoad / INTERACTION windows and the Lanelet2 origin.
-pub fn read_key(read: &ReadOptions) -> String {
-    let w = &read.windows;
-    format!(
-        "window {}+{}+{} origin {},{}",
-        w.obs_s, w.pred_s, w.stride_s, read.origin.lat_deg, read.origin.lon_deg
-    )
+/// What of the read options changes the samples of a `kind` file besides the
+/// map: the windows (CommonRoad, INTERACTION) and the Lanelet2 origin
+/// (INTERACTION). Empty when they are the defaults or do not apply, so that
+/// Argoverse caches and default ones keep their folder ([`Cache::open_read`]).
+pub fn read_key(kind: DatasetKind, read: &ReadOptions) -> String {
+    let default = ReadOptions::default();
+    let mut key = Vec::new();
+    if matches!(kind, DatasetKind::CommonRoad | DatasetKind::Interaction)
+        && read.windows != default.windows
+    {
+        let w = &read.windows;
+        key.push(format!("window {}+{}+{}", w.obs_s, w.pred_s, w.stride_s));
+    }
+    if kind == DatasetKind::Interaction && read.origin != default.origin {
+        key.push(format!(
+            "origin {},{}",
+            read.origin.lat_deg, read.origin.lon_deg
+        ));
+    }
+    key.join(" ")
 }
 
 /// What a preprocessing run did.
@@ -253,11 +303,18 @@ pub fn preprocess(
     cache: &Cache,
     progress: bool,
 ) -> PreprocessReport {
-    let todo: Vec<PathBuf> = files
+    // Each file's stamp is taken before it is read: a file rewritten while it
+    // is read is not taken for done next time.
+    let todo: Vec<(PathBuf, Option<String>)> = files
         .iter()
-        .filter(|f| !cache.is_done(f, read))
-        .cloned()
+        .filter(|f| !cache.is_done(f))
+        .map(|f| (f.clone(), source_stamp(f)))
         .collect();
+    let stamps: std::collections::HashMap<&Path, Option<&str>> = todo
+        .iter()
+        .map(|(f, s)| (f.as_path(), s.as_deref()))
+        .collect();
+    let todo_files: Vec<PathBuf> = todo.iter().map(|(f, _)| f.clone()).collect();
     let written = AtomicUsize::new(0);
     let fallbacks = AtomicUsize::new(0);
     let failures = Mutex::new(Vec::new());
@@ -266,31 +323,34 @@ pub fn preprocess(
             f.push((file.to_path_buf(), message));
         }
     };
-    let read_failures = dataset::for_each_file(&todo, kind, read, progress, |file, scenarios| {
-        let mut ids = Vec::with_capacity(scenarios.len());
-        for s in &scenarios {
-            let sample = normalize(s, config).inspect(|sample| {
-                if matches!(
-                    sample.transform,
-                    crate::SampleTransform::Frenet { fallback: true, .. }
-                ) {
-                    fallbacks.fetch_add(1, Ordering::Relaxed);
+    let read_failures =
+        dataset::for_each_file(&todo_files, kind, read, progress, |file, scenarios| {
+            let mut ids = Vec::with_capacity(scenarios.len());
+            for s in &scenarios {
+                let written_sample = normalize(s, config).and_then(|sample| {
+                    let fell_back = matches!(
+                        sample.transform,
+                        crate::SampleTransform::Frenet { fallback: true, .. }
+                    );
+                    cache.write(&sample).map(|len| (len, fell_back))
+                });
+                match written_sample {
+                    Ok((len, fell_back)) => {
+                        if fell_back {
+                            fallbacks.fetch_add(1, Ordering::Relaxed);
+                        }
+                        written.fetch_add(1, Ordering::Relaxed);
+                        ids.push((s.id.clone(), len));
+                    }
+                    Err(e) => fail(file, format!("scenario {}: {e}", s.id)),
                 }
-            });
-            match sample.and_then(|sample| cache.write(&sample)) {
-                Ok(len) => {
-                    written.fetch_add(1, Ordering::Relaxed);
-                    ids.push((s.id.clone(), len));
-                }
-                Err(e) => fail(file, format!("scenario {}: {e}", s.id)),
             }
-        }
-        if ids.len() == scenarios.len()
-            && let Err(e) = cache.mark_done(file, read, &ids)
-        {
-            fail(file, e.to_string());
-        }
-    });
+            if ids.len() == scenarios.len()
+                && let Err(e) = cache.mark_done(file, stamps.get(file).copied().flatten(), &ids)
+            {
+                fail(file, e.to_string());
+            }
+        });
     let mut failures = failures.into_inner().unwrap_or_default();
     failures.extend(
         read_failures
@@ -300,7 +360,7 @@ pub fn preprocess(
     failures.sort();
     PreprocessReport {
         written: written.into_inner(),
-        files_skipped: files.len() - todo.len(),
+        files_skipped: files.len() - todo_files.len(),
         fallbacks: fallbacks.into_inner(),
         failures,
     }

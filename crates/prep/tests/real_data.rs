@@ -133,6 +133,62 @@ fn cache_writes_reads_and_resumes() {
         "only the stale file"
     );
     assert_eq!(cache.read(&s[0].id).expect("recomputed"), stored);
+    // A source whose size or modification time changed since it was read is
+    // recomputed (here: the same bytes, touched), the others are not.
+    let copy = tmp.path().join("copy");
+    std::fs::create_dir_all(&copy).expect("mkdir");
+    // Each scenario folder copied whole (the parquet beside its map).
+    let copies: Vec<std::path::PathBuf> = files
+        .iter()
+        .map(|f| {
+            let from = f.parent().expect("folder");
+            let to = copy.join(from.file_name().expect("name"));
+            std::fs::create_dir_all(&to).expect("mkdir");
+            for entry in std::fs::read_dir(from).expect("list") {
+                let p = entry.expect("entry").path();
+                std::fs::copy(&p, to.join(p.file_name().expect("name"))).expect("copy");
+            }
+            to.join(f.file_name().expect("name"))
+        })
+        .collect();
+    let copy_cache = Cache::open(&tmp.path().join("copy-cache"), &config).expect("open");
+    let run_copies = || {
+        preprocess(
+            &copies,
+            DatasetKind::Av2,
+            &ReadOptions::default(),
+            &config,
+            &copy_cache,
+            false,
+        )
+    };
+    assert_eq!(run_copies().written, 3);
+    let touched = std::time::SystemTime::now() + std::time::Duration::from_secs(5);
+    std::fs::File::options()
+        .write(true)
+        .open(&copies[1])
+        .and_then(|f| f.set_modified(touched))
+        .expect("touch");
+    let after = run_copies();
+    assert_eq!(
+        (after.written, after.files_skipped),
+        (1, 2),
+        "only the touched file"
+    );
+    // Markers written before the source's stamp was recorded (no `.source`
+    // beside them) still count as done when the file is not newer.
+    for entry in std::fs::read_dir(copy_cache.dir().join("done")).expect("done") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_some_and(|e| e == "source") {
+            std::fs::remove_file(path).expect("remove stamp");
+        }
+    }
+    std::fs::File::options()
+        .write(true)
+        .open(&copies[1])
+        .and_then(|f| f.set_modified(std::time::UNIX_EPOCH + std::time::Duration::from_secs(1)))
+        .expect("backdate");
+    assert_eq!(run_copies().files_skipped, 3, "old markers resume");
     // A different config gets its own folder.
     let other = NormalizerConfig {
         frame: Frame::Cartesian,

@@ -115,12 +115,18 @@ pub fn reader(
     let windows = spec
         .window
         .parse()
-        .map_err(|e| BenchError::Data(format!("the manifest's read.window: {e}")))?;
+        .map_err(|e| BenchError::Data(format!("manifest.json: read.window: {e}")))?;
     let maps = spec.maps.as_deref().map(Path::new);
+    let recorded = |e: scene::SceneError| match &spec.maps {
+        Some(m) => BenchError::Data(format!(
+            "the maps manifest.json records (read.maps: {m}) do not load: {e}"
+        )),
+        None => e.into(),
+    };
     let (mut options, failures) =
-        ReadOptions::for_dir_lenient_at(data_dir, kind, maps, spec.origin)?;
+        ReadOptions::for_dir_lenient_at(data_dir, kind, maps, spec.origin).map_err(recorded)?;
     if let Some(e) = failures.into_iter().next() {
-        return Err(e.into());
+        return Err(recorded(e));
     }
     options.windows = windows;
     Ok((kind, options))
