@@ -618,6 +618,22 @@ fn train_and_predict_both_baselines_on_a_tiny_benchmark() {
         stderr(&o)
     );
     assert!(!d.join("leak/predictions.json").exists());
+    // The run's own folder split again with other unseen domains: refused too.
+    run(&[
+        "split", "--data", "syn/data", "--out", "bench", "--unseen", "0,1,2",
+    ]);
+    let o = frenetshift(
+        &[
+            "predict", "--run", "nn", "--bench", "bench", "--split", "test", "--out", "leak",
+        ],
+        d,
+    );
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("its manifest changed since"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

@@ -29,6 +29,10 @@ pub struct RunInfo {
     pub normalizer: NormalizerConfig,
     /// The benchmark folder it was trained on.
     pub bench: String,
+    /// That benchmark's manifest fingerprint (FNV-1a 64, hex) when it was
+    /// trained (absent in runs made before it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bench_fnv64: Option<String>,
 }
 
 impl RunInfo {
@@ -145,6 +149,7 @@ pub fn train_run(
         frame,
         normalizer: normalizer.clone(),
         bench: bench.dir.display().to_string(),
+        bench_fnv64: Some(bench.fingerprint.clone()),
     };
     // Resume only a run of the same model, frame, normalizer, benchmark and
     // training config (the epoch count may grow: asking for more continues it).
@@ -204,8 +209,9 @@ fn xy(points: &[Point2]) -> Vec<[f64; 2]> {
 
 /// Refuses to score `subset` of `bench` with a run trained on another
 /// benchmark whose training or validation scenarios (same file, same id) are
-/// in it: the scores would not be held out. A run of the same benchmark, or of
-/// one that cannot be opened any more, passes.
+/// in it, or on this folder before its split was rebuilt: the scores would not
+/// be held out. A run of the same benchmark, or of one that cannot be opened
+/// any more, passes.
 fn held_out(run: &Path, info: &RunInfo, bench: &Benchmark, subset: Subset) -> Result<()> {
     let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
         (Ok(a), Ok(b)) => a == b,
@@ -213,7 +219,18 @@ fn held_out(run: &Path, info: &RunInfo, bench: &Benchmark, subset: Subset) -> Re
     };
     let trained_on = Path::new(&info.bench);
     if same(trained_on, &bench.dir) {
-        return Ok(());
+        // The same folder, split again since (e.g. other unseen domains): what
+        // the run trained on is not known any more.
+        return match &info.bench_fnv64 {
+            Some(f) if *f != bench.fingerprint => Err(ExperimentError::Data(format!(
+                "{}: its manifest changed since {} was trained on it (fingerprint {f}, now {}): its {} scenarios may be ones the run trained on; retrain",
+                bench.dir.display(),
+                run.display(),
+                bench.fingerprint,
+                subset.as_str()
+            ))),
+            _ => Ok(()),
+        };
     }
     let Ok(other) = Benchmark::open(trained_on) else {
         return Ok(());
