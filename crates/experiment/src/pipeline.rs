@@ -600,7 +600,7 @@ impl Timing {
         );
         if *timed > 0 {
             line.push_str(&format!(
-                "; training epochs of {timed} of {runs} runs (pairs and oracles, each on one core, earlier invocations included): {:.2} h summed",
+                "; training: {:.2} h summed over the epochs of {timed} of {runs} runs (pairs and oracles, one core each, all invocations)",
                 epochs_s / 3600.0
             ));
         }
@@ -1172,14 +1172,14 @@ mod tests {
         };
         assert_eq!(
             timing.line(),
-            "3 s for this invocation (0 of 15 pairs (model × frame × seed) trained now, the rest resumed); training epochs of 12 of 18 runs (pairs and oracles, each on one core, earlier invocations included): 2.50 h summed"
+            "3 s for this invocation (0 of 15 pairs (model × frame × seed) trained now, the rest resumed); training: 2.50 h summed over the epochs of 12 of 18 runs (pairs and oracles, one core each, all invocations)"
         );
         let untimed = Timing {
             timed_runs: (0, 3),
             epochs_s: 0.0,
             ..timing
         };
-        assert!(!untimed.line().contains("epochs"), "{}", untimed.line());
+        assert!(!untimed.line().contains("training"), "{}", untimed.line());
     }
 
     #[test]
