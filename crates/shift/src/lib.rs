@@ -526,7 +526,7 @@ impl Manifest {
     /// Table I rows: (subset, domain ids, count, share of all scenarios in %).
     pub fn table1(&self) -> Vec<(Subset, Vec<usize>, usize, f64)> {
         let total = self.scenarios.len().max(1) as f64;
-        [Subset::Train, Subset::Val, Subset::ValReport, Subset::Test]
+        Subset::ALL
             .into_iter()
             .map(|s| {
                 let members: Vec<&Entry> = self.scenarios.iter().filter(|e| e.split == s).collect();
