@@ -189,6 +189,31 @@ pub(crate) fn check_coord(file: &Path, line: usize, column: &str, v: f64) -> Res
     }
 }
 
+/// The median spacing of distinct `timestamps` (sorted, seconds) must be within
+/// a factor of ten of 10 Hz. Real Argoverse 1 logs are irregular (medians from
+/// 0.10 to 0.28 s among the shared samples, single steps from 0.02 to 0.51 s),
+/// but timestamps in another unit (milliseconds, nanoseconds) would otherwise
+/// load with every speed near zero.
+fn check_spacing(path: &Path, timestamps: &[f64]) -> Result<()> {
+    let mut steps: Vec<f64> = timestamps.windows(2).map(|w| w[1] - w[0]).collect();
+    if steps.is_empty() {
+        return Ok(());
+    }
+    steps.sort_unstable_by(f64::total_cmp);
+    let median = steps[steps.len() / 2];
+    let nominal = 1.0 / STEP_HZ;
+    if (0.1 * nominal..=10.0 * nominal).contains(&median) {
+        return Ok(());
+    }
+    Err(SceneError::in_file(
+        path,
+        ErrorKind::Invalid(format!(
+            "TIMESTAMP steps by {median} (median), not about {nominal} s: Argoverse 1 \
+             samples at {STEP_HZ} Hz in seconds (are these timestamps in another unit?)"
+        )),
+    ))
+}
+
 /// Parses a scenario CSV held in memory (`path` only names it in errors and gives the id).
 ///
 /// # Errors
@@ -197,6 +222,7 @@ pub fn parse_scenario(path: &Path, bytes: &[u8], maps: Option<&MapSet>) -> Resul
     let text = std::str::from_utf8(bytes).map_err(|e| {
         SceneError::in_file(path, ErrorKind::Invalid(format!("not UTF-8 text: {e}")))
     })?;
+    let text = crate::error::strip_bom(text);
     let mut lines = text.lines().enumerate();
     let header = loop {
         match lines.next() {
@@ -314,6 +340,7 @@ pub fn parse_scenario(path: &Path, bytes: &[u8], maps: Option<&MapSet>) -> Resul
         };
         return Err(SceneError::in_file(path, kind));
     }
+    check_spacing(path, &timestamps)?;
 
     let mut tracks: Vec<Track> = track_info
         .iter()
@@ -413,7 +440,7 @@ pub fn read_map(path: &Path) -> Result<LaneMap> {
             ),
         )
     })?;
-    let text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, &e))?;
+    let text = crate::error::read_text(path)?;
     parse_map(path, &text, &city)
 }
 

@@ -556,7 +556,7 @@ fn segment(p: &mut Json) -> JResult<LaneSegmentJson> {
 /// # Errors
 /// Unreadable or malformed JSON (with its line), a bad lane, a duplicate id.
 pub fn read_map(path: &Path, city: &str) -> Result<LaneMap> {
-    let text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, &e))?;
+    let text = crate::error::read_text(path)?;
     if text.trim().is_empty() {
         return Err(SceneError::in_file(path, ErrorKind::Empty));
     }

@@ -117,7 +117,7 @@ fn children<'a, 'i>(n: Node<'a, 'i>, name: &'static str) -> impl Iterator<Item =
 /// Malformed XML, a missing or non-numeric field, a non-finite coordinate, a
 /// duplicate id, or a state with an uncertain (non-point) position.
 pub fn read_scene(path: &Path) -> Result<Scene> {
-    let text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, &e))?;
+    let text = crate::error::read_text(path)?;
     let doc = crate::xml::parse(path, &text)?;
     let lines = crate::xml::Lines::new(&text);
     let root = doc.root_element();

@@ -169,5 +169,23 @@ impl fmt::Display for SceneError {
 
 impl std::error::Error for SceneError {}
 
+/// `text` without a leading UTF-8 byte-order mark (some editors and Windows
+/// exports write one; every reader accepts it the same way).
+pub(crate) fn strip_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
+/// Reads `path` as UTF-8 text without its byte-order mark, if any.
+///
+/// # Errors
+/// The file cannot be read or is not UTF-8 (naming the file).
+pub(crate) fn read_text(path: &Path) -> Result<String> {
+    let mut text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, &e))?;
+    if text.starts_with('\u{feff}') {
+        text.drain(..'\u{feff}'.len_utf8());
+    }
+    Ok(text)
+}
+
 /// Shorthand for results of this crate.
 pub type Result<T> = std::result::Result<T, SceneError>;

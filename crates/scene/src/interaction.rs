@@ -304,7 +304,7 @@ pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
         }
     };
     let read = |p: &Path, pedestrians: bool| -> Result<Rows> {
-        let text = std::fs::read_to_string(p).map_err(|e| SceneError::io(p, &e))?;
+        let text = crate::error::read_text(p)?;
         parse_tracks(p, &text, pedestrians)
     };
     let mut rows = vec![(path.to_path_buf(), read(path, false)?)];

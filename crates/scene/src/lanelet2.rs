@@ -267,7 +267,7 @@ struct DirectedLane {
 /// missing member way (named by the relation id), or with a bound of fewer than
 /// two points; an origin outside UTM.
 pub fn read_map(path: &Path, origin: GeoOrigin, name: &str) -> Result<LaneletMap> {
-    let text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, &e))?;
+    let text = crate::error::read_text(path)?;
     let doc = crate::xml::parse(path, &text)?;
     let lines = crate::xml::Lines::new(&text);
     let root = doc.root_element();

@@ -340,6 +340,23 @@ fn bad_csv_cases_give_their_errors() {
     assert!(
         matches!(parse(&two_cities).expect_err("city").kind, ErrorKind::Invalid(ref m) if m.contains("CITY_NAME"))
     );
+    // Timestamps in nanoseconds (steps of 1e8) would load with every speed ~0.
+    let mut ns = String::from("TIMESTAMP,TRACK_ID,OBJECT_TYPE,X,Y,CITY_NAME\n");
+    for k in 0..50u64 {
+        ns += &format!(
+            "{},agent-1,AGENT,{k},0.5,PIT\n",
+            315_971_499_000_000_000 + k * 100_000_000
+        );
+    }
+    let e = parse(&ns).expect_err("nanoseconds");
+    assert!(
+        matches!(e.kind, ErrorKind::Invalid(ref m) if m.contains("TIMESTAMP steps by") && m.contains("another unit")),
+        "{e}"
+    );
+    // A UTF-8 byte-order mark before the header is accepted, as by every reader.
+    let bom = format!("\u{feff}{good}");
+    assert_eq!(parse(&bom).expect("BOM").tracks.len(), 3);
+
     let gap = good.replace("agent-1,AGENT,10,0.5", "agent-9,OTHERS,10,0.5");
     assert!(matches!(
         parse(&gap).expect_err("focal gap").kind,

@@ -84,6 +84,12 @@ fn argoverse2_bad_files() {
         "{e}"
     );
 
+    // A UTF-8 byte-order mark before the JSON is accepted.
+    std::fs::write(name("bom"), &bytes).expect("write");
+    std::fs::write(map_for("bom"), format!("\u{feff}{json}")).expect("write");
+    let s = av2::read_scenario(&name("bom")).expect("BOM");
+    assert!(!s.map.expect("map").lanes().is_empty());
+
     // Without a centerline the reader computes it from the boundaries.
     let mut value: serde_json::Value = serde_json::from_str(&json).expect("json");
     for lane in value["lane_segments"]

@@ -535,6 +535,11 @@ fn older_files_without_agent_type_are_read_by_column_name() {
         dataset::read_file(&file, DatasetKind::Interaction, &options(dir.path())).expect("reads");
     assert_eq!(scenarios.len(), 2);
     assert_eq!(scenarios[0].focal_track().object_type, ObjectType::Vehicle);
+    // A UTF-8 byte-order mark before the header is accepted, as by every reader.
+    let file = release(dir.path(), &format!("\u{feff}{}", vehicle_rows(true)), None);
+    let scenarios =
+        dataset::read_file(&file, DatasetKind::Interaction, &options(dir.path())).expect("BOM");
+    assert_eq!(scenarios.len(), 2);
 }
 
 #[test]
