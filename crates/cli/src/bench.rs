@@ -233,6 +233,13 @@ fn run_av1(args: &Av1BenchArgs) -> Result<()> {
     let report = match &args.dir {
         Some(d) => {
             std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+            let mut entries =
+                std::fs::read_dir(d).with_context(|| format!("reading {}", d.display()))?;
+            anyhow::ensure!(
+                entries.next().is_none(),
+                "--dir {}: not empty; the benchmark writes its CSVs (0.csv, 1.csv, ...) there, so give a new or empty folder",
+                d.display()
+            );
             bench(d)?
         }
         None => perf::in_temp_dir("av1", bench)?,

@@ -421,6 +421,28 @@ fn synth_then_split_then_assign() {
         d,
     );
     assert!(o.status.success(), "{}", stderr(&o));
+    // No INTERACTION release beside Argoverse 1 CSVs, and auto-detection refuses
+    // a folder that holds two formats instead of reading one of them.
+    let o = frenetshift(&["synth", "--out", "syn5", "--interaction-files", "1"], d);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("already holds an Argoverse 1 synth"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.join("syn5/recorded_trackfiles").exists());
+    std::fs::create_dir(d.join("mixed")).expect("mkdir");
+    std::fs::copy(d.join("syn5/data/0.csv"), d.join("mixed/0.csv")).expect("copy");
+    std::fs::write(d.join("mixed/scene.xml"), "<commonRoad/>").expect("write");
+    let o = frenetshift(&["scan", "mixed"], d);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("more than one format (1 av1 files, 1 commonroad files)"),
+        "{}",
+        stderr(&o)
+    );
+    let o = frenetshift(&["scan", "mixed", "--format", "av1"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
     let o = frenetshift(
         &[
             "split",
@@ -1494,6 +1516,15 @@ fn silent_wrong_results_are_refused() {
     assert!(
         d.join("syn/notes.txt").is_file(),
         "only synth's own files are replaced"
+    );
+    // `bench av1 --dir` never writes over a user's files.
+    let before = std::fs::read(d.join("syn/data/0.csv")).expect("0.csv");
+    let o = run(&["bench", "av1", "--scenarios", "2", "--dir", "syn/data"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("not empty"), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(d.join("syn/data/0.csv")).expect("0.csv"),
+        before
     );
 
     // Unseen domains covering every domain leave nothing to train on.

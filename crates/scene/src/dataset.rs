@@ -135,28 +135,59 @@ pub fn list_files(dir: &Path, kind: DatasetKind) -> Result<Vec<PathBuf>> {
     })
 }
 
-/// Guesses a folder's format from the files in it.
+/// Guesses a folder's format from the files in it. A folder that holds data of
+/// two formats (say Argoverse 1 CSVs in `data/` beside an INTERACTION
+/// `recorded_trackfiles/`) is refused rather than read as one of them.
+/// INTERACTION track CSVs do not count as Argoverse 1 CSVs, nor Argoverse 1 map
+/// XMLs (`pruned_argoverse_*_vector_map.xml`) as CommonRoad files.
 ///
 /// # Errors
-/// The folder cannot be listed, or holds no recognisable data file.
+/// The folder cannot be listed, holds no recognisable data file, or holds
+/// data files of more than one format.
 pub fn detect(dir: &Path) -> Result<DatasetKind> {
+    let mut found: Vec<(DatasetKind, usize)> = Vec::new();
     for kind in [
         DatasetKind::Interaction,
         DatasetKind::Av2,
         DatasetKind::Av1,
         DatasetKind::CommonRoad,
     ] {
-        if !list_files(dir, kind)?.is_empty() {
-            return Ok(kind);
+        let files = list_files(dir, kind)?;
+        let count = files
+            .iter()
+            .filter(|p| match kind {
+                DatasetKind::Av1 => !interaction::is_track_file(p),
+                DatasetKind::CommonRoad => av1::city_of_map_file(p).is_none(),
+                DatasetKind::Av2 | DatasetKind::Interaction => true,
+            })
+            .count();
+        if count > 0 {
+            found.push((kind, count));
         }
     }
-    Err(SceneError::in_file(
-        dir,
-        ErrorKind::Invalid(
-            "no Argoverse 1 CSV, Argoverse 2 parquet, CommonRoad XML or INTERACTION track files found"
-                .into(),
-        ),
-    ))
+    match found.as_slice() {
+        [] => Err(SceneError::in_file(
+            dir,
+            ErrorKind::Invalid(
+                "no Argoverse 1 CSV, Argoverse 2 parquet, CommonRoad XML or INTERACTION track files found"
+                    .into(),
+            ),
+        )),
+        [(kind, _)] => Ok(*kind),
+        several => {
+            let list: Vec<String> = several
+                .iter()
+                .map(|(kind, n)| format!("{n} {} files", kind.as_str()))
+                .collect();
+            Err(SceneError::in_file(
+                dir,
+                ErrorKind::Invalid(format!(
+                    "holds data of more than one format ({}): pass --format to read one",
+                    list.join(", ")
+                )),
+            ))
+        }
+    }
 }
 
 /// Where Argoverse 1 city maps usually are relative to a data folder:

@@ -126,6 +126,15 @@ pub fn is_vehicle_track_file(p: &Path) -> bool {
         .is_some_and(|n| n.starts_with("vehicle_tracks_") && n.ends_with(".csv"))
 }
 
+/// Whether `p` is named like an INTERACTION track file, vehicle or pedestrian
+/// (`vehicle_tracks_*.csv`, `pedestrian_tracks_*.csv`).
+pub fn is_track_file(p: &Path) -> bool {
+    is_vehicle_track_file(p)
+        || p.file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n.starts_with("pedestrian_tracks_") && n.ends_with(".csv"))
+}
+
 /// The location of a track file: the name of its folder.
 pub fn location_of(path: &Path) -> String {
     path.parent()
