@@ -138,6 +138,13 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
 pub fn run_predict(args: &PredictArgs) -> Result<()> {
     let bench = Benchmark::open(&args.bench)?;
     let predictions = predict_split(&args.run, &bench, args.split.into())?;
+    if predictions.split == experiment::run::ORACLE_TEST_SPLIT {
+        eprintln!(
+            "note: {}: an oracle run (fold a of the unseen domains in its training set): scored on the {} fold-b test scenarios only",
+            args.run.display(),
+            predictions.scenarios.len()
+        );
+    }
     let metrics = evaluate_split(&predictions)?;
     write_split(&args.out, &predictions, &metrics)?;
     outln!("{}", summary_lines(&metrics).join("\n"));

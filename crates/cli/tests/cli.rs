@@ -1821,4 +1821,32 @@ fn experiment_over_seeds_reports_std_intervals_and_the_shift_gap() {
         table2.contains("Frenét+ against each model's original frame"),
         "{table2}"
     );
+    // An oracle trained on fold a: `predict --split test` scores fold b only,
+    // the same scenarios its shift-gap row used, and says so.
+    let oracle = "r/runs/nn-frenet-seed2-oracle";
+    let o = frenetshift(
+        &[
+            "predict", "--run", oracle, "--bench", "bench", "--split", "test", "--out", "po",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("fold-b test scenarios only"),
+        "{}",
+        stderr(&o)
+    );
+    let scored: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("po/predictions.json")).expect("predictions"))
+            .expect("json");
+    let gap: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(d.join(format!("{oracle}/oracle_b.json"))).expect("oracle_b"),
+    )
+    .expect("json");
+    assert_eq!(scored["split"], "test-fold-b");
+    assert_eq!(
+        scored["scenarios"].as_array().map(|a| a.len() as u64),
+        gap["count"].as_u64(),
+        "{gap}"
+    );
 }

@@ -257,9 +257,28 @@ fn held_out(run: &Path, info: &RunInfo, bench: &Benchmark, subset: Subset) -> Re
     )))
 }
 
+/// The `split` of an oracle run's test predictions: fold `b` only.
+pub const ORACLE_TEST_SPLIT: &str = "test-fold-b";
+
+/// Whether the run in `run` trained on the oracle set (fold `a` of the unseen
+/// domains, [`TrainSet::Oracle`]), from its run stamp.
+///
+/// # Errors
+/// The stamp exists but cannot be read.
+pub fn trained_on_fold_a(run: &Path) -> Result<bool> {
+    let path = run.join(stamp::stamp_file("run"));
+    if !path.is_file() {
+        return Ok(false);
+    }
+    let stamp: serde_json::Value = read_json(&path, "a run stamp")?;
+    Ok(stamp["config"]["train_set"] == "oracle")
+}
+
 /// Predicts K = [`K`] city-frame trajectories for every scenario of `subset` with
 /// the run in `run` (scenarios without a ground-truth future are left out of
-/// the result, as they cannot be scored).
+/// the result, as they cannot be scored). An oracle run is scored on fold `b`
+/// of the test set only (its `split` is [`ORACLE_TEST_SPLIT`]): fold `a` is in
+/// its training set.
 ///
 /// # Errors
 /// An unreadable run or benchmark, a model that cannot load, or a sample that
@@ -268,7 +287,22 @@ pub fn predict_split(run: &Path, bench: &Benchmark, subset: Subset) -> Result<Sp
     let info = RunInfo::load(run)?;
     held_out(run, &info, bench, subset)?;
     let entry = models::find(&info.model)?;
-    let samples = bench.samples(&info.normalizer, &[subset])?;
+    let mut samples = bench.samples(&info.normalizer, &[subset])?;
+    // An oracle trained on fold `a` of the test set: only fold `b` is held out.
+    let split = if subset == Subset::Test && trained_on_fold_a(run)? {
+        let fold_b = bench.manifest.fold_b_ids();
+        samples.retain(|(s, _)| fold_b.contains(s.scenario_id.as_str()));
+        if samples.is_empty() {
+            return Err(ExperimentError::Data(format!(
+                "{}: an oracle run (fold a of the unseen domains in its training set) and {} has no fold-b scenario to score it on",
+                run.display(),
+                bench.dir.display()
+            )));
+        }
+        ORACLE_TEST_SPLIT.to_string()
+    } else {
+        subset.as_str().to_string()
+    };
     let forecaster = (entry.load)(run)?;
     let refs: Vec<&Sample> = samples.iter().map(|(s, _)| s).collect();
     let forecasts = forecaster.predict(&refs, K)?;
@@ -303,7 +337,7 @@ pub fn predict_split(run: &Path, bench: &Benchmark, subset: Subset) -> Result<Sp
     }
     Ok(SplitPrediction {
         run: run.display().to_string(),
-        split: subset.as_str().to_string(),
+        split,
         k: K,
         scenarios,
     })
