@@ -29,11 +29,9 @@ impl std::fmt::Display for AtomicWriteError {
     }
 }
 
-impl std::error::Error for AtomicWriteError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        Some(&self.source)
-    }
-}
+/// The message already ends with the operating system's error, so it is not
+/// also returned as a source (error chains would print it twice).
+impl std::error::Error for AtomicWriteError {}
 
 impl From<AtomicWriteError> for std::io::Error {
     fn from(e: AtomicWriteError) -> Self {
@@ -117,10 +115,11 @@ pub fn write_atomic_with(
         std::process::id()
     ));
     let result = (|| {
-        write(&tmp).map_err(|e| fail("writing", &tmp, e))?;
+        // Errors name the target: the temporary file is an implementation detail.
+        write(&tmp).map_err(|e| fail("writing", path, e))?;
         std::fs::File::open(&tmp)
             .and_then(|f| f.sync_all())
-            .map_err(|e| fail("syncing", &tmp, e))?;
+            .map_err(|e| fail("syncing", path, e))?;
         std::fs::rename(&tmp, path).map_err(|e| fail("renaming into place", path, e))?;
         // The rename is durable once the folder entry is: best effort, since some
         // file systems cannot open a folder for syncing.
@@ -211,6 +210,18 @@ mod tests {
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join("no/such/dir/a.txt");
         let err = write_atomic(&path, b"x").expect_err("must fail");
-        assert!(err.to_string().contains("no/such/dir"), "{err}");
+        // The message names the target, not the temporary file, and says the
+        // operating system's reason once, also in an error chain.
+        assert!(
+            err.to_string()
+                .starts_with(&format!("writing {}: ", path.display())),
+            "{err}"
+        );
+        let chain = format!("{:#}", anyhow::Error::new(err));
+        assert_eq!(
+            chain.matches("No such file or directory").count(),
+            1,
+            "{chain}"
+        );
     }
 }

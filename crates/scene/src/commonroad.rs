@@ -262,6 +262,15 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
                     .and_then(|t| t.text())
                     .unwrap_or("unknown")
                     .trim();
+                let object_type = object_type(kind).ok_or_else(|| {
+                    err(
+                        el,
+                        ErrorKind::Unknown {
+                            what: "obstacle type",
+                            name: kind.to_string(),
+                        },
+                    )
+                })?;
                 let initial = child(el, "initialState")
                     .ok_or_else(|| err(el, ErrorKind::MissingColumn("initialState".into())))?;
                 let mut states: Vec<(usize, TrackState)> = Vec::new();
@@ -339,7 +348,7 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
                 }
                 tracks.push(Track {
                     id: id.to_string(),
-                    object_type: object_type(kind),
+                    object_type,
                     category: TrackCategory::Other,
                     states: by_step,
                 });
@@ -365,8 +374,10 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
     })
 }
 
-fn object_type(kind: &str) -> ObjectType {
-    match kind {
+/// The object type of a CommonRoad obstacle `<type>` (commonroad-io's
+/// `ObstacleType` values); `None` for a name the format does not define.
+fn object_type(kind: &str) -> Option<ObjectType> {
+    Some(match kind {
         "car" | "priorityVehicle" | "taxi" => ObjectType::Vehicle,
         "truck" => ObjectType::Truck,
         "bus" => ObjectType::Bus,
@@ -375,8 +386,9 @@ fn object_type(kind: &str) -> ObjectType {
         "pedestrian" => ObjectType::Pedestrian,
         "parkedVehicle" | "constructionZone" | "roadBoundary" | "building" | "pillar"
         | "median_strip" => ObjectType::Static,
-        _ => ObjectType::Unknown,
-    }
+        "unknown" | "train" => ObjectType::Unknown,
+        _ => return None,
+    })
 }
 
 /// Number of steps of a window part lasting `seconds` at `step_s`.

@@ -156,16 +156,17 @@ struct Rows {
     times: Vec<(i64, f64, usize)>,
 }
 
-fn object_type(agent_type: &str) -> ObjectType {
-    match agent_type.trim() {
+/// The object type of an INTERACTION `agent_type`; `None` for another name.
+fn object_type(agent_type: &str) -> Option<ObjectType> {
+    Some(match agent_type.trim() {
         "car" => ObjectType::Vehicle,
         "truck" => ObjectType::Truck,
         "bus" => ObjectType::Bus,
         "motorcycle" => ObjectType::Motorcyclist,
         "bicycle" => ObjectType::Cyclist,
         "pedestrian" | "pedestrian/bicycle" => ObjectType::Pedestrian,
-        _ => ObjectType::Unknown,
-    }
+        _ => return None,
+    })
 }
 
 /// Parses one track CSV; `pedestrians` marks a pedestrian file (never focal).
@@ -238,7 +239,19 @@ fn parse_tracks(path: &Path, text: &str, pedestrians: bool) -> Result<Rows> {
         let kind = if pedestrians {
             ObjectType::Pedestrian
         } else {
-            c_type.map_or(ObjectType::Vehicle, |c| object_type(fields[c]))
+            match c_type {
+                None => ObjectType::Vehicle,
+                Some(c) => object_type(fields[c]).ok_or_else(|| {
+                    SceneError::at_line(
+                        path,
+                        line_no,
+                        ErrorKind::Unknown {
+                            what: "agent_type",
+                            name: fields[c].trim().to_string(),
+                        },
+                    )
+                })?,
+            }
         };
         let id = fields[c_id].trim_matches('"');
         let slot = match index.get(id) {

@@ -169,6 +169,20 @@ fn commonroad_bad_files() {
         "{e}"
     );
 
+    // An obstacle type the format does not define is an error naming its line
+    // (it made a track of unknown type that could never be focal, without a word).
+    let spaceship = text.replacen("<type>car</type>", "<type>spaceship</type>", 1);
+    let p = write("spaceship.xml", &spaceship);
+    let e = commonroad::read_scene(&p).expect_err("unknown type");
+    assert_eq!(
+        e.kind,
+        ErrorKind::Unknown {
+            what: "obstacle type",
+            name: "spaceship".into()
+        }
+    );
+    assert!(matches!(e.location, Location::Line(_)), "{e}");
+
     // A time step given twice in one trajectory is an error naming the obstacle
     // and the line (it replaced a state without a word).
     let traj = text.find("<trajectory>").expect("a trajectory");

@@ -591,6 +591,20 @@ fn bad_inputs_name_file_and_place() {
     );
     assert!(e.to_string().contains("999"), "{e}");
 
+    // An agent_type the format does not define is an error at its line.
+    let rows = vehicle_rows(true);
+    let file = release(dir.path(), &rows.replacen(",car,", ",spaceship,", 1), None);
+    let e = dataset::read_file(&file, DatasetKind::Interaction, &options(dir.path()))
+        .expect_err("unknown agent_type");
+    assert_eq!(
+        e.kind,
+        ErrorKind::Unknown {
+            what: "agent_type",
+            name: "spaceship".into()
+        }
+    );
+    assert_eq!(e.location, Location::Line(2), "{e}");
+
     // A missing column is named.
     let file = release(
         dir.path(),
