@@ -145,7 +145,7 @@ pub fn run(args: &ScanArgs) -> Result<ExitCode> {
     if args.json {
         outln!("{}", serde_json::to_string(&report)?);
     } else {
-        print_report(&report)?;
+        print_report(&report, map_failures.len())?;
     }
     Ok(if report.failures.is_empty() {
         ExitCode::SUCCESS
@@ -154,9 +154,13 @@ pub fn run(args: &ScanArgs) -> Result<ExitCode> {
     })
 }
 
-fn print_report(r: &experiment::dataset::ScanReport) -> Result<()> {
+fn print_report(r: &experiment::dataset::ScanReport, map_failures: usize) -> Result<()> {
+    let maps_failed = match map_failures {
+        0 => String::new(),
+        n => format!(" and {n} map files"),
+    };
     outln!(
-        "{} ({}): {} files, {} scenarios loaded, {} files failed, in {:.3} s ({:.0} scenarios/s)",
+        "{} ({}): {} files, {} scenarios loaded, {} files{maps_failed} failed, in {:.3} s ({:.0} scenarios/s)",
         r.dir,
         r.format,
         r.files,
@@ -183,8 +187,13 @@ fn print_report(r: &experiment::dataset::ScanReport) -> Result<()> {
     }
     if !r.failures.is_empty() {
         outln!("  failures:");
+        // Reader errors name their file already.
         for f in &r.failures {
-            outln!("    {}: {}", f.file, f.error);
+            if f.error.contains(&f.file) {
+                outln!("    {}", f.error);
+            } else {
+                outln!("    {}: {}", f.file, f.error);
+            }
         }
     }
     Ok(())

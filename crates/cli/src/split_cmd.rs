@@ -43,8 +43,17 @@ pub struct SplitArgs {
 
 /// Runs `split`. Exit status 0; failed files are reported and left out.
 pub fn run(args: &SplitArgs) -> Result<()> {
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    // The folder is made when there is a benchmark to write: a failed split
+    // leaves no empty folder behind.
+    if args.out.exists() && !args.out.is_dir() {
+        return Err(crate::usage(format!(
+            "--out {}: exists and is not a folder",
+            args.out.display()
+        )));
+    }
+    if args.restarts == 0 {
+        return Err(crate::usage("--restarts must be at least 1"));
+    }
     let start = Instant::now();
     let (kind, read) = args.dataset.open()?;
     let (records, failures) = collect_records(&args.dataset.data, kind, &read)?;
@@ -55,7 +64,12 @@ pub fn run(args: &SplitArgs) -> Result<()> {
             failures.len()
         );
         for (f, e) in &failures {
-            eprintln!("  {f}: {e}");
+            // Reader errors name their file already.
+            if e.contains(f.as_str()) {
+                eprintln!("  {e}");
+            } else {
+                eprintln!("  {f}: {e}");
+            }
         }
     }
     if let Some(manifest_path) = &args.assign {

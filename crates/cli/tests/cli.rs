@@ -1563,6 +1563,40 @@ fn silent_wrong_results_are_refused() {
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("no lane map"), "{}", stderr(&o));
+    assert!(!d.join("b1").exists(), "a failed split leaves no folder");
+    // No file loads: said as such (not as an unknown city), each failure once.
+    std::fs::create_dir(d.join("allbad")).expect("mkdir");
+    std::fs::write(d.join("allbad/0.csv"), "TIMESTAMP,TRACK_ID\n1,2\n").expect("write");
+    let o = run(&[
+        "split",
+        "--data",
+        "allbad",
+        "--out",
+        "b2",
+        "--domains-by",
+        "city",
+        "--unseen",
+        "MIA",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no scenario loaded"), "{}", stderr(&o));
+    assert_eq!(
+        stderr(&o).matches("allbad/0.csv").count(),
+        1,
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.join("b2").exists());
+    let o = run(&[
+        "split",
+        "--data",
+        "syn/data",
+        "--out",
+        "b3",
+        "--restarts",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 
     // A run folder of another frame is not resumed.
     assert!(

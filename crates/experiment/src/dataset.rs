@@ -123,8 +123,8 @@ pub fn write_assignment(
 /// place split: then `domains` is the number of places), on top of `base`.
 ///
 /// # Errors
-/// An unknown `domains_by`, a number that is not one, or a place name that no
-/// record has (the known ones are listed).
+/// No record, an unknown `domains_by`, a number that is not one, or a place
+/// name that no record has (the known ones are listed).
 pub fn split_config(
     records: &[Record],
     domains_by: &str,
@@ -141,6 +141,11 @@ pub fn split_config(
             )));
         }
     };
+    if records.is_empty() {
+        return Err(ExperimentError::Data(
+            "no scenario loaded: nothing to split".into(),
+        ));
+    }
     if by.is_place() {
         let names = shift::place_names(records);
         let unseen = unseen

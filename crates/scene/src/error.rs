@@ -47,8 +47,8 @@ pub enum ErrorKind {
         /// The text found.
         value: String,
     },
-    /// A coordinate is NaN or infinite (or absurdly large).
-    #[error("column or field '{column}': {value} is not a finite coordinate")]
+    /// A number is NaN or infinite, or a coordinate or step beyond ±1e9.
+    #[error("column or field '{column}': {value} is not finite or is beyond ±1e9")]
     NonFinite {
         /// The column or field.
         column: String,
