@@ -92,6 +92,11 @@ fn print_report<R: serde::Serialize + std::fmt::Display>(report: &R, json: bool)
 pub fn run(what: BenchCommand) -> Result<()> {
     match what {
         BenchCommand::Frenet(args) => {
+            if args.points < 50 {
+                return Err(crate::usage(
+                    "--points must be at least 50 (one 50-point trajectory)",
+                ));
+            }
             let report = perf::bench_frenet(args.points, args.seed, args.repeats)?;
             print_report(&report, args.json)
         }

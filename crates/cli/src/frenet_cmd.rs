@@ -46,7 +46,8 @@ pub fn run(args: &FrenetArgs) -> Result<()> {
             .with_context(|| format!("{points_file}: cannot transform"))?;
         text.push_str("x,y\n");
         for p in points {
-            let _ = writeln!(text, "{},{}", p.x, p.y);
+            // `+ 0.0` prints a negative zero as 0.
+            let _ = writeln!(text, "{},{}", p.x + 0.0, p.y + 0.0);
         }
     } else {
         let points: Vec<Point2> = read_columns(&args.points, "x", "y")?
@@ -58,7 +59,7 @@ pub fn run(args: &FrenetArgs) -> Result<()> {
             .with_context(|| format!("{points_file}: cannot transform"))?;
         text.push_str("s,d,status\n");
         for f in frenet {
-            let _ = writeln!(text, "{},{},{}", f.s, f.d, f.status.as_str());
+            let _ = writeln!(text, "{},{},{}", f.s + 0.0, f.d + 0.0, f.status.as_str());
         }
     }
     match &args.out {

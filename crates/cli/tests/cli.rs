@@ -1597,6 +1597,8 @@ fn silent_wrong_results_are_refused() {
         "0",
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = run(&["bench", "frenet", "--points", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 
     // A run folder of another frame is not resumed.
     assert!(
@@ -1655,6 +1657,14 @@ fn silent_wrong_results_are_refused() {
     let o = run(&["plot-selection", "syn/data/0.csv", "--out", "sel.jpg"]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains(".png"), "{}", stderr(&o));
+    // A missing folder is said plainly, not as the encoder's debug dump.
+    let o = run(&["plot-selection", "syn/data/0.csv", "--out", "nodir/sel.png"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("the folder nodir does not exist") && !stderr(&o).contains("Os {"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

@@ -442,6 +442,16 @@ fn draw_png(
             message: "figures are PNG: the output must end in .png".into(),
         });
     }
+    // Said plainly here: the image encoder would report a missing folder as a
+    // nested debug dump.
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty())
+        && !dir.is_dir()
+    {
+        return Err(ReportError::Draw {
+            path: out.display().to_string(),
+            message: format!("the folder {} does not exist", dir.display()),
+        });
+    }
     register_fonts();
     // Drawn into a temporary PNG beside the output, then renamed: never a half-written figure.
     common::write_atomic_with(out, |tmp| {
