@@ -126,6 +126,40 @@ pub fn is_vehicle_track_file(p: &Path) -> bool {
         .is_some_and(|n| n.starts_with("vehicle_tracks_") && n.ends_with(".csv"))
 }
 
+/// The median time per frame between consecutive recorded frames of `time`
+/// (seconds, `None` for a frame no row has) must be 100 ms (10 Hz) within
+/// 25%: a file at another rate (20 Hz: 50 ms) would otherwise fail later with a
+/// misleading message, or load with the wrong speeds.
+fn check_frame_rate(path: &Path, time: &[Option<f64>]) -> Result<()> {
+    let known: Vec<(usize, f64)> = time
+        .iter()
+        .enumerate()
+        .filter_map(|(k, t)| t.map(|t| (k, t)))
+        .collect();
+    let mut per_frame: Vec<f64> = known
+        .windows(2)
+        .map(|w| (w[1].1 - w[0].1) / (w[1].0 - w[0].0) as f64)
+        .collect();
+    if per_frame.is_empty() {
+        return Ok(());
+    }
+    per_frame.sort_unstable_by(f64::total_cmp);
+    let median = per_frame[per_frame.len() / 2];
+    let nominal = 1.0 / STEP_HZ;
+    if (0.75 * nominal..=1.25 * nominal).contains(&median) {
+        return Ok(());
+    }
+    Err(SceneError::in_file(
+        path,
+        ErrorKind::Invalid(format!(
+            "frames are {:.1} ms apart (median): INTERACTION records at {STEP_HZ} Hz \
+             ({:.0} ms per frame); resample the file to {STEP_HZ} Hz",
+            median * 1e3,
+            nominal * 1e3
+        )),
+    ))
+}
+
 /// Whether `p` is named like an INTERACTION track file, vehicle or pedestrian
 /// (`vehicle_tracks_*.csv`, `pedestrian_tracks_*.csv`).
 pub fn is_track_file(p: &Path) -> bool {
@@ -378,6 +412,7 @@ pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
             }
         }
     }
+    check_frame_rate(path, &time)?;
     let mut timestamps_s = Vec::with_capacity(steps);
     let mut previous: Option<f64> = None;
     for (k, t) in time.iter().enumerate() {

@@ -591,6 +591,24 @@ fn bad_inputs_name_file_and_place() {
     );
     assert!(e.to_string().contains("999"), "{e}");
 
+    // A 20 Hz file (50 ms per frame) is refused as such.
+    let fast: String = vehicle_rows(true)
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+            if i > 0 {
+                let ms: i64 = f[2].parse().expect("ms");
+                f[2] = (ms / 2).to_string();
+            }
+            f.join(",") + "\n"
+        })
+        .collect();
+    let file = release(dir.path(), &fast, None);
+    let e = dataset::read_file(&file, DatasetKind::Interaction, &options(dir.path()))
+        .expect_err("20 Hz");
+    assert!(e.to_string().contains("frames are 50.0 ms apart"), "{e}");
+
     // An agent_type the format does not define is an error at its line.
     let rows = vehicle_rows(true);
     let file = release(dir.path(), &rows.replacen(",car,", ",spaceship,", 1), None);
