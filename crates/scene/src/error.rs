@@ -69,7 +69,7 @@ pub enum ErrorKind {
         steps: usize,
     },
     /// The scenario's city has no map.
-    #[error("unknown city '{city}': no map for it (maps loaded: {known})")]
+    #[error("unknown city '{city}': no map for it ({})", if known.is_empty() { "no map loaded: a map file that failed is listed with the failures".to_string() } else { format!("maps loaded: {known}") })]
     UnknownCity {
         /// The city named by the scenario.
         city: String,
@@ -77,7 +77,7 @@ pub enum ErrorKind {
         known: String,
     },
     /// A track file's location has no map.
-    #[error("no map for location '{location}': expected {}", expected.display())]
+    #[error("no map for location '{location}': expected {}{}", expected.display(), if expected.is_file() { " (it is there but failed to load: see its own failure)" } else { "" })]
     NoMap {
         /// The location (the track file's folder name).
         location: String,
