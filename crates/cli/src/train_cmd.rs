@@ -94,7 +94,10 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
     let config = load_train_config(args.config.as_deref(), args.epochs)?;
     // The model and its config are checked before any data is read.
     let entry = models::find(&args.model)?;
-    (entry.resolve)(&config)?;
+    (entry.resolve)(&config).map_err(|e| match &args.config {
+        Some(path) => crate::usage(format!("{}: {e}", path.display())),
+        None => e.into(),
+    })?;
     let bench = Benchmark::open(&args.bench)?;
     let history = train_run(
         &bench,

@@ -1126,6 +1126,39 @@ fn evaluate_scores_outside_predictions_and_names_missing_ones() {
         stderr(&o)
     );
     assert!(stderr(&o).contains(&first), "{}", stderr(&o));
+    // A mode longer than the ground truth: the error names the scenario, the
+    // mode and the predictions file.
+    let mut long = scenarios.clone();
+    long[0]["modes"][0]
+        .as_array_mut()
+        .expect("mode")
+        .push(serde_json::json!([0.0, 0.0]));
+    write(
+        d,
+        "long.json",
+        &serde_json::json!({"k": 6, "scenarios": long}).to_string(),
+    );
+    let o = frenetshift(
+        &[
+            "evaluate",
+            "--bench",
+            "bench",
+            "--split",
+            "test",
+            "--predictions",
+            "long.json",
+            "--out",
+            "ev3",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains(&format!("scenario {first}: trajectory 0 has 31 points"))
+            && e.contains("long.json"),
+        "{e}"
+    );
 }
 
 /// The focal (AGENT) track of an Argoverse 1 CSV, in timestamp order: parsed here
@@ -1295,7 +1328,11 @@ fn models_lists_the_registry_and_bad_configs_are_usage_errors() {
         d,
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("model.hidden"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("bad.json: ") && stderr(&o).contains("model.hidden"),
+        "{}",
+        stderr(&o)
+    );
     let o = frenetshift(
         &[
             "train", "--bench", "nowhere", "--model", "gpt", "--out", "run",

@@ -388,8 +388,14 @@ pub fn evaluate_file(
             format!("not a predictions file: at {}: {}", e.path(), e.inner()),
         )
     })?;
+    // A scenario that cannot be scored is an error in this file: name it.
     let (predictions, metrics) =
-        shift::bench::score_predictions(&bench.manifest, subset, predictions)?;
+        shift::bench::score_predictions(&bench.manifest, subset, predictions).map_err(
+            |e| match e {
+                shift::bench::BenchError::Eval(e) => crate::io_error(file, e),
+                other => other.into(),
+            },
+        )?;
     write_split(out, &predictions, &metrics)?;
     Ok((predictions, metrics))
 }
