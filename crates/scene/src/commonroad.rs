@@ -228,6 +228,22 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
                     Ok(pts)
                 };
                 let (left, right) = (bound("leftBound")?, bound("rightBound")?);
+                // Both bounds run in driving direction: a reversed one would
+                // fold the centerline onto itself.
+                let (l0, l1, r0, r1) = (
+                    left[0],
+                    left[left.len() - 1],
+                    right[0],
+                    right[right.len() - 1],
+                );
+                if l0.distance(r1) + l1.distance(r0) < l0.distance(r0) + l1.distance(r1) {
+                    return Err(err(
+                        el,
+                        ErrorKind::Invalid(format!(
+                            "lanelet {id}: rightBound runs against leftBound (each must be in driving direction)"
+                        )),
+                    ));
+                }
                 let refs = |name: &'static str| {
                     children(el, name)
                         .map(|n| id_attr(n, "ref"))

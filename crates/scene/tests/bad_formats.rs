@@ -169,6 +169,29 @@ fn commonroad_bad_files() {
         "{e}"
     );
 
+    // A right bound given against the driving direction is refused, naming the
+    // lanelet (its centerline would fold onto itself).
+    let (a, b) = (
+        text.find("<rightBound>").expect("rightBound") + "<rightBound>".len(),
+        text.find("</rightBound>").expect("end"),
+    );
+    let points: Vec<&str> = text[a..b]
+        .split("</point>")
+        .filter(|p| p.contains("<point>"))
+        .collect();
+    let reversed_points: String = points
+        .iter()
+        .rev()
+        .map(|p| format!("{p}</point>"))
+        .collect();
+    let reversed = format!("{}{reversed_points}\n    {}", &text[..a], &text[b..]);
+    let p = write("reversed.xml", &reversed);
+    let e = commonroad::read_scene(&p).expect_err("reversed bound");
+    assert!(
+        matches!(e.kind, ErrorKind::Invalid(ref m) if m.contains("lanelet 2: rightBound runs against leftBound")),
+        "{e}"
+    );
+
     // An obstacle type the format does not define is an error naming its line
     // (it made a track of unknown type that could never be focal, without a word).
     let spaceship = text.replacen("<type>car</type>", "<type>spaceship</type>", 1);
