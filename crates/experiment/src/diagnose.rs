@@ -217,10 +217,16 @@ const COLUMNS: [&str; 14] = [
 
 /// One group's row of a diagnostics table ([`COLUMNS`]).
 fn cells(name: &str, c: &DiagnosisCounts) -> Vec<String> {
+    if c.scenarios == 0 {
+        // An empty group has no rates: "–", not 0.0%.
+        let mut row = vec![name.to_string(), "0".to_string()];
+        row.resize(COLUMNS.len(), "–".to_string());
+        return row;
+    }
     vec![
         name.to_string(),
         c.scenarios.to_string(),
-        format!("{:.1}", c.candidates as f64 / c.scenarios.max(1) as f64),
+        format!("{:.1}", c.candidates as f64 / c.scenarios as f64),
         pct(c, c.frenet_is_oracle),
         pct(c, c.argo_is_oracle),
         pct(c, c.tie_break_is_oracle),
@@ -375,5 +381,19 @@ mod tests {
         assert_eq!(family_of_city("PIT"), "PIT");
         assert_eq!(family_of_city("RBT"), "RBT");
         assert_eq!(family_of_city("RBTx1"), "RBTx1");
+    }
+
+    #[test]
+    fn an_empty_group_shows_dashes_not_zero_rates() {
+        let row = cells("seen (val_report)", &DiagnosisCounts::default());
+        assert_eq!(row.len(), COLUMNS.len());
+        assert_eq!(row[1], "0");
+        assert!(row[2..].iter().all(|c| c == "–"), "{row:?}");
+        let one = DiagnosisCounts {
+            scenarios: 1,
+            frenet_is_oracle: 1,
+            ..DiagnosisCounts::default()
+        };
+        assert_eq!(cells("x", &one)[3], "100.0%");
     }
 }
