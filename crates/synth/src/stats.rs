@@ -148,20 +148,46 @@ pub fn motion_stats<'a>(scenarios: impl IntoIterator<Item = &'a Scenario>) -> Mo
 pub const MOTION_TABLE_HEADER: &str = "| data | tracks | baseline s | speed m/s median | p95 | accel m/s² median | p95 | heading rate °/s median | p95 |\n|---|---|---|---|---|---|---|---|---|";
 
 /// One Markdown row per baseline of a data set's statistics (`step_s`: seconds
-/// per frame), each ending in a newline.
+/// per frame), each ending in a newline. A summary over no value shows "–".
 pub fn motion_table_rows(data: &str, tracks: usize, rows: &[MotionStats], step_s: f64) -> String {
+    let cells = |s: &Summary, decimals: usize| -> [String; 2] {
+        if s.count == 0 {
+            ["–".to_string(), "–".to_string()]
+        } else {
+            [
+                format!("{:.decimals$}", s.median),
+                format!("{:.decimals$}", s.p95),
+            ]
+        }
+    };
     rows.iter()
         .map(|m| {
+            let [sm, sp] = cells(&m.speed_mps, 2);
+            let [am, ap] = cells(&m.accel_mps2, 2);
+            let [hm, hp] = cells(&m.heading_rate_dps, 1);
             format!(
-                "| {data} | {tracks} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} |\n",
+                "| {data} | {tracks} | {:.1} | {sm} | {sp} | {am} | {ap} | {hm} | {hp} |\n",
                 m.baseline_steps as f64 * step_s,
-                m.speed_mps.median,
-                m.speed_mps.p95,
-                m.accel_mps2.median,
-                m.accel_mps2.p95,
-                m.heading_rate_dps.median,
-                m.heading_rate_dps.p95
             )
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_baseline_without_values_shows_dashes() {
+        let empty = MotionValues::default().finish(10);
+        let row = motion_table_rows("x", 3, &[empty], 0.1);
+        assert_eq!(row, "| x | 3 | 1.0 | – | – | – | – | – | – |\n");
+        let mut values = MotionValues::default();
+        let track: Vec<(f64, Point2)> = (0..20)
+            .map(|k| (0.1 * k as f64, Point2::new(k as f64, 0.0)))
+            .collect();
+        values.add_track(&track, 1);
+        let row = motion_table_rows("x", 1, &[values.finish(1)], 0.1);
+        assert!(row.starts_with("| x | 1 | 0.1 | 10.00 | 10.00 | 0.00 |"), "{row}");
+    }
 }
