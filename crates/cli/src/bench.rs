@@ -224,7 +224,8 @@ pub struct Av1BenchArgs {
     /// Timed repetitions; the fastest is reported.
     #[arg(long, default_value_t = 3)]
     repeats: usize,
-    /// Folder to write the generated files to (default: a temporary folder, removed after).
+    /// Folder to write the generated files to, new or empty (default: a
+    /// temporary folder, removed after).
     #[arg(long)]
     dir: Option<PathBuf>,
     /// Print one JSON object instead of text.
@@ -240,11 +241,12 @@ fn run_av1(args: &Av1BenchArgs) -> Result<()> {
             std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
             let mut entries =
                 std::fs::read_dir(d).with_context(|| format!("reading {}", d.display()))?;
-            anyhow::ensure!(
-                entries.next().is_none(),
-                "--dir {}: not empty; the benchmark writes its CSVs (0.csv, 1.csv, ...) there, so give a new or empty folder",
-                d.display()
-            );
+            if entries.next().is_some() {
+                return Err(crate::usage(format!(
+                    "--dir {}: not empty; the benchmark writes its CSVs (0.csv, 1.csv, ...) there, so give a new or empty folder",
+                    d.display()
+                )));
+            }
             bench(d)?
         }
         None => perf::in_temp_dir("av1", bench)?,

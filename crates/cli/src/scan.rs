@@ -157,6 +157,7 @@ pub fn run(args: &ScanArgs) -> Result<ExitCode> {
 fn print_report(r: &experiment::dataset::ScanReport, map_failures: usize) -> Result<()> {
     let maps_failed = match map_failures {
         0 => String::new(),
+        1 => " and 1 map file".to_string(),
         n => format!(" and {n} map files"),
     };
     outln!(

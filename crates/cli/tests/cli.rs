@@ -437,12 +437,24 @@ fn synth_then_split_then_assign() {
     let o = frenetshift(&["scan", "mixed"], d);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("more than one format (1 av1 files, 1 commonroad files)"),
+        stderr(&o).contains("more than one format (1 av1 file, e.g. ")
+            && stderr(&o).contains("mixed/scene.xml"),
         "{}",
         stderr(&o)
     );
     let o = frenetshift(&["scan", "mixed", "--format", "av1"], d);
     assert!(o.status.success(), "{}", stderr(&o));
+    // An Argoverse 1 city map beside the CSVs is no CommonRoad file.
+    std::fs::remove_file(d.join("mixed/scene.xml")).expect("rm");
+    std::fs::write(
+        d.join("mixed/pruned_argoverse_MIA_10316_vector_map.xml"),
+        "<NonExistent/>",
+    )
+    .expect("write");
+    let o = frenetshift(&["scan", "mixed"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("(av1)"), "{out}");
     let o = frenetshift(
         &[
             "split",
@@ -1557,7 +1569,7 @@ fn silent_wrong_results_are_refused() {
     // `bench av1 --dir` never writes over a user's files.
     let before = std::fs::read(d.join("syn/data/0.csv")).expect("0.csv");
     let o = run(&["bench", "av1", "--scenarios", "2", "--dir", "syn/data"]);
-    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("not empty"), "{}", stderr(&o));
     assert_eq!(
         std::fs::read(d.join("syn/data/0.csv")).expect("0.csv"),
@@ -1578,6 +1590,10 @@ fn silent_wrong_results_are_refused() {
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("nothing to train on"), "{}", stderr(&o));
+    assert!(
+        !d.join("b0").exists(),
+        "a split that cannot be built leaves no folder"
+    );
     // Scenarios without maps have no road features: refused, each file named.
     std::fs::create_dir(d.join("nomap")).expect("mkdir");
     for entry in std::fs::read_dir(d.join("syn/data"))

@@ -218,10 +218,6 @@ mod tests {
             "{err}"
         );
         let chain = format!("{:#}", anyhow::Error::new(err));
-        assert_eq!(
-            chain.matches("No such file or directory").count(),
-            1,
-            "{chain}"
-        );
+        assert_eq!(chain.matches("(os error").count(), 1, "{chain}");
     }
 }

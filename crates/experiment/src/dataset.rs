@@ -196,7 +196,6 @@ pub fn write_bench(
     read: shift::ReadSpec,
     out: &Path,
 ) -> Result<(Manifest, f64)> {
-    create_dir(out)?;
     // Absolute file paths: the benchmark works from any working directory (and
     // from the Python bindings), not only the one it was split in.
     let records: Vec<Record> = records
@@ -211,6 +210,8 @@ pub fn write_bench(
     let fit_start = Instant::now();
     let mut manifest = Manifest::build(records, config)?;
     manifest.read = Some(read);
+    // Made only now: a split that cannot be built leaves no empty folder.
+    create_dir(out)?;
 
     let fit_s = fit_start.elapsed().as_secs_f64();
     write_json(&out.join("manifest.json"), &manifest)?;

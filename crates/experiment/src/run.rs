@@ -33,6 +33,11 @@ pub struct RunInfo {
     /// trained (absent in runs made before it was recorded).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bench_fnv64: Option<String>,
+    /// `"oracle"` for a run trained with fold `a` of the unseen domains
+    /// ([`TrainSet::Oracle`]); absent for seen-only runs (and in runs made
+    /// before it was recorded, whose stamp says it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub train_set: Option<String>,
 }
 
 impl RunInfo {
@@ -150,6 +155,7 @@ pub fn train_run(
         normalizer: normalizer.clone(),
         bench: bench.dir.display().to_string(),
         bench_fnv64: Some(bench.fingerprint.clone()),
+        train_set: matches!(set, TrainSet::Oracle).then(|| "oracle".to_string()),
     };
     // Resume only a run of the same model, frame, normalizer, benchmark and
     // training config (the epoch count may grow: asking for more continues it).
@@ -261,11 +267,15 @@ fn held_out(run: &Path, info: &RunInfo, bench: &Benchmark, subset: Subset) -> Re
 pub const ORACLE_TEST_SPLIT: &str = "test-fold-b";
 
 /// Whether the run in `run` trained on the oracle set (fold `a` of the unseen
-/// domains, [`TrainSet::Oracle`]), from its run stamp.
+/// domains, [`TrainSet::Oracle`]): from `run.json`, or for runs made before it
+/// recorded this, from the run stamp.
 ///
 /// # Errors
-/// The stamp exists but cannot be read.
+/// `run.json` or the stamp exists but cannot be read.
 pub fn trained_on_fold_a(run: &Path) -> Result<bool> {
+    if RunInfo::load(run)?.train_set.as_deref() == Some("oracle") {
+        return Ok(true);
+    }
     let path = run.join(stamp::stamp_file("run"));
     if !path.is_file() {
         return Ok(false);

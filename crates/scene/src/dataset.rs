@@ -145,24 +145,23 @@ pub fn list_files(dir: &Path, kind: DatasetKind) -> Result<Vec<PathBuf>> {
 /// The folder cannot be listed, holds no recognisable data file, or holds
 /// data files of more than one format.
 pub fn detect(dir: &Path) -> Result<DatasetKind> {
-    let mut found: Vec<(DatasetKind, usize)> = Vec::new();
+    let mut found: Vec<(DatasetKind, usize, PathBuf)> = Vec::new();
     for kind in [
         DatasetKind::Interaction,
         DatasetKind::Av2,
         DatasetKind::Av1,
         DatasetKind::CommonRoad,
     ] {
-        let files = list_files(dir, kind)?;
-        let count = files
-            .iter()
+        let files: Vec<PathBuf> = list_files(dir, kind)?
+            .into_iter()
             .filter(|p| match kind {
                 DatasetKind::Av1 => !interaction::is_track_file(p),
                 DatasetKind::CommonRoad => av1::city_of_map_file(p).is_none(),
                 DatasetKind::Av2 | DatasetKind::Interaction => true,
             })
-            .count();
-        if count > 0 {
-            found.push((kind, count));
+            .collect();
+        if let Some(first) = files.first() {
+            found.push((kind, files.len(), first.clone()));
         }
     }
     match found.as_slice() {
@@ -173,17 +172,20 @@ pub fn detect(dir: &Path) -> Result<DatasetKind> {
                     .into(),
             ),
         )),
-        [(kind, _)] => Ok(*kind),
+        [(kind, _, _)] => Ok(*kind),
         several => {
             let list: Vec<String> = several
                 .iter()
-                .map(|(kind, n)| format!("{n} {} files", kind.as_str()))
+                .map(|(kind, n, first)| {
+                    let files = if *n == 1 { "file" } else { "files" };
+                    format!("{n} {} {files}, e.g. {}", kind.as_str(), first.display())
+                })
                 .collect();
             Err(SceneError::in_file(
                 dir,
                 ErrorKind::Invalid(format!(
                     "holds data of more than one format ({}): pass --format to read one",
-                    list.join(", ")
+                    list.join("; ")
                 )),
             ))
         }

@@ -69,7 +69,7 @@ pub enum ErrorKind {
         steps: usize,
     },
     /// The scenario's city has no map.
-    #[error("unknown city '{city}': no map for it ({})", if known.is_empty() { "no map loaded: a map file that failed is listed with the failures".to_string() } else { format!("maps loaded: {known}") })]
+    #[error("unknown city '{city}': no map for it ({})", if known.is_empty() { "no map loaded: none in the map folder, or each failed to load".to_string() } else { format!("maps loaded: {known}") })]
     UnknownCity {
         /// The city named by the scenario.
         city: String,
@@ -77,12 +77,24 @@ pub enum ErrorKind {
         known: String,
     },
     /// A track file's location has no map.
-    #[error("no map for location '{location}': expected {}{}", expected.display(), if expected.is_file() { " (it is there but failed to load: see its own failure)" } else { "" })]
+    #[error("no map for location '{location}': expected {}{}", expected.display(), if *present { " (the file is there but did not load: see its own error)" } else { "" })]
     NoMap {
         /// The location (the track file's folder name).
         location: String,
         /// Where its map should be.
         expected: PathBuf,
+        /// Whether that file exists (then it failed to load), when the error was made.
+        present: bool,
+    },
+    /// A number outside the range its field allows (e.g. a latitude).
+    #[error("column or field '{column}': {value} is outside {range}")]
+    OutOfRange {
+        /// The column or field.
+        column: String,
+        /// The value found.
+        value: f64,
+        /// The allowed range, as text (`-80..=84`).
+        range: String,
     },
     /// An element or value the format does not define.
     #[error("unknown {what} '{name}'")]

@@ -146,14 +146,20 @@ fn check_frame_rate(path: &Path, time: &[Option<f64>]) -> Result<()> {
     per_frame.sort_unstable_by(f64::total_cmp);
     let median = per_frame[per_frame.len() / 2];
     let nominal = 1.0 / STEP_HZ;
-    if (0.75 * nominal..=1.25 * nominal).contains(&median) {
+    // Times that stand still or go back are reported, by frame, after this.
+    if median <= 0.0 || (0.75 * nominal..=1.25 * nominal).contains(&median) {
         return Ok(());
     }
+    let advice = if (0.1 * nominal..=10.0 * nominal).contains(&median) {
+        format!("resample the file to {STEP_HZ} Hz")
+    } else {
+        "is timestamp_ms in another unit?".to_string()
+    };
     Err(SceneError::in_file(
         path,
         ErrorKind::Invalid(format!(
             "frames are {:.1} ms apart (median): INTERACTION records at {STEP_HZ} Hz \
-             ({:.0} ms per frame); resample the file to {STEP_HZ} Hz",
+             ({:.0} ms per frame); {advice}",
             median * 1e3,
             nominal * 1e3
         )),
@@ -275,7 +281,7 @@ fn parse_tracks(path: &Path, text: &str, pedestrians: bool) -> Result<Rows> {
         } else {
             match c_type {
                 None => ObjectType::Vehicle,
-                Some(c) => object_type(fields[c]).ok_or_else(|| {
+                Some(c) => object_type(fields[c].trim_matches('"')).ok_or_else(|| {
                     SceneError::at_line(
                         path,
                         line_no,
@@ -341,11 +347,13 @@ pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
     let location = location_of(path);
     let map = match maps {
         Some(m) => m.get(&location).cloned().ok_or_else(|| {
+            let expected = m.dir.join(format!("{location}.osm"));
             SceneError::in_file(
                 path,
                 ErrorKind::NoMap {
                     location: location.clone(),
-                    expected: m.dir.join(format!("{location}.osm")),
+                    present: expected.is_file(),
+                    expected,
                 },
             )
         })?,

@@ -324,9 +324,10 @@ pub fn read_map(path: &Path, origin: GeoOrigin, name: &str) -> Result<LaneletMap
             } else {
                 Err(at(
                     n,
-                    ErrorKind::NonFinite {
+                    ErrorKind::OutOfRange {
                         column: attr.to_string(),
                         value: v,
+                        range: format!("{}..={}", range.start(), range.end()),
                     },
                 ))
             }

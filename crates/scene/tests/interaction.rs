@@ -567,7 +567,12 @@ fn bad_inputs_name_file_and_place() {
         .expect_err("no map");
     assert_eq!(e.file, lost);
     match &e.kind {
-        ErrorKind::NoMap { location, expected } => {
+        ErrorKind::NoMap {
+            location,
+            expected,
+            present,
+        } => {
+            assert!(!present);
             assert_eq!(location, "NOWHERE");
             assert!(
                 expected.ends_with("maps/NOWHERE.osm"),

@@ -188,6 +188,9 @@ mod tests {
             .collect();
         values.add_track(&track, 1);
         let row = motion_table_rows("x", 1, &[values.finish(1)], 0.1);
-        assert!(row.starts_with("| x | 1 | 0.1 | 10.00 | 10.00 | 0.00 |"), "{row}");
+        assert!(
+            row.starts_with("| x | 1 | 0.1 | 10.00 | 10.00 | 0.00 |"),
+            "{row}"
+        );
     }
 }
