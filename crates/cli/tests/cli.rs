@@ -1087,6 +1087,22 @@ fn evaluate_scores_outside_predictions_and_names_missing_ones() {
         "pred.json",
         &serde_json::json!({"k": 6, "scenarios": scenarios}).to_string(),
     );
+    let evaluate = |predictions: &str, out: &str| {
+        frenetshift(
+            &[
+                "evaluate",
+                "--bench",
+                "bench",
+                "--split",
+                "test",
+                "--predictions",
+                predictions,
+                "--out",
+                out,
+            ],
+            d,
+        )
+    };
     std::fs::create_dir(d.join("elsewhere")).expect("dir");
     let o = frenetshift(
         &[
@@ -1117,20 +1133,7 @@ fn evaluate_scores_outside_predictions_and_names_missing_ones() {
         "short.json",
         &serde_json::json!({"k": 6, "scenarios": scenarios[1..]}).to_string(),
     );
-    let o = frenetshift(
-        &[
-            "evaluate",
-            "--bench",
-            "bench",
-            "--split",
-            "test",
-            "--predictions",
-            "short.json",
-            "--out",
-            "ev2",
-        ],
-        d,
-    );
+    let o = evaluate("short.json", "ev2");
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("1 scenario(s) of test have no prediction"),
@@ -1150,20 +1153,7 @@ fn evaluate_scores_outside_predictions_and_names_missing_ones() {
         "long.json",
         &serde_json::json!({"k": 6, "scenarios": long}).to_string(),
     );
-    let o = frenetshift(
-        &[
-            "evaluate",
-            "--bench",
-            "bench",
-            "--split",
-            "test",
-            "--predictions",
-            "long.json",
-            "--out",
-            "ev3",
-        ],
-        d,
-    );
+    let o = evaluate("long.json", "ev3");
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let e = stderr(&o);
     assert!(
