@@ -169,6 +169,12 @@ fn commonroad_bad_files() {
         "{e}"
     );
 
+    // A UTF-8 byte-order mark before the XML declaration is accepted.
+    let p = write("bom.xml", &format!("\u{feff}{text}"));
+    let with_bom = commonroad::read_scene(&p).expect("BOM");
+    let plain = commonroad::read_scene(&dir.join("USA_US101-4_1_T-1.xml")).expect("plain");
+    assert_eq!(with_bom.tracks.len(), plain.tracks.len());
+
     // A right bound given against the driving direction is refused, naming the
     // lanelet (its centerline would fold onto itself).
     let (a, b) = (
