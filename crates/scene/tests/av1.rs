@@ -374,6 +374,18 @@ fn bad_csv_cases_give_their_errors() {
             known: "TOY".into()
         }
     );
+    // With no map loaded at all, the message says so (not "maps loaded: ").
+    let e = av1::parse_scenario(
+        Path::new("case.csv"),
+        good.as_bytes(),
+        Some(&MapSet::default()),
+    )
+    .expect_err("no maps");
+    assert!(
+        e.to_string()
+            .contains("no map loaded: none in the map folder, or each failed to load"),
+        "{e}"
+    );
     let toy = toy_csv(50, "TOY");
     let s =
         av1::parse_scenario(Path::new("case.csv"), toy.as_bytes(), Some(&maps)).expect("TOY city");
