@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, Subcommand};
 use experiment::perf;
 
@@ -237,18 +237,7 @@ fn run_av1(args: &Av1BenchArgs) -> Result<()> {
     let bench =
         |dir: &std::path::Path| perf::bench_av1(dir, args.scenarios, args.seed, args.repeats);
     let report = match &args.dir {
-        Some(d) => {
-            std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
-            let mut entries =
-                std::fs::read_dir(d).with_context(|| format!("reading {}", d.display()))?;
-            if entries.next().is_some() {
-                return Err(crate::usage(format!(
-                    "--dir {}: not empty; the benchmark writes its CSVs (0.csv, 1.csv, ...) there, so give a new or empty folder",
-                    d.display()
-                )));
-            }
-            bench(d)?
-        }
+        Some(d) => bench(d)?,
         None => perf::in_temp_dir("av1", bench)?,
     };
     print_report(&report, args.json)

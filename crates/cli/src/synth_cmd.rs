@@ -65,22 +65,7 @@ fn run_interaction(args: &SynthArgs, files: usize) -> Result<()> {
 
 /// Runs `synth`.
 pub fn run_synth(args: &SynthArgs) -> Result<()> {
-    // One folder, one format: the readers refuse a folder that holds two.
-    let (other, entries) = match args.interaction_files {
-        Some(_) => ("an Argoverse 1 synth", &["data", "synth.json"][..]),
-        None => ("an INTERACTION release", &["recorded_trackfiles"][..]),
-    };
-    if let Some(found) = entries
-        .iter()
-        .map(|e| args.out.join(e))
-        .find(|p| p.exists())
-    {
-        return Err(crate::usage(format!(
-            "{}: already holds {other} ({}); give another --out",
-            args.out.display(),
-            found.display()
-        )));
-    }
+    experiment::dataset::check_synth_out(&args.out, args.interaction_files.is_some())?;
     if let Some(files) = args.interaction_files {
         if files == 0 {
             return Err(crate::usage("--interaction-files must be at least 1"));

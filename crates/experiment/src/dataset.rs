@@ -62,6 +62,28 @@ pub fn collect_records(
     Ok((records.into_inner().unwrap_or_default(), failures))
 }
 
+/// Refuses to write one synthetic format into a folder that holds the other
+/// (`data/`, `synth.json` of an Argoverse 1 synth; `recorded_trackfiles/` of
+/// an INTERACTION release): the readers refuse a folder of two formats.
+///
+/// # Errors
+/// `out` already holds the other format (a usage error).
+pub fn check_synth_out(out: &Path, interaction: bool) -> Result<()> {
+    let (other, entries) = if interaction {
+        ("an Argoverse 1 synth", &["data", "synth.json"][..])
+    } else {
+        ("an INTERACTION release", &["recorded_trackfiles"][..])
+    };
+    match entries.iter().map(|e| out.join(e)).find(|p| p.exists()) {
+        Some(found) => Err(ExperimentError::Usage(format!(
+            "{}: already holds {other} ({}); give another --out",
+            out.display(),
+            found.display()
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// Writes a generated INTERACTION release into `out` ([`scene::interaction_synth`]):
 /// `files` track files per location; refuses to replace an earlier one unless
 /// `overwrite`.

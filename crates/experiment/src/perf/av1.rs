@@ -88,18 +88,27 @@ fn write_files(dir: &Path, n: usize, seed: u64) -> Result<Vec<PathBuf>> {
         .collect()
 }
 
-/// Writes `scenarios` generated Argoverse 1 files (seed `seed`) into `dir` and
-/// times reading them back (fastest of `repeats`) against plain file reading
-/// and single-thread parsing.
+/// Writes `scenarios` generated Argoverse 1 files (seed `seed`) into `dir`, a
+/// new or empty folder (never over a user's files), and times reading them
+/// back (fastest of `repeats`) against plain file reading and single-thread
+/// parsing.
 ///
 /// # Errors
-/// A file cannot be written or read.
+/// `dir` is not empty (a usage error), or a file cannot be written or read.
 pub fn bench_av1(
     dir: &Path,
     scenarios: usize,
     seed: u64,
     repeats: usize,
 ) -> Result<Av1BenchReport> {
+    std::fs::create_dir_all(dir).map_err(|e| io_error(dir, e))?;
+    let mut entries = std::fs::read_dir(dir).map_err(|e| io_error(dir, e))?;
+    if entries.next().is_some() {
+        return Err(crate::ExperimentError::Usage(format!(
+            "--dir {}: not empty; the benchmark writes its CSVs (0.csv, 1.csv, ...) there, so give a new or empty folder",
+            dir.display()
+        )));
+    }
     let files = write_files(dir, scenarios.max(1), seed)?;
     let bytes: Vec<Vec<u8>> = files
         .iter()
