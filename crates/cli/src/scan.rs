@@ -188,13 +188,11 @@ fn print_report(r: &experiment::dataset::ScanReport, map_failures: usize) -> Res
     }
     if !r.failures.is_empty() {
         outln!("  failures:");
-        // Reader errors name their file already.
         for f in &r.failures {
-            if f.error.contains(&f.file) {
-                outln!("    {}", f.error);
-            } else {
-                outln!("    {}: {}", f.file, f.error);
-            }
+            outln!(
+                "    {}",
+                experiment::dataset::failure_line(&f.file, &f.error)
+            );
         }
     }
     Ok(())

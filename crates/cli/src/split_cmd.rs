@@ -64,12 +64,7 @@ pub fn run(args: &SplitArgs) -> Result<()> {
             failures.len()
         );
         for (f, e) in &failures {
-            // Reader errors name their file already.
-            if e.contains(f.as_str()) {
-                eprintln!("  {e}");
-            } else {
-                eprintln!("  {f}: {e}");
-            }
+            eprintln!("  {}", experiment::dataset::failure_line(f, e));
         }
     }
     if let Some(manifest_path) = &args.assign {

@@ -290,6 +290,16 @@ pub struct Failure {
     pub error: String,
 }
 
+/// The line that reports `file` failing with `error`: the error alone when it
+/// names the file already (reader errors do), else `file: error`.
+pub fn failure_line(file: &str, error: &str) -> String {
+    if error.contains(file) {
+        error.to_string()
+    } else {
+        format!("{file}: {error}")
+    }
+}
+
 /// What `scan` found.
 #[derive(Debug, Serialize)]
 pub struct ScanReport {
