@@ -51,7 +51,7 @@ pub struct TrainBenchArgs {
     #[arg(long)]
     config: Option<PathBuf>,
     /// Synthetic scenarios to generate.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = at_least_one)]
     scenarios: usize,
     /// Samples per step.
     #[arg(long, default_value_t = 32)]
@@ -76,6 +76,15 @@ pub struct NnBenchArgs {
     /// Queries.
     #[arg(long, default_value_t = 2000)]
     queries: usize,
+}
+
+/// A count flag that must be at least 1 (`--repeats 0` would time nothing).
+fn at_least_one(text: &str) -> std::result::Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(0) => Err("must be at least 1".to_string()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 /// Prints a report: one JSON object, or its table.
@@ -162,10 +171,10 @@ pub struct Av2BenchArgs {
     #[arg(long, default_value = "../shared/data/argoverse2")]
     data: PathBuf,
     /// Scenarios to read (copies, cycled).
-    #[arg(long, default_value_t = 3000)]
+    #[arg(long, default_value_t = 3000, value_parser = at_least_one)]
     scenarios: usize,
-    /// Timed repetitions; the fastest is reported.
-    #[arg(long, default_value_t = 3)]
+    /// Timed repetitions (at least 1); the fastest is reported.
+    #[arg(long, default_value_t = 3, value_parser = at_least_one)]
     repeats: usize,
     /// Print one JSON object instead of text.
     #[arg(long)]
@@ -176,7 +185,7 @@ pub struct Av2BenchArgs {
 #[derive(Debug, Args)]
 pub struct InteractionBenchArgs {
     /// Track files per location (3 locations).
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = at_least_one)]
     files: usize,
     /// A real Lanelet2 map to time on its own (skipped when absent).
     #[arg(long, default_value = "../shared/data/lanelet2/mapping_example.osm")]
@@ -187,8 +196,8 @@ pub struct InteractionBenchArgs {
     /// Seed of the generator.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Timed repetitions; the fastest is reported.
-    #[arg(long, default_value_t = 3)]
+    /// Timed repetitions (at least 1); the fastest is reported.
+    #[arg(long, default_value_t = 3, value_parser = at_least_one)]
     repeats: usize,
     /// Print one JSON object instead of text.
     #[arg(long)]
@@ -204,8 +213,8 @@ pub struct FrenetBenchArgs {
     /// Seed of the workload generator.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Timed repetitions; the fastest is reported.
-    #[arg(long, default_value_t = 3)]
+    /// Timed repetitions (at least 1); the fastest is reported.
+    #[arg(long, default_value_t = 3, value_parser = at_least_one)]
     repeats: usize,
     /// Print one JSON object instead of a table.
     #[arg(long)]
@@ -216,13 +225,13 @@ pub struct FrenetBenchArgs {
 #[derive(Debug, Args)]
 pub struct Av1BenchArgs {
     /// Number of scenario files to generate and read.
-    #[arg(long, default_value_t = 4000)]
+    #[arg(long, default_value_t = 4000, value_parser = at_least_one)]
     scenarios: usize,
     /// Seed of the file generator.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Timed repetitions; the fastest is reported.
-    #[arg(long, default_value_t = 3)]
+    /// Timed repetitions (at least 1); the fastest is reported.
+    #[arg(long, default_value_t = 3, value_parser = at_least_one)]
     repeats: usize,
     /// Folder to write the generated files to, new or empty (default: a
     /// temporary folder, removed after).
@@ -255,10 +264,10 @@ pub struct PrepBenchArgs {
     #[command(flatten)]
     maps: MapArgs,
     /// Scenarios per timed pass (the loaded ones repeated).
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 2000, value_parser = at_least_one)]
     scenarios: usize,
-    /// Timed repetitions; the fastest is reported.
-    #[arg(long, default_value_t = 3)]
+    /// Timed repetitions (at least 1); the fastest is reported.
+    #[arg(long, default_value_t = 3, value_parser = at_least_one)]
     repeats: usize,
     /// Print one JSON object.
     #[arg(long)]
@@ -280,7 +289,7 @@ fn run_prep(args: &PrepBenchArgs) -> Result<()> {
 #[derive(Debug, Args)]
 pub struct SynthBenchArgs {
     /// Scenarios to generate with each generator (at least).
-    #[arg(long, default_value_t = 10_000)]
+    #[arg(long, default_value_t = 10_000, value_parser = at_least_one)]
     scenarios: usize,
     /// Seed.
     #[arg(long, default_value_t = 1)]
@@ -294,7 +303,7 @@ pub struct SynthBenchArgs {
 #[derive(Debug, Args)]
 pub struct SplitBenchArgs {
     /// Scenarios to split (distinct synthetic scenes, cycled).
-    #[arg(long, default_value_t = 245_000)]
+    #[arg(long, default_value_t = 245_000, value_parser = at_least_one)]
     scenarios: usize,
     /// Distinct synthetic scenarios generated in memory.
     #[arg(long, default_value_t = 3000)]

@@ -1161,6 +1161,14 @@ fn evaluate_scores_outside_predictions_and_names_missing_ones() {
             && e.contains("long.json"),
         "{e}"
     );
+    // An --out whose predictions.json is the input: refused (exit 2), the
+    // input untouched.
+    let before = std::fs::read(d.join("elsewhere/ev/predictions.json")).expect("scored");
+    let o = evaluate("elsewhere/ev/predictions.json", "elsewhere/ev");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("would overwrite"), "{}", stderr(&o));
+    let after = std::fs::read(d.join("elsewhere/ev/predictions.json")).expect("scored");
+    assert_eq!(before, after);
 }
 
 /// The focal (AGENT) track of an Argoverse 1 CSV, in timestamp order: parsed here
@@ -1640,8 +1648,14 @@ fn silent_wrong_results_are_refused() {
         "0",
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    let o = run(&["bench", "frenet", "--points", "0"]);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    for bad in [
+        &["bench", "frenet", "--points", "0"][..],
+        &["bench", "frenet", "--repeats", "0"],
+        &["bench", "av1", "--scenarios", "0"],
+    ] {
+        let o = run(bad);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
+    }
 
     // A run folder of another frame is not resumed.
     assert!(

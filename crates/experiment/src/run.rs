@@ -382,7 +382,8 @@ pub fn split_dir(root: &Path, name: &str, subset: Subset) -> PathBuf {
 ///
 /// # Errors
 /// An unreadable or malformed file (naming the field), scenarios of the split
-/// missing from it or unknown to it (listed), or a prediction the metrics reject.
+/// missing from it or unknown to it (listed), a prediction the metrics reject,
+/// or an `out` whose `predictions.json` is `file` itself (a usage error).
 pub fn evaluate_file(
     bench: &Benchmark,
     subset: Subset,
@@ -390,6 +391,15 @@ pub fn evaluate_file(
     out: &Path,
 ) -> Result<(SplitPrediction, SplitMetrics)> {
     scene::dataset::check_input_file(file)?;
+    let target = out.join("predictions.json");
+    if let (Ok(a), Ok(b)) = (file.canonicalize(), target.canonicalize())
+        && a == b
+    {
+        return Err(ExperimentError::Usage(format!(
+            "{}: --out would overwrite the predictions being scored; choose another folder",
+            file.display()
+        )));
+    }
     let text = std::fs::read_to_string(file).map_err(|e| crate::io_error(file, e))?;
     let mut de = serde_json::Deserializer::from_str(&text);
     let predictions: SplitPrediction = serde_path_to_error::deserialize(&mut de).map_err(|e| {

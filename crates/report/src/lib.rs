@@ -128,9 +128,10 @@ pub fn plot_selection(
     } else {
         scenario.id.clone()
     };
+    let n = candidates.paths.len();
     let title = format!(
-        "Path selection, scenario {id}: {} candidates, chosen S1 + S2 = {:.2}",
-        candidates.paths.len(),
+        "Path selection, scenario {id}: {n} candidate{}, chosen S1 + S2 = {:.2}",
+        if n == 1 { "" } else { "s" },
         best.score
     );
     let mut labels: Vec<String> = ranked
