@@ -1891,6 +1891,19 @@ fn experiment_over_seeds_reports_std_intervals_and_the_shift_gap() {
                 d.join(format!("r/runs/{pair}-seed2-oracle/oracle_b.json"))
                     .is_file()
             );
+            // The gap's interval: around the row's own gap, over fold b.
+            for metric in ["min_ade", "min_fde"] {
+                let ci = &row["shift_gap_ci"][metric];
+                let (lo, gap, hi) = (
+                    ci["lo_pct"].as_f64().expect("lo"),
+                    ci["gap_pct"].as_f64().expect("gap"),
+                    ci["hi_pct"].as_f64().expect("hi"),
+                );
+                let table = row["shift_gap_pct"][metric].as_f64().expect("gap");
+                assert!((gap - table).abs() < 1e-9, "{row}");
+                assert!(lo <= gap && gap <= hi, "{row}");
+                assert_eq!(ci["count"], row["unseen_b"]["count"], "{row}");
+            }
         } else {
             assert!(row.get("shift_gap_pct").is_none(), "{row}");
         }
@@ -1922,6 +1935,23 @@ fn experiment_over_seeds_reports_std_intervals_and_the_shift_gap() {
         table2.contains("Frenét+ against each model's original frame"),
         "{table2}"
     );
+    // An oracle finished before its per-scenario errors were kept is
+    // predicted again on resume, not trained again, and gives the same row.
+    let errors = d.join("r/runs/nn-frenet-seed1-oracle/oracle_b_errors.json");
+    std::fs::remove_file(&errors).expect("errors file");
+    let o = frenetshift(&args, d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let log = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+    assert!(log.contains("predicted again"), "{log}");
+    assert!(errors.is_file());
+    let again: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("r/results.json")).expect("results"))
+            .expect("json");
+    for (a, b) in again["rows"].as_array().expect("rows").iter().zip(rows) {
+        for (k, v) in b.as_object().expect("row") {
+            assert_eq!(&a[k], v, "{k} of {}-{}", b["model"], b["frame"]);
+        }
+    }
     // An oracle trained on fold a: `predict --split test` scores fold b only,
     // the same scenarios its shift-gap row used, and says so.
     let oracle = "r/runs/nn-frenet-seed2-oracle";

@@ -332,6 +332,11 @@ pub struct TableRow {
     /// The shift gap `error(unseen_b) / error(oracle_b) − 1`, percent, per metric.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shift_gap_pct: Option<ShiftGap>,
+    /// [`Self::shift_gap_pct`]'s minADE and minFDE with paired bootstrap 95%
+    /// intervals over the fold-`b` scenarios (their sampling only: the seeds
+    /// carry the training noise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shift_gap_ci: Option<ShiftGapCi>,
     /// On a Frenét+ row: its unseen errors minus those of the model's original
     /// frame on the same scenarios, with a paired bootstrap 95% interval.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -402,8 +407,8 @@ pub fn mean_summary(list: &[Summary]) -> (Summary, SummaryStd) {
 
 /// One row from the rows of several seeds of the same (model, frame): every
 /// figure averaged, the seen and unseen standard deviations, the shift gap from
-/// the averaged fold-b figures. `diff_ci` is left to the caller (it needs the
-/// per-scenario errors). `None` for no rows.
+/// the averaged fold-b figures. `diff_ci` and `shift_gap_ci` are left to the
+/// caller (they need the per-scenario errors). `None` for no rows.
 pub fn mean_row(rows: &[TableRow], seeds: &[u64]) -> Option<TableRow> {
     let first = rows.first()?;
     let mean = |f: fn(&TableRow) -> &Summary| {
@@ -443,6 +448,7 @@ pub fn mean_row(rows: &[TableRow], seeds: &[u64]) -> Option<TableRow> {
             .map(|(a, b)| shift_gap_percent(a, b)),
         unseen_b,
         oracle_b,
+        shift_gap_ci: None,
         diff_ci: None,
         seeds: seeds.to_vec(),
         std: (rows.len() > 1).then_some(RowStd {
@@ -483,22 +489,90 @@ pub const BOOTSTRAP_RESAMPLES: usize = 2000;
 /// resamples of the pairs with replacement (seeded, so the same input gives the
 /// same interval). `None` for no pairs.
 pub fn bootstrap_mean_ci(diffs: &[f64], resamples: usize, seed: u64) -> Option<DiffCi> {
-    if diffs.is_empty() {
+    let n = diffs.len();
+    let (lo, hi) =
+        bootstrap_interval(n, resamples, seed, |i| (diffs[i], 0.0), |a, _| a / n as f64)?;
+    Some(DiffCi {
+        mean: diffs.iter().sum::<f64>() / n as f64,
+        lo,
+        hi,
+        count: n,
+    })
+}
+
+/// The 2.5th and 97.5th percentiles of `statistic(Σ a, Σ b)` over `resamples`
+/// resamples with replacement of `n` pairs (`pair(i)` gives pair `i`); seeded.
+/// `None` for no pairs.
+fn bootstrap_interval(
+    n: usize,
+    resamples: usize,
+    seed: u64,
+    pair: impl Fn(usize) -> (f64, f64),
+    statistic: impl Fn(f64, f64) -> f64,
+) -> Option<(f64, f64)> {
+    if n == 0 {
         return None;
     }
-    let n = diffs.len();
-    let mean = diffs.iter().sum::<f64>() / n as f64;
     let mut rng = common::SplitMix64::new(seed ^ 0xB007_5742);
-    let mut means: Vec<f64> = (0..resamples.max(1))
-        .map(|_| (0..n).map(|_| diffs[rng.range(0, n - 1)]).sum::<f64>() / n as f64)
+    let mut values: Vec<f64> = (0..resamples.max(1))
+        .map(|_| {
+            let (mut a, mut b) = (0.0, 0.0);
+            for _ in 0..n {
+                let (x, y) = pair(rng.range(0, n - 1));
+                a += x;
+                b += y;
+            }
+            statistic(a, b)
+        })
         .collect();
-    means.sort_unstable_by(f64::total_cmp);
-    let q = |p: f64| means[((means.len() - 1) as f64 * p).round() as usize];
-    Some(DiffCi {
-        mean,
-        lo: q(0.025),
-        hi: q(0.975),
-        count: n,
+    values.sort_unstable_by(f64::total_cmp);
+    let q = |p: f64| values[((values.len() - 1) as f64 * p).round() as usize];
+    Some((q(0.025), q(0.975)))
+}
+
+/// A shift gap in percent with its bootstrap 95% interval.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GapCi {
+    /// `mean(seen-only) / mean(oracle) − 1` over the scenarios, percent.
+    pub gap_pct: f64,
+    /// 2.5th percentile of the resampled gaps, percent.
+    pub lo_pct: f64,
+    /// 97.5th percentile of the resampled gaps, percent.
+    pub hi_pct: f64,
+    /// Paired scenarios.
+    pub count: usize,
+}
+
+/// The shift gap's minADE and minFDE with intervals ([`bootstrap_gap_ci`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShiftGapCi {
+    /// minADE (K = 6).
+    pub min_ade: GapCi,
+    /// minFDE (K = 6).
+    pub min_fde: GapCi,
+}
+
+/// The shift gap of paired per-scenario errors `(seen-only, oracle)` on the
+/// same scenarios, `100 · (Σ seen-only / Σ oracle − 1)`, with a percentile
+/// bootstrap 95% interval over the scenarios (resampled as pairs; seeded, the
+/// draws of [`bootstrap_mean_ci`]). `None` for no pairs or an oracle error
+/// summing to zero.
+pub fn bootstrap_gap_ci(pairs: &[(f64, f64)], resamples: usize, seed: u64) -> Option<GapCi> {
+    let gap = |a: f64, b: f64| 100.0 * (a / b - 1.0);
+    let (a, b) = pairs
+        .iter()
+        .fold((0.0, 0.0), |(a, b), &(x, y)| (a + x, b + y));
+    if b.abs() <= 1e-12 {
+        return None;
+    }
+    let statistic = |a: f64, b: f64| if b.abs() > 1e-12 { gap(a, b) } else { 0.0 };
+    let (lo_pct, hi_pct) =
+        bootstrap_interval(pairs.len(), resamples, seed, |i| pairs[i], statistic)?;
+    Some(GapCi {
+        gap_pct: gap(a, b),
+        lo_pct,
+        hi_pct,
+        count: pairs.len(),
     })
 }
 

@@ -385,6 +385,29 @@ fn paired_bootstrap_interval_brackets_the_mean_and_is_seeded() {
         count: 10,
         brier_count: 0,
     };
+    // Its interval over paired scenarios: the point is the ratio of the sums,
+    // the interval brackets it, shrinks with more scenarios and is seeded.
+    assert!(eval::bootstrap_gap_ci(&[], 100, 1).is_none());
+    assert!(eval::bootstrap_gap_ci(&[(1.0, 0.0)], 100, 1).is_none());
+    let pairs = |n: usize| -> Vec<(f64, f64)> {
+        (0..n)
+            .map(|i| {
+                let oracle = 1.0 + (i % 7) as f64 * 0.5;
+                (oracle * if i % 3 == 0 { 1.3 } else { 1.0 }, oracle)
+            })
+            .collect()
+    };
+    let (few, many) = (pairs(90), pairs(9000));
+    let g = eval::bootstrap_gap_ci(&few, 2000, 3).expect("ci");
+    let (sa, sb) = few.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0, b + p.1));
+    assert!((g.gap_pct - 100.0 * (sa / sb - 1.0)).abs() < 1e-9 && g.count == 90);
+    assert!(g.lo_pct < g.gap_pct && g.gap_pct < g.hi_pct, "{g:?}");
+    let wide = eval::bootstrap_gap_ci(&many, 500, 3).expect("ci");
+    assert!(
+        wide.hi_pct - wide.lo_pct < 0.3 * (g.hi_pct - g.lo_pct),
+        "{wide:?} {g:?}"
+    );
+    assert_eq!(Some(g), eval::bootstrap_gap_ci(&few, 2000, 3));
     let g = eval::shift_gap_percent(&s(2.2, 0.3), &s(2.0, 0.0));
     assert!((g.min_fde - 10.0).abs() < 1e-9 && (g.min_ade - 10.0).abs() < 1e-9);
     assert_eq!(

@@ -182,19 +182,32 @@ pub fn split_by_selection(
 /// # Errors
 /// A prediction the metrics reject.
 pub fn mean_scenario_errors(runs: &[SplitPrediction], k: usize) -> Result<ScenarioErrors> {
-    let mut sum: BTreeMap<String, (f64, f64, usize)> = BTreeMap::new();
-    for p in runs {
-        for (id, m) in eval::split::scenario_metrics(p, k)? {
-            let e = sum.entry(id).or_insert((0.0, 0.0, 0));
-            e.0 += m.min_ade;
-            e.1 += m.min_fde;
+    let per_run = runs
+        .iter()
+        .map(|p| {
+            Ok(eval::split::scenario_metrics(p, k)?
+                .into_iter()
+                .map(|(id, m)| (id, (m.min_ade, m.min_fde)))
+                .collect())
+        })
+        .collect::<Result<Vec<ScenarioErrors>>>()?;
+    Ok(mean_errors(&per_run))
+}
+
+/// Each scenario's errors averaged over the runs that have it.
+pub fn mean_errors(runs: &[ScenarioErrors]) -> ScenarioErrors {
+    let mut sum: BTreeMap<&str, (f64, f64, usize)> = BTreeMap::new();
+    for run in runs {
+        for (id, &(ade, fde)) in run {
+            let e = sum.entry(id.as_str()).or_insert((0.0, 0.0, 0));
+            e.0 += ade;
+            e.1 += fde;
             e.2 += 1;
         }
     }
-    Ok(sum
-        .into_iter()
-        .map(|(id, (a, f, n))| (id, (a / n as f64, f / n as f64)))
-        .collect())
+    sum.into_iter()
+        .map(|(id, (a, f, n))| (id.to_string(), (a / n as f64, f / n as f64)))
+        .collect()
 }
 
 /// The columns of a diagnostics table, in [`cells`] order.

@@ -144,6 +144,7 @@ fn row(
         unseen_b: None,
         oracle_b: None,
         shift_gap_pct: None,
+        shift_gap_ci: None,
         diff_ci: None,
         seeds: Vec::new(),
         std: None,
@@ -300,8 +301,8 @@ impl Job<'_> {
 enum JobOutcome {
     /// The pair's row and, when it ran now, its unseen predictions.
     Pair(Box<TableRow>, Option<SplitPrediction>),
-    /// The oracle on fold `b`.
-    Oracle(Summary),
+    /// The oracle on fold `b`: its summary and per-scenario errors.
+    Oracle(Summary, ScenarioErrors),
 }
 
 /// The predictions of `p` on the fold-`b` scenarios only.
@@ -319,7 +320,9 @@ fn on_fold_b(p: &SplitPrediction, ids: &std::collections::HashSet<&str>) -> Spli
 
 /// Trains the oracle of a (model, frame) pair (fold `a` in its training set,
 /// [`TrainSet::Oracle`]) unless its `oracle_b.json` exists (resume), and scores it
-/// on fold `b` at K = 6.
+/// on fold `b` at K = 6: the summary, and each scenario's errors (kept in
+/// `oracle_b_errors.json` for the gap's interval; an oracle finished without
+/// them is predicted again, not trained).
 fn run_oracle(
     bench: &Benchmark,
     spec: &ExperimentSpec,
@@ -327,35 +330,51 @@ fn run_oracle(
     frame: Frame,
     seed: Option<u64>,
     log: Log<'_>,
-) -> Result<Summary> {
+) -> Result<(Summary, ScenarioErrors)> {
     let name = Job::Oracle(model, frame, seed).name();
     let (dir, config) = prepare_job(bench, spec, "oracle", &name, model, frame, seed)?;
     let done = dir.join("oracle_b.json");
-    if let Ok(summary) = read_json::<Summary>(&done, "an oracle result") {
+    let errors_file = dir.join("oracle_b_errors.json");
+    let finished = read_json::<Summary>(&done, "an oracle result").ok();
+    if let Some(summary) = finished
+        && let Ok(errors) = read_json::<ScenarioErrors>(&errors_file, "oracle errors")
+    {
         log(&format!("{name}: already done (same config)"));
-        return Ok(summary);
+        return Ok((summary, errors));
     }
     let start = Instant::now();
-    train_run(
-        bench,
-        model,
-        frame,
-        &config,
-        &dir,
-        RunOptions::quiet(TrainSet::Oracle),
-    )?;
-    let p = predict_split(&dir, bench, Subset::Test)?;
-    let m = evaluate_split(&on_fold_b(&p, &bench.manifest.fold_b_ids()))?;
-    let summary = m
+    if finished.is_none() {
+        train_run(
+            bench,
+            model,
+            frame,
+            &config,
+            &dir,
+            RunOptions::quiet(TrainSet::Oracle),
+        )?;
+    }
+    let p = on_fold_b(
+        &predict_split(&dir, bench, Subset::Test)?,
+        &bench.manifest.fold_b_ids(),
+    );
+    let summary = evaluate_split(&p)?
         .all(K)
         .ok_or_else(|| ExperimentError::Data(format!("{name}: no scenario in fold b")))?;
+    let errors = mean_scenario_errors(std::slice::from_ref(&p), K)?;
+    // The errors first: `oracle_b.json` marks the job done.
+    write_json(&errors_file, &errors)?;
     write_json(&done, &summary)?;
     log(&format!(
-        "{name}: fold-b minFDE {:.3} m ({:.0} s)",
+        "{name}: fold-b minFDE {:.3} m ({:.0} s{})",
         summary.min_fde,
-        start.elapsed().as_secs_f64()
+        start.elapsed().as_secs_f64(),
+        if finished.is_some() {
+            ", predicted again for its per-scenario errors"
+        } else {
+            ""
+        }
     ));
-    Ok(summary)
+    Ok((summary, errors))
 }
 
 /// The training seed of an experiment config (1 when it has none).
@@ -421,9 +440,8 @@ fn run_jobs(
                     let outcome = match jobs[i] {
                         Job::Pair(m, f, seed) => run_pair(bench, spec, m, f, seed, log)
                             .map(|(r, p)| JobOutcome::Pair(Box::new(r), p)),
-                        Job::Oracle(m, f, seed) => {
-                            run_oracle(bench, spec, m, f, seed, log).map(JobOutcome::Oracle)
-                        }
+                        Job::Oracle(m, f, seed) => run_oracle(bench, spec, m, f, seed, log)
+                            .map(|(s, e)| JobOutcome::Oracle(s, e)),
                     };
                     if outcome.is_err() {
                         failed.store(true, Ordering::SeqCst);
@@ -719,6 +737,7 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
     let mut seed_rows: HashMap<Key, TableRow> = HashMap::new();
     let mut unseen: HashMap<Key, SplitPrediction> = HashMap::new();
     let mut oracle_b: HashMap<Key, Summary> = HashMap::new();
+    let mut oracle_errors: HashMap<Key, ScenarioErrors> = HashMap::new();
     for (job, outcome) in jobs.iter().zip(run_jobs(&bench, spec, &jobs, log)) {
         match (job, outcome?) {
             (Job::Pair(m, f, seed), JobOutcome::Pair(r, p)) => {
@@ -727,8 +746,9 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
                     unseen.insert(key(m, *f, *seed), p);
                 }
             }
-            (Job::Oracle(m, f, seed), JobOutcome::Oracle(summary)) => {
+            (Job::Oracle(m, f, seed), JobOutcome::Oracle(summary, errors)) => {
                 oracle_b.insert(key(m, *f, *seed), summary);
+                oracle_errors.insert(key(m, *f, *seed), errors);
             }
             _ => {}
         }
@@ -793,6 +813,31 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
             .collect();
         if let Some(runs) = runs {
             errors.insert((m, f), mean_scenario_errors(&runs, K)?);
+        }
+    }
+    // The shift gap's intervals: each fold-b scenario's seen-only errors
+    // against its oracle's, both averaged over the seeds.
+    for (row, &(m, f)) in rows.iter_mut().zip(&pairs) {
+        let oracle_runs: Vec<ScenarioErrors> = seeds
+            .iter()
+            .filter_map(|&seed| oracle_errors.remove(&key(m, f, seed)))
+            .collect();
+        let (Some(seen_only), false) = (errors.get(&(m, f)), oracle_runs.is_empty()) else {
+            continue;
+        };
+        let paired: Vec<((f64, f64), (f64, f64))> = crate::diagnose::mean_errors(&oracle_runs)
+            .into_iter()
+            .filter_map(|(id, o)| Some((*seen_only.get(&id)?, o)))
+            .collect();
+        let ci = |metric: fn((f64, f64)) -> f64| {
+            let v: Vec<(f64, f64)> = paired
+                .iter()
+                .map(|&(a, o)| (metric(a), metric(o)))
+                .collect();
+            eval::bootstrap_gap_ci(&v, eval::BOOTSTRAP_RESAMPLES, seed_of(&spec.config))
+        };
+        if let (Some(min_ade), Some(min_fde)) = (ci(|e| e.0), ci(|e| e.1)) {
+            row.shift_gap_ci = Some(eval::ShiftGapCi { min_ade, min_fde });
         }
     }
     // Frenét+ against each model's original frame on the same unseen scenarios.

@@ -95,7 +95,7 @@ table{border-collapse:collapse;margin:.8em 0;font-size:.92em}th,td{border:1px so
 th{background:#f3f3f3}td{white-space:nowrap}td:first-child,td:nth-child(2),th:first-child{text-align:left}\
 .worse{color:#b34000}.better{color:#006b4f}figure{margin:1.5em 0}figure.half{display:inline-block;width:49%;margin:.5em 0;vertical-align:top}figure img{max-width:100%;border:1px solid #ddd}\
 figcaption{font-size:.92em;color:#444;margin-top:.3em}dl{display:grid;grid-template-columns:max-content auto;gap:.2em 1em}\
-dt{font-weight:600}dd{margin:0;font-family:monospace;white-space:pre-wrap}.note{color:#555;font-size:.9em}\
+dt{font-weight:600}dd{margin:0;font-family:monospace;white-space:pre-wrap}.note{color:#555;font-size:.9em}.ci{color:#555;font-size:.85em;white-space:nowrap}\
 td.l{text-align:left}td.r{text-align:right}";
 
 /// A relative change, coloured: higher error unseen than seen is worse.
@@ -231,7 +231,17 @@ fn shift_gap(s: &mut String, rows: &[TableRow]) {
         }
         None => "–".into(),
     };
+    let gap_ci = |v: f64, ci: Option<eval::GapCi>| match ci {
+        Some(c) => format!(
+            "{}<br><span class=\"ci\">[{:+.1}, {:+.1}]</span>",
+            gap(Some(v)),
+            c.lo_pct,
+            c.hi_pct
+        ),
+        None => gap(Some(v)),
+    };
     for (r, a, b, g) in gaps {
+        let ci = r.shift_gap_ci;
         let _ = write!(
             s,
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td></tr>",
@@ -240,10 +250,10 @@ fn shift_gap(s: &mut String, rows: &[TableRow]) {
             a.count,
             a.min_ade,
             b.min_ade,
-            gap(Some(g.min_ade)),
+            gap_ci(g.min_ade, ci.map(|c| c.min_ade)),
             a.min_fde,
             b.min_fde,
-            gap(Some(g.min_fde)),
+            gap_ci(g.min_fde, ci.map(|c| c.min_fde)),
             a.mr,
             b.mr,
             gap(g.mr)
@@ -253,7 +263,8 @@ fn shift_gap(s: &mut String, rows: &[TableRow]) {
         "</table>\n<p class=\"note\">K = 6. Both models are scored on the same scenarios: fold b, a seeded half of each unseen domain. \
 The oracle trains on a set of the same size in which fold a of the unseen domains replaces as many seen training scenarios. \
 gap = seen-only / oracle − 1: what the domain shift itself costs, with the scenarios' difficulty held fixed \
-(the change in parentheses in Table II compares different scenarios).</p>\n",
+(the change in parentheses in Table II compares different scenarios). \
+Below a gap: its paired bootstrap 95% interval over the fold-b scenarios (2,000 resamples); it leaves out training noise, which only seeds show.</p>\n",
     );
 }
 

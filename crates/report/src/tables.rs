@@ -1,7 +1,7 @@
 //! The paper's tables as Markdown and CSV: Table I (the shift split) and Table II
 //! (seen vs unseen accuracy per model and frame).
 
-use eval::{ShiftGap, Summary, TableRow, degradation_percent};
+use eval::{GapCi, ShiftGap, Summary, TableRow, degradation_percent};
 use shift::Manifest;
 
 /// Table I as Markdown: subsets with their domains, then scenarios per domain.
@@ -88,14 +88,15 @@ pub fn table2_markdown(rows: &[TableRow]) -> String {
 /// Table II as CSV, one line per row, 4 decimals.
 pub fn table2_csv(rows: &[TableRow]) -> String {
     let mut s = String::from(
-        "model,frame,k,seen_min_ade,seen_min_fde,seen_mr,unseen_min_ade,unseen_min_fde,unseen_mr,min_ade_change_pct,min_fde_change_pct,mr_change_pct,unseen_b_min_ade,unseen_b_min_fde,unseen_b_mr,oracle_b_min_ade,oracle_b_min_fde,oracle_b_mr,shift_gap_min_ade_pct,shift_gap_min_fde_pct,shift_gap_mr_pct\n",
+        "model,frame,k,seen_min_ade,seen_min_fde,seen_mr,unseen_min_ade,unseen_min_fde,unseen_mr,min_ade_change_pct,min_fde_change_pct,mr_change_pct,unseen_b_min_ade,unseen_b_min_fde,unseen_b_mr,oracle_b_min_ade,oracle_b_min_fde,oracle_b_mr,shift_gap_min_ade_pct,shift_gap_min_fde_pct,shift_gap_mr_pct,shift_gap_min_ade_lo_pct,shift_gap_min_ade_hi_pct,shift_gap_min_fde_lo_pct,shift_gap_min_fde_hi_pct\n",
     );
     for r in rows {
         let f4 = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.4}"));
         let f2 = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.2}"));
         let (a, b, g) = (r.unseen_b.as_ref(), r.oracle_b.as_ref(), r.shift_gap_pct);
+        let ci = r.shift_gap_ci;
         s += &format!(
-            "{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.model,
             r.frame,
             r.k,
@@ -117,6 +118,10 @@ pub fn table2_csv(rows: &[TableRow]) -> String {
             f2(g.map(|x| x.min_ade)),
             f2(g.map(|x| x.min_fde)),
             f2(g.and_then(|x| x.mr)),
+            f2(ci.map(|c| c.min_ade.lo_pct)),
+            f2(ci.map(|c| c.min_ade.hi_pct)),
+            f2(ci.map(|c| c.min_fde.lo_pct)),
+            f2(ci.map(|c| c.min_fde.hi_pct)),
         );
     }
     s
@@ -160,6 +165,15 @@ fn pct(v: Option<f64>) -> String {
     v.map_or_else(|| "–".into(), |v| format!("{v:+.1}%"))
 }
 
+/// A gap in percent, with its 95% interval when there is one:
+/// `+7.1% [+4.0, +10.2]`.
+pub fn gap_with_ci(gap_pct: f64, ci: Option<GapCi>) -> String {
+    match ci {
+        Some(c) => format!("{gap_pct:+.1}% [{:+.1}, {:+.1}]", c.lo_pct, c.hi_pct),
+        None => pct(Some(gap_pct)),
+    }
+}
+
 /// The shift gap as Markdown: the seen-only model and its oracle on fold `b`
 /// of the unseen domains, K = 6. Empty when no row has one.
 pub fn shift_gap_markdown(rows: &[TableRow]) -> String {
@@ -171,6 +185,7 @@ pub fn shift_gap_markdown(rows: &[TableRow]) -> String {
         "| model | frame | fold-b scenarios | seen-only minADE | oracle minADE | gap | seen-only minFDE | oracle minFDE | gap | seen-only MR | oracle MR | gap |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for (r, a, b, g) in gaps {
+        let ci = r.shift_gap_ci;
         s += &format!(
             "| {} | {} | {} | {:.3} | {:.3} | {} | {:.3} | {:.3} | {} | {:.3} | {:.3} | {} |\n",
             r.model,
@@ -178,10 +193,10 @@ pub fn shift_gap_markdown(rows: &[TableRow]) -> String {
             a.count,
             a.min_ade,
             b.min_ade,
-            pct(Some(g.min_ade)),
+            gap_with_ci(g.min_ade, ci.map(|c| c.min_ade)),
             a.min_fde,
             b.min_fde,
-            pct(Some(g.min_fde)),
+            gap_with_ci(g.min_fde, ci.map(|c| c.min_fde)),
             a.mr,
             b.mr,
             pct(g.mr)
@@ -227,7 +242,7 @@ pub fn table2_document(rows: &[TableRow]) -> String {
     }
     let gap = shift_gap_markdown(rows);
     if !gap.is_empty() {
-        table += "\nShift gap, K = 6: each model trained on the seen domains only against its oracle (the same training-set size with fold a of the unseen domains in it), both on fold b of the unseen domains; gap = seen-only / oracle − 1.\n\n";
+        table += "\nShift gap, K = 6: each model trained on the seen domains only against its oracle (the same training-set size with fold a of the unseen domains in it), both on fold b of the unseen domains; gap = seen-only / oracle − 1, with a paired bootstrap 95% interval over the fold-b scenarios (it leaves out training noise: compare seeds for that).\n\n";
         table += &gap;
     }
     let bias = selection_bias_markdown(rows);

@@ -151,6 +151,14 @@ fn rows() -> Vec<eval::TableRow> {
                 oracle_b: (f == 1).then(|| summary(base * 1.2)),
                 shift_gap_pct: (f == 1)
                     .then(|| eval::shift_gap_percent(&summary(base * 1.4), &summary(base * 1.2))),
+                shift_gap_ci: (f == 1).then(|| {
+                    let ci = eval::bootstrap_gap_ci(&[(1.4, 1.2), (1.5, 1.1), (1.3, 1.3)], 200, 1)
+                        .expect("pairs");
+                    eval::ShiftGapCi {
+                        min_ade: ci,
+                        min_fde: ci,
+                    }
+                }),
                 diff_ci: (f == 1).then(|| {
                     let ci =
                         eval::bootstrap_mean_ci(&[-0.1, -0.3, 0.1, -0.2], 200, 1).expect("pairs");
@@ -258,12 +266,20 @@ fn the_report_page_holds_table_two_and_only_its_links() {
     );
     assert!(html.contains("Frenét+ against the original frame"));
     let csv = report::tables::table2_csv(&rows);
-    assert!(
-        csv.lines()
-            .nth(2)
-            .is_some_and(|l| l.ends_with(",16.67,16.67,0.00")),
-        "{csv}"
-    );
+    // The gap's columns, then its intervals (lo, hi for minADE and minFDE).
+    let line: Vec<&str> = csv
+        .lines()
+        .nth(2)
+        .expect("a Frenét row")
+        .split(',')
+        .collect();
+    assert_eq!(line.len(), 25, "{csv}");
+    assert_eq!(line[18..21], ["16.67", "16.67", "0.00"], "{csv}");
+    let bound = |i: usize| line[i].parse::<f64>().expect("an interval bound");
+    assert!(bound(21) <= 16.67 && 16.67 <= bound(22), "{csv}");
+    assert!(bound(23) <= 16.67 && 16.67 <= bound(24), "{csv}");
+    assert!(md.contains("+16.7% ["), "the gap's interval: {md}");
+    assert!(html.contains("<span class=\"ci\">["), "the gap's interval");
     assert!(html.contains("a &lt;caption&gt;"), "captions are escaped");
     assert!(!html.contains("<script"), "no script");
     assert_eq!(
