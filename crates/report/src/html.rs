@@ -231,13 +231,22 @@ fn shift_gap(s: &mut String, rows: &[TableRow]) {
         }
         None => "–".into(),
     };
+    // With an interval, coloured only when the whole interval is on one side
+    // of zero.
     let gap_ci = |v: f64, ci: Option<eval::GapCi>| match ci {
-        Some(c) => format!(
-            "{}<br><span class=\"ci\">[{:+.1}, {:+.1}]</span>",
-            gap(Some(v)),
-            c.lo_pct,
-            c.hi_pct
-        ),
+        Some(c) => {
+            let open = if c.lo_pct > 0.0 {
+                "<span class=\"worse\">"
+            } else if c.hi_pct < 0.0 {
+                "<span class=\"better\">"
+            } else {
+                "<span>"
+            };
+            format!(
+                "{open}{v:+.1}%</span><br><span class=\"ci\">[{:+.1}, {:+.1}]</span>",
+                c.lo_pct, c.hi_pct
+            )
+        }
         None => gap(Some(v)),
     };
     for (r, a, b, g) in gaps {
@@ -264,7 +273,7 @@ fn shift_gap(s: &mut String, rows: &[TableRow]) {
 The oracle trains on a set of the same size in which fold a of the unseen domains replaces as many seen training scenarios. \
 gap = seen-only / oracle − 1: what the domain shift itself costs, with the scenarios' difficulty held fixed \
 (the change in parentheses in Table II compares different scenarios). \
-Below a gap: its paired bootstrap 95% interval over the fold-b scenarios (2,000 resamples); it leaves out training noise, which only seeds show.</p>\n",
+Below a gap: its paired bootstrap 95% interval over the fold-b scenarios (2,000 resamples; the gap is coloured when the interval excludes zero); it leaves out training noise, which only seeds show.</p>\n",
     );
 }
 
