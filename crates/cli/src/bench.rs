@@ -54,10 +54,10 @@ pub struct TrainBenchArgs {
     #[arg(long, default_value_t = 1000, value_parser = at_least_one)]
     scenarios: usize,
     /// Samples per step.
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, default_value_t = 32, value_parser = at_least_one)]
     batch: usize,
     /// Steps timed.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = at_least_one)]
     steps: usize,
     /// Seed of the generator and of the models.
     #[arg(long, default_value_t = 1)]
@@ -71,10 +71,10 @@ pub struct TrainBenchArgs {
 #[derive(Debug, Args)]
 pub struct NnBenchArgs {
     /// Training samples (20 observed steps each).
-    #[arg(long, default_value_t = 150_000)]
+    #[arg(long, default_value_t = 150_000, value_parser = at_least_one)]
     train: usize,
     /// Queries.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 2000, value_parser = at_least_one)]
     queries: usize,
 }
 
@@ -306,7 +306,7 @@ pub struct SplitBenchArgs {
     #[arg(long, default_value_t = 245_000, value_parser = at_least_one)]
     scenarios: usize,
     /// Distinct synthetic scenarios generated in memory.
-    #[arg(long, default_value_t = 3000)]
+    #[arg(long, default_value_t = 3000, value_parser = at_least_one)]
     distinct: usize,
     /// Seed.
     #[arg(long, default_value_t = 1)]

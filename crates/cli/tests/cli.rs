@@ -1167,6 +1167,13 @@ fn evaluate_scores_outside_predictions_and_names_missing_ones() {
     let o = evaluate("elsewhere/ev/predictions.json", "elsewhere/ev");
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("would overwrite"), "{}", stderr(&o));
+    #[cfg(unix)]
+    {
+        // Also through a link to the folder.
+        std::os::unix::fs::symlink(d.join("elsewhere/ev"), d.join("ev-link")).expect("symlink");
+        let o = evaluate("elsewhere/ev/predictions.json", "ev-link");
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    }
     let after = std::fs::read(d.join("elsewhere/ev/predictions.json")).expect("scored");
     assert_eq!(before, after);
 }
@@ -1952,6 +1959,30 @@ fn experiment_over_seeds_reports_std_intervals_and_the_shift_gap() {
             assert_eq!(&a[k], v, "{k} of {}-{}", b["model"], b["frame"]);
         }
     }
+    // When it cannot be predicted again, its stored gap stands without an
+    // interval, and the log says so.
+    std::fs::remove_file(&errors).expect("errors file");
+    std::fs::remove_file(d.join("r/runs/nn-frenet-seed1-oracle/nn.index")).expect("index");
+    let o = frenetshift(&args, d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let log = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+    assert!(
+        log.contains("kept oracle_b.json, no interval")
+            && log.contains("nn-frenet: no interval for its shift gap: 1 of 2 seeds"),
+        "{log}"
+    );
+    let third: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("r/results.json")).expect("results"))
+            .expect("json");
+    let row = third["rows"]
+        .as_array()
+        .and_then(|r| {
+            r.iter()
+                .find(|r| r["model"] == "nn" && r["frame"] == "frenet")
+        })
+        .expect("nn-frenet");
+    assert!(row.get("shift_gap_ci").is_none(), "{row}");
+    assert!(row["shift_gap_pct"]["min_fde"].is_number(), "{row}");
     // An oracle trained on fold a: `predict --split test` scores fold b only,
     // the same scenarios its shift-gap row used, and says so.
     let oracle = "r/runs/nn-frenet-seed2-oracle";

@@ -502,7 +502,8 @@ pub fn bootstrap_mean_ci(diffs: &[f64], resamples: usize, seed: u64) -> Option<D
 
 /// The 2.5th and 97.5th percentiles of `statistic(Σ a, Σ b)` over `resamples`
 /// resamples with replacement of `n` pairs (`pair(i)` gives pair `i`); seeded.
-/// `None` for no pairs.
+/// A resample whose statistic is not finite is left out. `None` for no pairs
+/// or no finite statistic.
 fn bootstrap_interval(
     n: usize,
     resamples: usize,
@@ -524,7 +525,11 @@ fn bootstrap_interval(
             }
             statistic(a, b)
         })
+        .filter(|v| v.is_finite())
         .collect();
+    if values.is_empty() {
+        return None;
+    }
     values.sort_unstable_by(f64::total_cmp);
     let q = |p: f64| values[((values.len() - 1) as f64 * p).round() as usize];
     Some((q(0.025), q(0.975)))
@@ -552,27 +557,37 @@ pub struct ShiftGapCi {
     pub min_fde: GapCi,
 }
 
-/// The shift gap of paired per-scenario errors `(seen-only, oracle)` on the
-/// same scenarios, `100 · (Σ seen-only / Σ oracle − 1)`, with a percentile
-/// bootstrap 95% interval over the scenarios (resampled as pairs; seeded, the
-/// draws of [`bootstrap_mean_ci`]). `None` for no pairs or an oracle error
-/// summing to zero.
+/// The shift gap of paired per-scenario errors `(seen-only, oracle)` in
+/// metres on the same scenarios, `100 · (mean seen-only / mean oracle − 1)`,
+/// with a percentile bootstrap 95% interval over the scenarios (resampled as
+/// pairs; seeded, the draws of [`bootstrap_mean_ci`]; a resample whose oracle
+/// mean is at most 1e-12 m is left out). `None` for no pairs, a value that is
+/// not finite, or an oracle mean of at most 1e-12 m (as [`shift_gap_percent`]).
 pub fn bootstrap_gap_ci(pairs: &[(f64, f64)], resamples: usize, seed: u64) -> Option<GapCi> {
-    let gap = |a: f64, b: f64| 100.0 * (a / b - 1.0);
+    let n = pairs.len();
+    if pairs.iter().any(|(a, b)| !a.is_finite() || !b.is_finite()) {
+        return None;
+    }
+    let gap = |a: f64, b: f64| {
+        if b.abs() / n as f64 > 1e-12 {
+            100.0 * (a / b - 1.0)
+        } else {
+            f64::NAN
+        }
+    };
     let (a, b) = pairs
         .iter()
         .fold((0.0, 0.0), |(a, b), &(x, y)| (a + x, b + y));
-    if b.abs() <= 1e-12 {
+    let gap_pct = gap(a, b);
+    if !gap_pct.is_finite() {
         return None;
     }
-    let statistic = |a: f64, b: f64| if b.abs() > 1e-12 { gap(a, b) } else { 0.0 };
-    let (lo_pct, hi_pct) =
-        bootstrap_interval(pairs.len(), resamples, seed, |i| pairs[i], statistic)?;
+    let (lo_pct, hi_pct) = bootstrap_interval(n, resamples, seed, |i| pairs[i], gap)?;
     Some(GapCi {
-        gap_pct: gap(a, b),
+        gap_pct,
         lo_pct,
         hi_pct,
-        count: pairs.len(),
+        count: n,
     })
 }
 

@@ -376,6 +376,29 @@ fn paired_bootstrap_interval_brackets_the_mean_and_is_seeded() {
     let half = 1.96 / 400f64.sqrt();
     assert!(((ci.hi - ci.lo) / 2.0 - half).abs() < 0.2 * half, "{ci:?}");
     assert_eq!(Some(ci), eval::bootstrap_mean_ci(&d, 2000, 7));
+    // The interval is the one of the published tables: the draws and sums of
+    // the original implementation, written out here, bit for bit.
+    let reference = |diffs: &[f64], resamples: usize, seed: u64| -> (f64, f64) {
+        let n = diffs.len();
+        let mut rng = common::SplitMix64::new(seed ^ 0xB007_5742);
+        let mut means: Vec<f64> = (0..resamples)
+            .map(|_| (0..n).map(|_| diffs[rng.range(0, n - 1)]).sum::<f64>() / n as f64)
+            .collect();
+        means.sort_unstable_by(f64::total_cmp);
+        let q = |p: f64| means[((means.len() - 1) as f64 * p).round() as usize];
+        (q(0.025), q(0.975))
+    };
+    let uneven: Vec<f64> = (0..257)
+        .map(|i| ((i * 37) % 101) as f64 / 7.3 - 6.0)
+        .collect();
+    for (diffs, seed) in [(&d[..], 7), (&uneven[..], 1), (&uneven[..50], 99)] {
+        let ci = eval::bootstrap_mean_ci(diffs, 2000, seed).expect("ci");
+        let (lo, hi) = reference(diffs, 2000, seed);
+        assert_eq!(
+            (ci.lo.to_bits(), ci.hi.to_bits()),
+            (lo.to_bits(), hi.to_bits())
+        );
+    }
     // The shift gap compares the same scenarios: seen-only / oracle − 1.
     let s = |min_fde: f64, mr: f64| eval::Summary {
         min_ade: min_fde / 2.0,
@@ -389,6 +412,7 @@ fn paired_bootstrap_interval_brackets_the_mean_and_is_seeded() {
     // the interval brackets it, shrinks with more scenarios and is seeded.
     assert!(eval::bootstrap_gap_ci(&[], 100, 1).is_none());
     assert!(eval::bootstrap_gap_ci(&[(1.0, 0.0)], 100, 1).is_none());
+    assert!(eval::bootstrap_gap_ci(&[(f64::NAN, 1.0), (1.0, 1.0)], 100, 1).is_none());
     let pairs = |n: usize| -> Vec<(f64, f64)> {
         (0..n)
             .map(|i| {

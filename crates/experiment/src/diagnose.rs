@@ -194,7 +194,8 @@ pub fn mean_scenario_errors(runs: &[SplitPrediction], k: usize) -> Result<Scenar
     Ok(mean_errors(&per_run))
 }
 
-/// Each scenario's errors averaged over the runs that have it.
+/// Each scenario's (minADE, minFDE) in metres averaged over the runs (seeds)
+/// that have it, by scenario id.
 pub fn mean_errors(runs: &[ScenarioErrors]) -> ScenarioErrors {
     let mut sum: BTreeMap<&str, (f64, f64, usize)> = BTreeMap::new();
     for run in runs {

@@ -301,8 +301,8 @@ impl Job<'_> {
 enum JobOutcome {
     /// The pair's row and, when it ran now, its unseen predictions.
     Pair(Box<TableRow>, Option<SplitPrediction>),
-    /// The oracle on fold `b`: its summary and per-scenario errors.
-    Oracle(Summary, ScenarioErrors),
+    /// The oracle on fold `b`: its summary and, when known, per-scenario errors.
+    Oracle(Summary, Option<ScenarioErrors>),
 }
 
 /// The predictions of `p` on the fold-`b` scenarios only.
@@ -321,8 +321,10 @@ fn on_fold_b(p: &SplitPrediction, ids: &std::collections::HashSet<&str>) -> Spli
 /// Trains the oracle of a (model, frame) pair (fold `a` in its training set,
 /// [`TrainSet::Oracle`]) unless its `oracle_b.json` exists (resume), and scores it
 /// on fold `b` at K = 6: the summary, and each scenario's errors (kept in
-/// `oracle_b_errors.json` for the gap's interval; an oracle finished without
-/// them is predicted again, not trained).
+/// `oracle_b_errors.json` for the gap's interval). An oracle finished without
+/// them (or with a count that does not match) is predicted again, not trained;
+/// when that fails or no longer gives the stored summary, the stored summary
+/// stands, without errors (said in the log).
 fn run_oracle(
     bench: &Benchmark,
     spec: &ExperimentSpec,
@@ -330,51 +332,89 @@ fn run_oracle(
     frame: Frame,
     seed: Option<u64>,
     log: Log<'_>,
-) -> Result<(Summary, ScenarioErrors)> {
+) -> Result<(Summary, Option<ScenarioErrors>)> {
     let name = Job::Oracle(model, frame, seed).name();
     let (dir, config) = prepare_job(bench, spec, "oracle", &name, model, frame, seed)?;
     let done = dir.join("oracle_b.json");
     let errors_file = dir.join("oracle_b_errors.json");
-    let finished = read_json::<Summary>(&done, "an oracle result").ok();
-    if let Some(summary) = finished
-        && let Ok(errors) = read_json::<ScenarioErrors>(&errors_file, "oracle errors")
-    {
-        log(&format!("{name}: already done (same config)"));
-        return Ok((summary, errors));
-    }
     let start = Instant::now();
-    if finished.is_none() {
-        train_run(
-            bench,
-            model,
-            frame,
-            &config,
-            &dir,
-            RunOptions::quiet(TrainSet::Oracle),
-        )?;
+    if let Ok(stored) = read_json::<Summary>(&done, "an oracle result") {
+        match read_json::<ScenarioErrors>(&errors_file, "oracle errors") {
+            Ok(errors) if errors.len() == stored.count => {
+                log(&format!("{name}: already done (same config)"));
+                return Ok((stored, Some(errors)));
+            }
+            Ok(errors) => log(&format!(
+                "{}: {} scenarios where oracle_b.json has {}: predicting again",
+                errors_file.display(),
+                errors.len(),
+                stored.count
+            )),
+            Err(e) if errors_file.exists() => log(&format!("{e}: predicting again")),
+            Err(_) => {}
+        }
+        let (summary, errors) = match score_oracle(&dir, bench, &name) {
+            Ok(scored) => scored,
+            Err(e) => {
+                log(&format!(
+                    "{name}: kept oracle_b.json, no interval for its gap: predicting again failed: {e}"
+                ));
+                return Ok((stored, None));
+            }
+        };
+        if !same_summary(&summary, &stored) {
+            log(&format!(
+                "{name}: kept oracle_b.json (fold-b minFDE {:.4} m), no interval for its gap: predicting again gives {:.4} m (another build? --overwrite retrains it)",
+                stored.min_fde, summary.min_fde
+            ));
+            return Ok((stored, None));
+        }
+        write_json(&errors_file, &errors)?;
+        log(&format!(
+            "{name}: already done (same config), predicted again for its per-scenario errors ({:.0} s)",
+            start.elapsed().as_secs_f64()
+        ));
+        return Ok((stored, Some(errors)));
     }
+    train_run(
+        bench,
+        model,
+        frame,
+        &config,
+        &dir,
+        RunOptions::quiet(TrainSet::Oracle),
+    )?;
+    let (summary, errors) = score_oracle(&dir, bench, &name)?;
+    // The errors first: `oracle_b.json` marks the job done.
+    write_json(&errors_file, &errors)?;
+    write_json(&done, &summary)?;
+    log(&format!(
+        "{name}: fold-b minFDE {:.3} m ({:.0} s)",
+        summary.min_fde,
+        start.elapsed().as_secs_f64()
+    ));
+    Ok((summary, Some(errors)))
+}
+
+/// An oracle run's fold-`b` summary at K = 6 and each scenario's errors.
+fn score_oracle(dir: &Path, bench: &Benchmark, name: &str) -> Result<(Summary, ScenarioErrors)> {
     let p = on_fold_b(
-        &predict_split(&dir, bench, Subset::Test)?,
+        &predict_split(dir, bench, Subset::Test)?,
         &bench.manifest.fold_b_ids(),
     );
     let summary = evaluate_split(&p)?
         .all(K)
         .ok_or_else(|| ExperimentError::Data(format!("{name}: no scenario in fold b")))?;
-    let errors = mean_scenario_errors(std::slice::from_ref(&p), K)?;
-    // The errors first: `oracle_b.json` marks the job done.
-    write_json(&errors_file, &errors)?;
-    write_json(&done, &summary)?;
-    log(&format!(
-        "{name}: fold-b minFDE {:.3} m ({:.0} s{})",
-        summary.min_fde,
-        start.elapsed().as_secs_f64(),
-        if finished.is_some() {
-            ", predicted again for its per-scenario errors"
-        } else {
-            ""
-        }
-    ));
-    Ok((summary, errors))
+    Ok((summary, mean_scenario_errors(std::slice::from_ref(&p), K)?))
+}
+
+/// Whether two summaries of the same scenarios agree (to 1e-9, relative).
+fn same_summary(a: &Summary, b: &Summary) -> bool {
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1.0);
+    a.count == b.count
+        && close(a.min_ade, b.min_ade)
+        && close(a.min_fde, b.min_fde)
+        && close(a.mr, b.mr)
 }
 
 /// The training seed of an experiment config (1 when it has none).
@@ -748,7 +788,9 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
             }
             (Job::Oracle(m, f, seed), JobOutcome::Oracle(summary, errors)) => {
                 oracle_b.insert(key(m, *f, *seed), summary);
-                oracle_errors.insert(key(m, *f, *seed), errors);
+                if let Some(errors) = errors {
+                    oracle_errors.insert(key(m, *f, *seed), errors);
+                }
             }
             _ => {}
         }
@@ -816,28 +858,50 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         }
     }
     // The shift gap's intervals: each fold-b scenario's seen-only errors
-    // against its oracle's, both averaged over the seeds.
+    // against its oracle's, both averaged over the seeds. Kept only when they
+    // give the row's own gap on as many scenarios (every seed's oracle errors
+    // known, the same fold b on both sides); otherwise said, and left out.
     for (row, &(m, f)) in rows.iter_mut().zip(&pairs) {
+        let (Some(gap), Some(count)) = (row.shift_gap_pct, row.oracle_b.map(|o| o.count)) else {
+            continue;
+        };
         let oracle_runs: Vec<ScenarioErrors> = seeds
             .iter()
             .filter_map(|&seed| oracle_errors.remove(&key(m, f, seed)))
             .collect();
-        let (Some(seen_only), false) = (errors.get(&(m, f)), oracle_runs.is_empty()) else {
+        let Some(seen_only) = errors.get(&(m, f)) else {
             continue;
         };
         let paired: Vec<((f64, f64), (f64, f64))> = crate::diagnose::mean_errors(&oracle_runs)
             .into_iter()
             .filter_map(|(id, o)| Some((*seen_only.get(&id)?, o)))
             .collect();
-        let ci = |metric: fn((f64, f64)) -> f64| {
+        let ci = |metric: fn((f64, f64)) -> f64, row_gap: f64| {
             let v: Vec<(f64, f64)> = paired
                 .iter()
                 .map(|&(a, o)| (metric(a), metric(o)))
                 .collect();
-            eval::bootstrap_gap_ci(&v, eval::BOOTSTRAP_RESAMPLES, seed_of(&spec.config))
+            let ci = eval::bootstrap_gap_ci(&v, eval::BOOTSTRAP_RESAMPLES, seed_of(&spec.config))?;
+            let agrees = (ci.gap_pct - row_gap).abs() <= 1e-6 * row_gap.abs().max(1.0);
+            agrees.then_some(eval::GapCi {
+                gap_pct: row_gap,
+                ..ci
+            })
         };
-        if let (Some(min_ade), Some(min_fde)) = (ci(|e| e.0), ci(|e| e.1)) {
-            row.shift_gap_ci = Some(eval::ShiftGapCi { min_ade, min_fde });
+        let complete = oracle_runs.len() == seeds.len()
+            && paired.len() == count
+            && row.unseen_b.is_some_and(|b| b.count == count);
+        match (complete, ci(|e| e.0, gap.min_ade), ci(|e| e.1, gap.min_fde)) {
+            (true, Some(min_ade), Some(min_fde)) => {
+                row.shift_gap_ci = Some(eval::ShiftGapCi { min_ade, min_fde });
+            }
+            _ => log(&format!(
+                "{}: no interval for its shift gap: {} of {} seeds' oracle errors, {} paired fold-b scenarios of {count}",
+                pair_name(m, f),
+                oracle_runs.len(),
+                seeds.len(),
+                paired.len()
+            )),
         }
     }
     // Frenét+ against each model's original frame on the same unseen scenarios.

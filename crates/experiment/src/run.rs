@@ -391,10 +391,7 @@ pub fn evaluate_file(
     out: &Path,
 ) -> Result<(SplitPrediction, SplitMetrics)> {
     scene::dataset::check_input_file(file)?;
-    let target = out.join("predictions.json");
-    if let (Ok(a), Ok(b)) = (file.canonicalize(), target.canonicalize())
-        && a == b
-    {
+    if same_file(file, &out.join("predictions.json")) {
         return Err(ExperimentError::Usage(format!(
             "{}: --out would overwrite the predictions being scored; choose another folder",
             file.display()
@@ -418,6 +415,24 @@ pub fn evaluate_file(
         )?;
     write_split(out, &predictions, &metrics)?;
     Ok((predictions, metrics))
+}
+
+/// Whether two paths name one existing file: the same device and inode on
+/// Unix (also through links, bind mounts or case-insensitive names), the same
+/// canonical path elsewhere.
+fn same_file(a: &Path, b: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let (Ok(x), Ok(y)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+            return (x.dev(), x.ino()) == (y.dev(), y.ino());
+        }
+        false
+    }
+    #[cfg(not(unix))]
+    {
+        matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
+    }
 }
 
 /// The lines `predict` and `evaluate` print: modes produced, then per K the

@@ -272,9 +272,31 @@ fn shift_gap(s: &mut String, rows: &[TableRow]) {
         "</table>\n<p class=\"note\">K = 6. Both models are scored on the same scenarios: fold b, a seeded half of each unseen domain. \
 The oracle trains on a set of the same size in which fold a of the unseen domains replaces as many seen training scenarios. \
 gap = seen-only / oracle − 1: what the domain shift itself costs, with the scenarios' difficulty held fixed \
-(the change in parentheses in Table II compares different scenarios). \
-Below a gap: its paired bootstrap 95% interval over the fold-b scenarios (2,000 resamples; the gap is coloured when the interval excludes zero); it leaves out training noise, which only seeds show.</p>\n",
+(the change in parentheses in Table II compares different scenarios).",
     );
+    if rows.iter().any(|r| r.shift_gap_ci.is_some()) {
+        let _ = write!(
+            s,
+            " Below a minADE or minFDE gap: its paired bootstrap 95% interval over the fold-b scenarios \
+({} resamples); such a gap is coloured only when its interval excludes zero, the MR gap by its sign. \
+The interval leaves out training noise, which only seeds show.",
+            thousands(eval::BOOTSTRAP_RESAMPLES)
+        );
+    }
+    s.push_str("</p>\n");
+}
+
+/// `n` with commas between thousands: 2,000.
+fn thousands(n: usize) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
 }
 
 fn frame_diff(s: &mut String, rows: &[TableRow]) {
@@ -312,7 +334,11 @@ fn frame_diff(s: &mut String, rows: &[TableRow]) {
             cell(&d.min_fde)
         );
     }
-    s.push_str("</table>\n<p class=\"note\">K = 6, metres, this frame minus the original on the same unseen (test) scenarios; negative: Frenét+ is better (green when the whole interval is below zero, orange above). Interval: 2.5th–97.5th percentile of 2,000 paired bootstrap resamples of the scenarios.</p>\n");
+    let _ = writeln!(
+        s,
+        "</table>\n<p class=\"note\">K = 6, metres, this frame minus the original on the same unseen (test) scenarios; negative: Frenét+ is better (green when the whole interval is below zero, orange above). Interval: 2.5th–97.5th percentile of {} paired bootstrap resamples of the scenarios.</p>",
+        thousands(eval::BOOTSTRAP_RESAMPLES)
+    );
 }
 
 fn selection_bias(s: &mut String, rows: &[TableRow]) {

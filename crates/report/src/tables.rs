@@ -242,7 +242,11 @@ pub fn table2_document(rows: &[TableRow]) -> String {
     }
     let gap = shift_gap_markdown(rows);
     if !gap.is_empty() {
-        table += "\nShift gap, K = 6: each model trained on the seen domains only against its oracle (the same training-set size with fold a of the unseen domains in it), both on fold b of the unseen domains; gap = seen-only / oracle − 1, with a paired bootstrap 95% interval over the fold-b scenarios (it leaves out training noise: compare seeds for that).\n\n";
+        table += "\nShift gap, K = 6: each model trained on the seen domains only against its oracle (the same training-set size with fold a of the unseen domains in it), both on fold b of the unseen domains; gap = seen-only / oracle − 1";
+        if rows.iter().any(|r| r.shift_gap_ci.is_some()) {
+            table += ", in brackets its paired bootstrap 95% interval over the fold-b scenarios (it leaves out training noise: compare seeds for that)";
+        }
+        table += ".\n\n";
         table += &gap;
     }
     let bias = selection_bias_markdown(rows);

@@ -151,12 +151,17 @@ fn rows() -> Vec<eval::TableRow> {
                 oracle_b: (f == 1).then(|| summary(base * 1.2)),
                 shift_gap_pct: (f == 1)
                     .then(|| eval::shift_gap_percent(&summary(base * 1.4), &summary(base * 1.2))),
+                // minADE's interval excludes zero, minFDE's does not.
                 shift_gap_ci: (f == 1).then(|| {
-                    let ci = eval::bootstrap_gap_ci(&[(1.4, 1.2), (1.5, 1.1), (1.3, 1.3)], 200, 1)
-                        .expect("pairs");
+                    let ci = |lo_pct: f64, hi_pct: f64| eval::GapCi {
+                        gap_pct: 100.0 * (1.4 / 1.2 - 1.0),
+                        lo_pct,
+                        hi_pct,
+                        count: 10,
+                    };
                     eval::ShiftGapCi {
-                        min_ade: ci,
-                        min_fde: ci,
+                        min_ade: ci(10.0, 20.0),
+                        min_fde: ci(-2.0, 30.0),
                     }
                 }),
                 diff_ci: (f == 1).then(|| {
@@ -275,11 +280,26 @@ fn the_report_page_holds_table_two_and_only_its_links() {
         .collect();
     assert_eq!(line.len(), 25, "{csv}");
     assert_eq!(line[18..21], ["16.67", "16.67", "0.00"], "{csv}");
-    let bound = |i: usize| line[i].parse::<f64>().expect("an interval bound");
-    assert!(bound(21) <= 16.67 && 16.67 <= bound(22), "{csv}");
-    assert!(bound(23) <= 16.67 && 16.67 <= bound(24), "{csv}");
-    assert!(md.contains("+16.7% ["), "the gap's interval: {md}");
-    assert!(html.contains("<span class=\"ci\">["), "the gap's interval");
+    assert_eq!(line[21..25], ["10.00", "20.00", "-2.00", "30.00"], "{csv}");
+    assert!(
+        md.contains("| +16.7% [+10.0, +20.0] |") && md.contains("| +16.7% [-2.0, +30.0] |"),
+        "each metric's own interval: {md}"
+    );
+    // Coloured only when the interval excludes zero.
+    assert!(
+        html.contains(
+            "<span class=\"worse\">+16.7%</span><br><span class=\"ci\">[+10.0, +20.0]</span>"
+        ),
+        "minADE's gap, coloured"
+    );
+    assert!(
+        html.contains("<span>+16.7%</span><br><span class=\"ci\">[-2.0, +30.0]</span>"),
+        "minFDE's gap, plain"
+    );
+    assert!(
+        html.contains("(2,000 resamples)"),
+        "the resamples, formatted"
+    );
     assert!(html.contains("a &lt;caption&gt;"), "captions are escaped");
     assert!(!html.contains("<script"), "no script");
     assert_eq!(
