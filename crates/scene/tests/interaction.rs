@@ -171,6 +171,20 @@ fn straight_road_lanes_neighbours_and_successors() {
     assert!(l14.successors.is_empty() && l14.predecessors.is_empty());
 }
 
+/// A Lanelet2 map that starts with a UTF-8 byte-order mark reads as without it.
+#[test]
+fn lanelet2_map_with_a_byte_order_mark() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let (plain, bom) = (dir.path().join("road.osm"), dir.path().join("bom.osm"));
+    straight_road().write(&plain);
+    let text = std::fs::read_to_string(&plain).expect("map");
+    std::fs::write(&bom, format!("\u{feff}{text}")).expect("write");
+    let a = read_map(&plain, GeoOrigin::default(), "ROAD").expect("plain");
+    let b = read_map(&bom, GeoOrigin::default(), "ROAD").expect("BOM");
+    assert_eq!(a.summary.lanelets, b.summary.lanelets);
+    assert_eq!(lane(&a.map, 10).centerline, lane(&b.map, 10).centerline);
+}
+
 #[test]
 fn bidirectional_lanelet_gives_two_lanes() {
     let dir = tempfile::tempdir().expect("tmp");
