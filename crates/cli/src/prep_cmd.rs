@@ -173,10 +173,10 @@ pub fn run_plot_selection(args: &PlotSelectionArgs) -> Result<()> {
         .with_context(|| format!("--size {}: expected WIDTHxHEIGHT, 64..8192 each", args.size))?;
     let fig = report::plot_selection(scenario, &NormalizerConfig::default(), &args.out, (w, h))?;
     outln!(
-        "{}: scenario {}, {} candidates, selected #{} (S1 + S2 = {:.3}) -> {}",
+        "{}: scenario {}, {}, selected #{} (S1 + S2 = {:.3}) -> {}",
         args.file.display(),
         scenario.id,
-        fig.candidates,
+        report::candidates_phrase(fig.candidates),
         fig.selected,
         fig.score,
         args.out.display()

@@ -65,6 +65,11 @@ pub struct SelectionFigure {
     pub labels: Vec<String>,
 }
 
+/// `n` candidates in words: "1 candidate", "3 candidates".
+pub fn candidates_phrase(n: usize) -> String {
+    format!("{n} candidate{}", if n == 1 { "" } else { "s" })
+}
+
 /// How many candidates the selection figure lists by score.
 pub const SELECTION_LISTED: usize = 10;
 
@@ -128,10 +133,9 @@ pub fn plot_selection(
     } else {
         scenario.id.clone()
     };
-    let n = candidates.paths.len();
     let title = format!(
-        "Path selection, scenario {id}: {n} candidate{}, chosen S1 + S2 = {:.2}",
-        if n == 1 { "" } else { "s" },
+        "Path selection, scenario {id}: {}, chosen S1 + S2 = {:.2}",
+        candidates_phrase(candidates.paths.len()),
         best.score
     );
     let mut labels: Vec<String> = ranked
