@@ -8,7 +8,9 @@
 //! can change into).
 //!
 //! Uncertain states (2018b files from real sensors) give a position set and value
-//! intervals: the set's centre and the interval midpoints are used.
+//! intervals: the set's centre and the interval midpoints are used. A state
+//! without `<orientation>` or `<velocity>` (both optional in the schema) has no
+//! heading or velocity; `<time>` and `<position>` are required.
 //!
 //! Windows: [`WindowOptions`] (default 2 s observed + 3 s predicted, stride 1 s)
 //! at the file's native `timeStepSize` (10 Hz gives the Argoverse 1 shape, 20 + 30
@@ -37,6 +39,17 @@ pub struct WindowOptions {
     /// Offset between consecutive windows, seconds.
     pub stride_s: f64,
 }
+
+/// Most time steps a scene may span (CommonRoad `time`, INTERACTION
+/// `frame_id`): 10 million, 11.6 days at 10 Hz. A corrupt value beyond it would
+/// otherwise allocate a state slot per step.
+pub const MAX_SCENE_STEPS: usize = 10_000_000;
+
+/// Shortest CommonRoad `timeStepSize` read, seconds (10 kHz).
+pub const MIN_STEP_S: f64 = 1e-4;
+
+/// Longest CommonRoad `timeStepSize` read, seconds.
+pub const MAX_STEP_S: f64 = 3600.0;
 
 impl Default for WindowOptions {
     fn default() -> Self {
@@ -177,11 +190,13 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
         .trim()
         .parse()
         .ok()
-        .filter(|v: &f64| v.is_finite() && *v > 0.0)
+        .filter(|v: &f64| (MIN_STEP_S..=MAX_STEP_S).contains(v))
         .ok_or_else(|| {
             err(
                 root,
-                ErrorKind::Invalid("timeStepSize is not a positive number".into()),
+                ErrorKind::Invalid(format!(
+                    "timeStepSize is not a number of seconds from {MIN_STEP_S} to {MAX_STEP_S}"
+                )),
             )
         })?;
     let benchmark_id = root.attribute("benchmarkID").map_or_else(
@@ -311,21 +326,28 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
                                 ),
                             )
                         })?;
-                    // An <exact> value, or the midpoint of an interval.
-                    let exact = |field: &str| -> Result<f64> {
-                        let f = child(s, field)
-                            .ok_or_else(|| err(s, ErrorKind::MissingColumn(field.to_string())))?;
+                    // An <exact> value, or the midpoint of an interval; `None` when
+                    // the state has no such element.
+                    let optional = |field: &str| -> Result<Option<f64>> {
+                        let Some(f) = child(s, field) else {
+                            return Ok(None);
+                        };
                         if child(f, "exact").is_some() {
-                            number(f, "exact")
+                            number(f, "exact").map(Some)
                         } else {
-                            Ok(0.5 * (number(f, "intervalStart")? + number(f, "intervalEnd")?))
+                            Ok(Some(
+                                0.5 * (number(f, "intervalStart")? + number(f, "intervalEnd")?),
+                            ))
                         }
                     };
-                    let time = exact("time")?;
-                    if !(time >= 0.0 && time.fract() == 0.0) {
+                    let time = optional("time")?
+                        .ok_or_else(|| err(s, ErrorKind::MissingColumn("time".into())))?;
+                    if !(time >= 0.0 && time.fract() == 0.0 && time < MAX_SCENE_STEPS as f64) {
                         return Err(err(
                             s,
-                            ErrorKind::Invalid(format!("time {time} is not a step index")),
+                            ErrorKind::Invalid(format!(
+                                "time {time} is not a step index (0 to {MAX_SCENE_STEPS})"
+                            )),
                         ));
                     }
                     if states.iter().any(|(t, _)| *t == time as usize) {
@@ -336,14 +358,19 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
                             )),
                         ));
                     }
-                    let heading = exact("orientation")?;
-                    let speed = exact("velocity")?;
+                    // The schema makes orientation and velocity optional: a state
+                    // without them has no heading or no velocity (the speed is
+                    // along the heading, so it needs both).
+                    let heading = optional("orientation")?;
+                    let speed = optional("velocity")?;
                     states.push((
                         time as usize,
                         TrackState {
                             position: Point2::new(number(point, "x")?, number(point, "y")?),
-                            heading_rad: Some(heading),
-                            velocity_mps: Some((speed * heading.cos(), speed * heading.sin())),
+                            heading_rad: heading,
+                            velocity_mps: heading
+                                .zip(speed)
+                                .map(|(h, v)| (v * h.cos(), v * h.sin())),
                         },
                     ));
                 }
@@ -414,13 +441,29 @@ fn steps_for(seconds: f64, step_s: f64) -> usize {
 
 /// Cuts a scene into scenarios (see the module docs).
 pub fn windows(scene: &Scene, path: &Path, options: &WindowOptions) -> Vec<Scenario> {
-    let obs = steps_for(options.obs_s, scene.step_s);
-    let pred = steps_for(options.pred_s, scene.step_s);
-    let stride = steps_for(options.stride_s, scene.step_s);
-    let len = obs + pred;
+    windows_in_steps(
+        scene,
+        path,
+        steps_for(options.obs_s, scene.step_s),
+        steps_for(options.pred_s, scene.step_s),
+        steps_for(options.stride_s, scene.step_s),
+    )
+}
+
+/// [`windows`] with the window given in steps: `obs` observed and `pred`
+/// predicted steps (each at least 1), a new window every `stride` steps.
+pub(crate) fn windows_in_steps(
+    scene: &Scene,
+    path: &Path,
+    obs: usize,
+    pred: usize,
+    stride: usize,
+) -> Vec<Scenario> {
+    let stride = stride.max(1);
+    let len = obs.saturating_add(pred);
     let mut out = Vec::new();
-    let mut start = 0;
-    while start + len <= scene.steps {
+    let mut start: usize = 0;
+    while start.checked_add(len).is_some_and(|end| end <= scene.steps) {
         let range = start..start + len;
         let present: Vec<&Track> = scene
             .tracks
@@ -461,7 +504,7 @@ pub fn windows(scene: &Scene, path: &Path, options: &WindowOptions) -> Vec<Scena
                 map: Some(Arc::clone(&scene.map)),
             });
         }
-        start += stride;
+        start = start.saturating_add(stride);
     }
     out
 }

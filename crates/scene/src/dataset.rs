@@ -32,10 +32,10 @@ impl std::str::FromStr for DatasetKind {
 
 impl DatasetKind {
     /// The format of one scenario file, from its name: `vehicle_tracks_*.csv`
-    /// INTERACTION, then by extension (`.csv` Argoverse 1, `.parquet` Argoverse 2,
+    /// and `<LOCATION>_train.csv` / `_val.csv` / `_obs.csv` INTERACTION, then by extension (`.csv` Argoverse 1, `.parquet` Argoverse 2,
     /// `.xml` CommonRoad; any case); `None` otherwise.
     pub fn from_path(path: &Path) -> Option<DatasetKind> {
-        if interaction::is_vehicle_track_file(path) {
+        if interaction::is_scenario_file(path) {
             return Some(DatasetKind::Interaction);
         }
         let ext = path.extension()?.to_str()?.to_ascii_lowercase();
@@ -73,8 +73,9 @@ fn has_ext(p: &Path, ext: &str) -> bool {
 /// The data files of a dataset folder, sorted:
 /// Argoverse 1: `DIR/*.csv` or `DIR/data/*.csv`; Argoverse 2: `DIR/*/scenario_*.parquet`
 /// (or `DIR/scenario_*.parquet`); CommonRoad: `DIR/*.xml`; INTERACTION:
-/// `vehicle_tracks_*.csv` in `DIR`, `DIR/*/` or `DIR/recorded_trackfiles/*/`
-/// (a location folder, the track folder, or the release root).
+/// `vehicle_tracks_*.csv` and prediction-challenge files (`<LOCATION>_train.csv`,
+/// `_val.csv`, `_obs.csv`) in `DIR`, `DIR/*/` or `DIR/recorded_trackfiles/*/`
+/// (a location folder, the track folder, `train/`, or the release root).
 ///
 /// # Errors
 /// The folder cannot be listed.
@@ -120,14 +121,14 @@ pub fn list_files(dir: &Path, kind: DatasetKind) -> Result<Vec<PathBuf>> {
             };
             let mut files: Vec<PathBuf> = entries
                 .iter()
-                .filter(|p| interaction::is_vehicle_track_file(p))
+                .filter(|p| interaction::is_scenario_file(p))
                 .cloned()
                 .collect();
             for sub in folders.iter().filter(|p| p.is_dir()) {
                 files.extend(
                     sorted_entries(sub)?
                         .into_iter()
-                        .filter(|p| interaction::is_vehicle_track_file(p)),
+                        .filter(|p| interaction::is_scenario_file(p)),
                 );
             }
             files
@@ -138,7 +139,7 @@ pub fn list_files(dir: &Path, kind: DatasetKind) -> Result<Vec<PathBuf>> {
 /// Guesses a folder's format from the files in it. A folder that holds data of
 /// two formats (say Argoverse 1 CSVs in `data/` beside an INTERACTION
 /// `recorded_trackfiles/`) is refused rather than read as one of them.
-/// INTERACTION track CSVs do not count as Argoverse 1 CSVs, nor Argoverse 1 map
+/// INTERACTION track and prediction-challenge CSVs do not count as Argoverse 1 CSVs, nor Argoverse 1 map
 /// XMLs (`pruned_argoverse_*_vector_map.xml`) as CommonRoad files.
 ///
 /// # Errors
@@ -155,7 +156,7 @@ pub fn detect(dir: &Path) -> Result<DatasetKind> {
         let files: Vec<PathBuf> = list_files(dir, kind)?
             .into_iter()
             .filter(|p| match kind {
-                DatasetKind::Av1 => !interaction::is_track_file(p),
+                DatasetKind::Av1 => !interaction::is_track_file(p) && !interaction::is_case_file(p),
                 DatasetKind::CommonRoad => av1::city_of_map_file(p).is_none(),
                 DatasetKind::Av2 | DatasetKind::Interaction => true,
             })

@@ -1,18 +1,34 @@
-//! The INTERACTION dataset: `recorded_trackfiles/<LOCATION>/vehicle_tracks_<NNN>.csv`
-//! (and `pedestrian_tracks_<NNN>.csv` beside it, where there is one), with the
-//! location's Lanelet2 map at `maps/<LOCATION>.osm`.
+//! The INTERACTION dataset, in both of its releases:
 //!
-//! Track CSV: columns matched by name from the header, `track_id, frame_id,
-//! timestamp_ms, agent_type, x, y, vx, vy, psi_rad, length, width` (older releases
-//! have no `agent_type`; pedestrian files have no `psi_rad`, `length`, `width`).
-//! 10 Hz, metres in the map's local frame. Steps are frame ids counted from the
-//! file's first frame; each step's time is the `timestamp_ms` recorded for it.
+//! - **Recorded track files**: `recorded_trackfiles/<LOCATION>/vehicle_tracks_<NNN>.csv`
+//!   (and `pedestrian_tracks_<NNN>.csv` beside it, where there is one). A file is
+//!   one long scene, cut into windows as CommonRoad scenes are
+//!   ([`crate::commonroad::windows`]; default 2 s + 3 s, stride 1 s): one
+//!   scenario per (window, vehicle present at every step of it), id
+//!   `<LOCATION>_<NNN>_t<first step>_<track id>`.
+//! - **Prediction-challenge files** (INTERPRET, the single- and multi-agent
+//!   releases): `train/<LOCATION>_train.csv` and `val/<LOCATION>_val.csv`, with a
+//!   `case_id` column. Each case is its own short scene (40 frames: 1 s observed,
+//!   3 s predicted), frames and track ids restart per case, and pedestrians are
+//!   in the same file. A case gives one window, the challenge's: its first
+//!   [`CASE_OBS_FRAMES`] frames observed and the rest predicted (`--window` does
+//!   not apply); one scenario per vehicle present in every frame of the case, id
+//!   `<LOCATION>_<split>_c<case>_t0_<track id>`. The test files
+//!   (`<LOCATION>_obs.csv`) hold observed frames only, no future to score
+//!   against, and are refused as such.
 //!
-//! Pedestrian-file tracks (INTERACTION labels them `pedestrian/bicycle`) are
-//! read as [`ObjectType::Pedestrian`] and are never focal. A scene is cut into
-//! windows as CommonRoad scenes are ([`crate::commonroad::windows`]; default
-//! 2 s + 3 s, stride 1 s): one scenario per (window, vehicle present at every step
-//! of it), id `<LOCATION>_<NNN>_t<first step>_<track id>`.
+//! The location's Lanelet2 map is `maps/<LOCATION>.osm`.
+//!
+//! Track CSV: columns matched by name from the header, `[case_id,] track_id,
+//! frame_id, timestamp_ms, agent_type, x, y, vx, vy, psi_rad, length, width`
+//! (older releases have no `agent_type`; pedestrian rows have no `psi_rad`,
+//! `length`, `width`; other columns, such as the test files' `track_to_predict`,
+//! are ignored). 10 Hz, metres in the map's local frame. Steps are frame ids
+//! counted from the scene's first frame; each step's time is the `timestamp_ms`
+//! recorded for it.
+//!
+//! Pedestrian tracks (INTERACTION labels them `pedestrian/bicycle`) are read as
+//! [`ObjectType::Pedestrian`] and are never focal.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -22,7 +38,7 @@ use frenet::Point2;
 use rayon::prelude::*;
 
 use crate::av1::{check_coord, parse_f64};
-use crate::commonroad::{Scene, WindowOptions, windows};
+use crate::commonroad::{MAX_SCENE_STEPS, Scene, WindowOptions, windows, windows_in_steps};
 use crate::error::{ErrorKind, Result, SceneError};
 use crate::lanelet2::{GeoOrigin, LaneletSummary, read_map};
 use crate::map::LaneMap;
@@ -30,6 +46,10 @@ use crate::{DatasetKind, ObjectType, Scenario, Track, TrackCategory, TrackState}
 
 /// Nominal step rate, Hz.
 pub const STEP_HZ: f64 = 10.0;
+
+/// Frames a prediction-challenge case observes (1 s at 10 Hz, INTERPRET's
+/// split); the rest of the case is predicted.
+pub const CASE_OBS_FRAMES: usize = 10;
 
 /// Lanelet2 maps by location, each loaded once and shared by every scenario there.
 #[derive(Clone, Debug, Default)]
@@ -130,7 +150,7 @@ pub fn is_vehicle_track_file(p: &Path) -> bool {
 /// (seconds, `None` for a frame no row has) must be 100 ms (10 Hz) within
 /// 25%: a file at another rate (20 Hz: 50 ms) would otherwise fail later with a
 /// misleading message, or load with the wrong speeds.
-fn check_frame_rate(path: &Path, time: &[Option<f64>]) -> Result<()> {
+fn check_frame_rate(path: &Path, time: &[Option<f64>], label: &str) -> Result<()> {
     let known: Vec<(usize, f64)> = time
         .iter()
         .enumerate()
@@ -158,7 +178,7 @@ fn check_frame_rate(path: &Path, time: &[Option<f64>]) -> Result<()> {
     Err(SceneError::in_file(
         path,
         ErrorKind::Invalid(format!(
-            "frames are {:.1} ms apart (median): INTERACTION records at {STEP_HZ} Hz \
+            "{label}frames are {:.1} ms apart (median): INTERACTION records at {STEP_HZ} Hz \
              ({:.0} ms per frame); {advice}",
             median * 1e3,
             nominal * 1e3
@@ -175,8 +195,39 @@ pub fn is_track_file(p: &Path) -> bool {
             .is_some_and(|n| n.starts_with("pedestrian_tracks_") && n.ends_with(".csv"))
 }
 
-/// The location of a track file: the name of its folder.
+/// The split suffixes of prediction-challenge files, `<LOCATION>_<split>.csv`.
+const CASE_SPLITS: [&str; 3] = ["train", "val", "obs"];
+
+/// The (location, split) of a prediction-challenge file
+/// (`DR_USA_Intersection_EP0_train.csv` → (`DR_USA_Intersection_EP0`, `train`);
+/// splits `train`, `val` and `obs`, the test files); `None` for another name.
+pub fn case_file_parts(p: &Path) -> Option<(String, &'static str)> {
+    let name = p.file_name()?.to_str()?;
+    let stem = name.strip_suffix(".csv")?;
+    CASE_SPLITS.iter().find_map(|split| {
+        let location = stem.strip_suffix(split)?.strip_suffix('_')?;
+        (!location.is_empty()).then(|| (location.to_string(), *split))
+    })
+}
+
+/// Whether `p` is named like a prediction-challenge file
+/// (`<LOCATION>_train.csv`, `<LOCATION>_val.csv`, `<LOCATION>_obs.csv`).
+pub fn is_case_file(p: &Path) -> bool {
+    case_file_parts(p).is_some()
+}
+
+/// Whether `p` is an INTERACTION scenario file: a vehicle track file or a
+/// prediction-challenge file.
+pub fn is_scenario_file(p: &Path) -> bool {
+    is_vehicle_track_file(p) || is_case_file(p)
+}
+
+/// The location of a track file: the name of its folder, or for a
+/// prediction-challenge file the name before `_train` / `_val` / `_obs`.
 pub fn location_of(path: &Path) -> String {
+    if let Some((location, _)) = case_file_parts(path) {
+        return location;
+    }
     path.parent()
         .and_then(|d| {
             let abs = std::path::absolute(d).ok()?;
@@ -188,13 +239,20 @@ pub fn location_of(path: &Path) -> String {
 /// One track's rows: id, object type, (frame, state) in file order.
 type TrackRows = (String, ObjectType, Vec<(i64, TrackState)>);
 
-/// One parsed track file: tracks keyed by id with their rows.
+/// The rows of one scene (a track file, or one case of a prediction-challenge file).
+#[derive(Default)]
 struct Rows {
     /// Tracks in first-seen order.
     tracks: Vec<TrackRows>,
+    /// Track index by id.
+    index: HashMap<String, usize>,
     /// (frame, timestamp_ms, line) of every row.
     times: Vec<(i64, f64, usize)>,
 }
+
+/// A parsed track CSV: (case id, its rows) in first-seen order; one entry with
+/// case `None` when the file has no `case_id` column.
+type Cases = Vec<(Option<i64>, Rows)>;
 
 /// The object type of an INTERACTION `agent_type`; `None` for another name.
 fn object_type(agent_type: &str) -> Option<ObjectType> {
@@ -210,7 +268,8 @@ fn object_type(agent_type: &str) -> Option<ObjectType> {
 }
 
 /// Parses one track CSV; `pedestrians` marks a pedestrian file (never focal).
-fn parse_tracks(path: &Path, text: &str, pedestrians: bool) -> Result<Rows> {
+/// Rows are grouped by `case_id` where the file has that column.
+fn parse_tracks(path: &Path, text: &str, pedestrians: bool) -> Result<Cases> {
     let mut lines = text.lines().enumerate();
     let Some((_, header)) = lines.find(|(_, l)| !l.trim().is_empty()) else {
         return Err(SceneError::in_file(path, ErrorKind::Empty));
@@ -231,11 +290,12 @@ fn parse_tracks(path: &Path, text: &str, pedestrians: bool) -> Result<Rows> {
         need("y")?,
     );
     let (c_type, c_vx, c_vy, c_psi) = (col("agent_type"), col("vx"), col("vy"), col("psi_rad"));
-    let mut index: HashMap<String, usize> = HashMap::new();
-    let mut out = Rows {
-        tracks: Vec::new(),
-        times: Vec::new(),
-    };
+    let c_case = col("case_id");
+    let mut cases: Cases = Vec::new();
+    if c_case.is_none() {
+        cases.push((None, Rows::default()));
+    }
+    let mut case_slot: HashMap<i64, usize> = HashMap::new();
     let mut fields: Vec<&str> = Vec::with_capacity(names.len());
     for (k, line) in lines {
         let line_no = k + 1;
@@ -256,15 +316,19 @@ fn parse_tracks(path: &Path, text: &str, pedestrians: bool) -> Result<Rows> {
             ));
         }
         let num = |c: usize, name: &str| parse_f64(path, line_no, name, fields[c]);
-        let frame_f = num(c_frame, "frame_id")?;
-        if frame_f.fract() != 0.0 || frame_f.abs() > 1e12 {
-            return Err(SceneError::at_line(
-                path,
-                line_no,
-                ErrorKind::Invalid(format!("frame_id {frame_f} is not an integer")),
-            ));
-        }
-        let frame = frame_f as i64;
+        let integer = |c: usize, name: &str| -> Result<i64> {
+            let v = num(c, name)?;
+            if v.fract() != 0.0 || v.abs() > 1e12 {
+                return Err(SceneError::at_line(
+                    path,
+                    line_no,
+                    ErrorKind::Invalid(format!("{name} {v} is not an integer")),
+                ));
+            }
+            Ok(v as i64)
+        };
+        let frame = integer(c_frame, "frame_id")?;
+        let case = c_case.map(|c| integer(c, "case_id")).transpose()?;
         let time_ms = num(c_time, "timestamp_ms")?;
         let x = check_coord(path, line_no, "x", num(c_x, "x")?)?;
         let y = check_coord(path, line_no, "y", num(c_y, "y")?)?;
@@ -293,11 +357,21 @@ fn parse_tracks(path: &Path, text: &str, pedestrians: bool) -> Result<Rows> {
                 })?,
             }
         };
+        let out = match case {
+            None => &mut cases[0].1,
+            Some(c) => {
+                let k = *case_slot.entry(c).or_insert(cases.len());
+                if k == cases.len() {
+                    cases.push((Some(c), Rows::default()));
+                }
+                &mut cases[k].1
+            }
+        };
         let id = fields[c_id].trim_matches('"');
-        let slot = match index.get(id) {
+        let slot = match out.index.get(id) {
             Some(&i) => i,
             None => {
-                index.insert(id.to_string(), out.tracks.len());
+                out.index.insert(id.to_string(), out.tracks.len());
                 out.tracks.push((id.to_string(), kind, Vec::new()));
                 out.tracks.len() - 1
             }
@@ -306,11 +380,12 @@ fn parse_tracks(path: &Path, text: &str, pedestrians: bool) -> Result<Rows> {
         if let Some(&(last, _)) = rows.last()
             && frame <= last
         {
+            let in_case = case.map_or_else(String::new, |c| format!(" in case {c}"));
             return Err(SceneError::at_line(
                 path,
                 line_no,
                 ErrorKind::Invalid(format!(
-                    "frame_id {frame} of track {id} does not increase (previous {last})"
+                    "frame_id {frame} of track {id}{in_case} does not increase (previous {last})"
                 )),
             ));
         }
@@ -324,7 +399,7 @@ fn parse_tracks(path: &Path, text: &str, pedestrians: bool) -> Result<Rows> {
         ));
         out.times.push((frame, time_ms, line_no));
     }
-    Ok(out)
+    Ok(cases)
 }
 
 /// The pedestrian file beside a vehicle track file (`vehicle_tracks_NNN.csv` →
@@ -336,40 +411,55 @@ pub fn pedestrian_file(vehicle_file: &Path) -> PathBuf {
     vehicle_file.with_file_name(name.replacen("vehicle_tracks_", "pedestrian_tracks_", 1))
 }
 
+/// The map of `location`, for `path`'s error messages.
+fn location_map(path: &Path, location: &str, maps: Option<&LocationMaps>) -> Result<Arc<LaneMap>> {
+    match maps {
+        Some(m) => m.get(location).cloned().ok_or_else(|| {
+            let expected = m.dir.join(format!("{location}.osm"));
+            SceneError::in_file(
+                path,
+                ErrorKind::NoMap {
+                    location: location.to_string(),
+                    present: expected.is_file(),
+                    expected,
+                },
+            )
+        }),
+        None => Err(SceneError::in_file(
+            path,
+            ErrorKind::Invalid(format!(
+                "no maps folder: INTERACTION needs maps/{location}.osm in the release root \
+                 beside recorded_trackfiles/ (or pass --maps DIR)"
+            )),
+        )),
+    }
+}
+
 /// Reads a vehicle track file (and its pedestrian file, where there is one) into
 /// a scene with its location's map.
 ///
 /// # Errors
 /// A location without a map (naming the track file and the expected map), a
 /// missing column, a bad number, a row short of fields, a `frame_id` that does not
-/// increase within a track, or frames whose `timestamp_ms` disagree or go back.
+/// increase within a track, frames whose `timestamp_ms` disagree or go back, or
+/// a `case_id` column (a prediction-challenge file named as a track file).
 pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
     let location = location_of(path);
-    let map = match maps {
-        Some(m) => m.get(&location).cloned().ok_or_else(|| {
-            let expected = m.dir.join(format!("{location}.osm"));
-            SceneError::in_file(
-                path,
-                ErrorKind::NoMap {
-                    location: location.clone(),
-                    present: expected.is_file(),
-                    expected,
-                },
-            )
-        })?,
-        None => {
-            return Err(SceneError::in_file(
-                path,
-                ErrorKind::Invalid(format!(
-                    "no maps folder: INTERACTION needs maps/{location}.osm in the release root \
-                     beside recorded_trackfiles/ (or pass --maps DIR)"
-                )),
-            ));
-        }
-    };
+    let map = location_map(path, &location, maps)?;
     let read = |p: &Path, pedestrians: bool| -> Result<Rows> {
         let text = crate::error::read_text(p)?;
-        parse_tracks(p, &text, pedestrians)
+        match parse_tracks(p, &text, pedestrians)?.pop() {
+            Some((None, rows)) => Ok(rows),
+            _ => Err(SceneError::at_line(
+                p,
+                1,
+                ErrorKind::Invalid(
+                    "has a case_id column, as prediction-challenge files do: those are read \
+                     when named <LOCATION>_train.csv or <LOCATION>_val.csv"
+                        .into(),
+                ),
+            )),
+        }
     };
     let mut rows = vec![(path.to_path_buf(), read(path, false)?)];
     let ped = pedestrian_file(path);
@@ -377,6 +467,91 @@ pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
         crate::dataset::check_input_file(&ped)?;
         rows.push((ped.clone(), read(&ped, true)?));
     }
+    let number = stem(path).trim_start_matches("vehicle_tracks_").to_string();
+    let benchmark_id = format!("{location}_{number}");
+    assemble(path, rows, location, benchmark_id, map, "")
+}
+
+/// Reads a prediction-challenge file (`<LOCATION>_train.csv`, `_val.csv`) into
+/// one scene per case, in file order, each with its location's map.
+///
+/// # Errors
+/// As [`read_scene`]; also a test file (`_obs.csv`, no futures), a file without
+/// a `case_id` column, a `case_id` that is not an integer, and a case of at
+/// most [`CASE_OBS_FRAMES`] frames (nothing to predict).
+pub fn read_case_scenes(path: &Path, maps: Option<&LocationMaps>) -> Result<Vec<Scene>> {
+    let Some((location, split)) = case_file_parts(path) else {
+        return Err(SceneError::in_file(
+            path,
+            ErrorKind::Invalid(
+                "not a prediction-challenge file: expected <LOCATION>_train.csv or _val.csv".into(),
+            ),
+        ));
+    };
+    if split == "obs" {
+        return Err(SceneError::in_file(
+            path,
+            ErrorKind::Invalid(
+                "an INTERACTION test file (<LOCATION>_obs.csv) holds observed frames only, no \
+                 future to score against: read the train and val files"
+                    .into(),
+            ),
+        ));
+    }
+    let map = location_map(path, &location, maps)?;
+    let text = crate::error::read_text(path)?;
+    let cases = parse_tracks(path, &text, false)?;
+    if cases.is_empty() {
+        return Err(SceneError::in_file(
+            path,
+            ErrorKind::Truncated("no track rows".into()),
+        ));
+    }
+    let mut scenes = Vec::with_capacity(cases.len());
+    for (case, rows) in cases {
+        let Some(case) = case else {
+            return Err(SceneError::at_line(
+                path,
+                1,
+                ErrorKind::MissingColumn("case_id".into()),
+            ));
+        };
+        let label = format!("case {case}: ");
+        let id = format!("{location}_{split}_c{case}");
+        let scene = assemble(
+            path,
+            vec![(path.to_path_buf(), rows)],
+            location.clone(),
+            id,
+            Arc::clone(&map),
+            &label,
+        )?;
+        if scene.steps <= CASE_OBS_FRAMES {
+            return Err(SceneError::in_file(
+                path,
+                ErrorKind::Invalid(format!(
+                    "{label}{} frame(s); a case needs more than {CASE_OBS_FRAMES} ({CASE_OBS_FRAMES} \
+                     observed, the rest predicted)",
+                    scene.steps
+                )),
+            ));
+        }
+        scenes.push(scene);
+    }
+    Ok(scenes)
+}
+
+/// One scene from the rows of its files (`label` starts messages about it,
+/// e.g. `case 12: `): a time per frame that every row agrees on, at 10 Hz,
+/// increasing, and each track's states by step.
+fn assemble(
+    path: &Path,
+    rows: Vec<(PathBuf, Rows)>,
+    location: String,
+    benchmark_id: String,
+    map: Arc<LaneMap>,
+    label: &str,
+) -> Result<Scene> {
     let first = rows
         .iter()
         .flat_map(|(_, r)| r.times.iter().map(|t| t.0))
@@ -388,14 +563,16 @@ pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
     let (Some(first), Some(last)) = (first, last) else {
         return Err(SceneError::in_file(
             path,
-            ErrorKind::Truncated("no track rows".into()),
+            ErrorKind::Truncated(format!("{label}no track rows")),
         ));
     };
     let steps = usize::try_from(last - first + 1).unwrap_or(usize::MAX);
-    if steps > 10_000_000 {
+    if steps > MAX_SCENE_STEPS {
         return Err(SceneError::in_file(
             path,
-            ErrorKind::Invalid(format!("frame_id spans {first}..={last}, too many steps")),
+            ErrorKind::Invalid(format!(
+                "{label}frame_id spans {first}..={last}, too many steps"
+            )),
         ));
     }
     // One time per frame; every row of a frame must agree on it.
@@ -411,7 +588,7 @@ pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
                         file,
                         line,
                         ErrorKind::Invalid(format!(
-                            "frame {frame} has timestamp_ms {ms}, other rows say {}",
+                            "{label}frame {frame} has timestamp_ms {ms}, other rows say {}",
                             t * 1e3
                         )),
                     ));
@@ -420,7 +597,7 @@ pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
             }
         }
     }
-    check_frame_rate(path, &time)?;
+    check_frame_rate(path, &time, label)?;
     let mut timestamps_s = Vec::with_capacity(steps);
     let mut previous: Option<f64> = None;
     for (k, t) in time.iter().enumerate() {
@@ -431,7 +608,7 @@ pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
             return Err(SceneError::in_file(
                 path,
                 ErrorKind::Invalid(format!(
-                    "timestamp of frame {} ({t} s) does not increase",
+                    "{label}timestamp of frame {} ({t} s) does not increase",
                     first + k as i64
                 )),
             ));
@@ -454,10 +631,9 @@ pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
             });
         }
     }
-    let number = stem(path).trim_start_matches("vehicle_tracks_").to_string();
     Ok(Scene {
         dataset: DatasetKind::Interaction,
-        benchmark_id: format!("{location}_{number}"),
+        benchmark_id,
         city: location,
         step_s,
         timestamps_s,
@@ -467,14 +643,29 @@ pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
     })
 }
 
-/// Reads a vehicle track file and cuts it into scenarios.
+/// Reads a vehicle track file and cuts it into scenarios; a prediction-challenge
+/// file gives one window per case (see the module docs; `options` does not apply).
 ///
 /// # Errors
-/// As [`read_scene`].
+/// As [`read_scene`] or [`read_case_scenes`].
 pub fn read_scenarios(
     path: &Path,
     maps: Option<&LocationMaps>,
     options: &WindowOptions,
 ) -> Result<Vec<Scenario>> {
-    Ok(windows(&read_scene(path, maps)?, path, options))
+    if !is_case_file(path) {
+        return Ok(windows(&read_scene(path, maps)?, path, options));
+    }
+    let mut out = Vec::new();
+    for scene in read_case_scenes(path, maps)? {
+        let pred = scene.steps - CASE_OBS_FRAMES;
+        out.extend(windows_in_steps(
+            &scene,
+            path,
+            CASE_OBS_FRAMES,
+            pred,
+            scene.steps,
+        ));
+    }
+    Ok(out)
 }

@@ -111,6 +111,67 @@ fn argoverse2_bad_files() {
     }
 }
 
+/// `text` without every `<NAME>…</NAME>` element.
+fn without_element(text: &str, name: &str) -> String {
+    let (open, close) = (format!("<{name}>"), format!("</{name}>"));
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(a) = rest.find(&open) {
+        let b = a + rest[a..].find(&close).expect("closed") + close.len();
+        out.push_str(&rest[..a]);
+        rest = &rest[b..];
+    }
+    out.push_str(rest);
+    out
+}
+
+#[test]
+fn commonroad_optional_state_fields_and_out_of_range_times() {
+    let Some(dir) = data_dir("commonroad") else {
+        return;
+    };
+    let text = std::fs::read_to_string(dir.join("USA_US101-4_1_T-1.xml")).expect("xml");
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let write = |name: &str, body: &str| {
+        let p = tmp.path().join(name);
+        std::fs::write(&p, body).expect("write");
+        p
+    };
+    let full = commonroad::read_scenarios(&dir.join("USA_US101-4_1_T-1.xml"), &Default::default())
+        .expect("sample");
+    // The schema makes velocity and orientation optional: without them the
+    // same tracks load, with no velocity (and no heading).
+    let no_speed = write("no_velocity.xml", &without_element(&text, "velocity"));
+    let scene = commonroad::read_scene(&no_speed).expect("no velocity");
+    assert_eq!((scene.tracks.len(), scene.steps), (22, 101));
+    let states = || scene.tracks.iter().flat_map(|t| t.states.iter().flatten());
+    assert!(states().all(|s| s.velocity_mps.is_none() && s.heading_rad.is_some()));
+    let windows = commonroad::read_scenarios(&no_speed, &Default::default()).expect("windows");
+    assert_eq!(windows.len(), full.len());
+    let bare = without_element(&without_element(&text, "velocity"), "orientation");
+    let scene = commonroad::read_scene(&write("bare.xml", &bare)).expect("no orientation");
+    assert!(
+        scene
+            .tracks
+            .iter()
+            .flat_map(|t| t.states.iter().flatten())
+            .all(|s| s.velocity_mps.is_none() && s.heading_rad.is_none())
+    );
+    // A time far beyond any recording is refused, not allocated.
+    let first = text.find("<exact>0</exact>").expect("time 0");
+    let huge = format!(
+        "{}<exact>400000000</exact>{}",
+        &text[..first],
+        &text[first + "<exact>0</exact>".len()..]
+    );
+    let e = commonroad::read_scene(&write("huge.xml", &huge)).expect_err("huge time");
+    assert!(e.to_string().contains("is not a step index"), "{e}");
+    // So is a time step too small to cut windows with.
+    let tiny = text.replacen("timeStepSize=\"0.1\"", "timeStepSize=\"1e-30\"", 1);
+    let e = commonroad::read_scene(&write("tiny.xml", &tiny)).expect_err("tiny step");
+    assert!(e.to_string().contains("timeStepSize"), "{e}");
+}
+
 #[test]
 fn commonroad_bad_files() {
     let Some(dir) = data_dir("commonroad") else {

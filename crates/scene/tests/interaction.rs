@@ -654,6 +654,178 @@ fn bad_inputs_name_file_and_place() {
     let _ = interaction::STEP_HZ;
 }
 
+/// One track of a case: (track id, agent_type, frames, lateral offset m).
+type CaseTrack = (&'static str, &'static str, i64, f64);
+
+/// Prediction-challenge rows (`case_id` first, written as pandas does, `1.0`):
+/// per case, (track, agent_type, frames, lateral offset m); frames from 1,
+/// `timestamp_ms` from 100, 10 m/s along lane 10 (y 1.75) or lane 11 (y 5.25).
+fn case_rows(cases: &[(i64, &[CaseTrack])]) -> String {
+    let proj = UtmProjector::new(GeoOrigin::default()).expect("origin");
+    let mut s = String::from(
+        "case_id,track_id,frame_id,timestamp_ms,agent_type,x,y,vx,vy,psi_rad,length,width\n",
+    );
+    for (case, tracks) in cases {
+        for &(id, kind, frames, y) in *tracks {
+            for f in 1..=frames {
+                let x = 2.0 + 10.0 * (f - 1) as f64 * 0.1;
+                let p = proj.forward(y * DEG_PER_M_LAT, x * DEG_PER_M_LON);
+                let _ = writeln!(
+                    s,
+                    "{case}.0,{id},{f},{},{kind},{:.3},{:.3},10.0,0.0,0.0,4.5,1.8",
+                    f * 100,
+                    p.x,
+                    p.y
+                );
+            }
+        }
+    }
+    s
+}
+
+/// The multi-agent release's layout: `maps/ROAD.osm` and `train/ROAD_train.csv`.
+fn challenge_release(dir: &Path, name: &str, rows: &str) -> PathBuf {
+    std::fs::create_dir_all(dir.join("maps")).expect("maps");
+    straight_road().write(&dir.join("maps/ROAD.osm"));
+    std::fs::create_dir_all(dir.join("train")).expect("train");
+    let file = dir.join("train").join(name);
+    std::fs::write(&file, rows).expect("write");
+    file
+}
+
+#[test]
+fn prediction_challenge_cases_become_one_window_each() {
+    let dir = tempfile::tempdir().expect("tmp");
+    // Case 1: vehicles 1 (40 frames) and 2 (20 frames) and a pedestrian; case 2
+    // reuses track id 1 and frame ids 1..40 on the other lane.
+    let rows = case_rows(&[
+        (
+            1,
+            &[
+                ("1", "car", 40, 1.75),
+                ("2", "car", 20, 5.25),
+                ("P", "pedestrian/bicycle", 40, -6.0),
+            ],
+        ),
+        (2, &[("1", "car", 40, 5.25)]),
+    ]);
+    let file = challenge_release(dir.path(), "ROAD_train.csv", &rows);
+    assert_eq!(
+        interaction::case_file_parts(&file),
+        Some(("ROAD".to_string(), "train"))
+    );
+    assert_eq!(interaction::location_of(&file), "ROAD");
+    assert_eq!(
+        DatasetKind::from_path(&file),
+        Some(DatasetKind::Interaction)
+    );
+    assert_eq!(
+        dataset::detect(dir.path()).expect("detect"),
+        DatasetKind::Interaction
+    );
+    assert_eq!(
+        dataset::list_files(dir.path(), DatasetKind::Interaction).expect("list"),
+        vec![file.clone()]
+    );
+    // From the train folder itself the maps are found at ../maps.
+    let train_dir = dir.path().join("train");
+    assert_eq!(
+        dataset::detect(&train_dir).expect("detect train/"),
+        DatasetKind::Interaction
+    );
+    let opts = ReadOptions::for_dir(&train_dir, DatasetKind::Interaction, None).expect("maps");
+    let scenarios = dataset::read_file(&file, DatasetKind::Interaction, &opts).expect("reads");
+    let got: Vec<&str> = scenarios.iter().map(|s| s.id.as_str()).collect();
+    // Vehicle 2 is not in every frame of case 1, the pedestrian is never focal.
+    assert_eq!(got, vec!["ROAD_train_c1_t0_1", "ROAD_train_c2_t0_1"]);
+    for s in &scenarios {
+        assert_eq!((s.obs_steps, s.pred_steps), (10, 30), "{}", s.id);
+        assert_eq!(s.city, "ROAD");
+        assert!((s.timestamps_s[0] - 0.1).abs() < 1e-12);
+        assert!((s.timestamps_s[39] - 4.0).abs() < 1e-12);
+    }
+    let (c1, c2) = (&scenarios[0], &scenarios[1]);
+    assert_eq!(c1.tracks.len(), 3);
+    let two = c1.tracks.iter().find(|t| t.id == "2").expect("vehicle 2");
+    assert_eq!(two.states.iter().filter(|s| s.is_some()).count(), 20);
+    // Case 2's track 1 is its own vehicle: 40 states on lane 11, none of case 1's.
+    assert_eq!(c2.tracks.len(), 1);
+    let map = c2.map.as_ref().expect("map");
+    let focal = c2.focal_track();
+    assert_eq!(focal.states.iter().filter(|s| s.is_some()).count(), 40);
+    for k in [0, 20, 39] {
+        let p = focal.position(k).expect("pos");
+        assert!(map.distance_to_lane(map.index_of(11).expect("11"), p) < 0.01);
+    }
+    // `--window` applies to recorded track files only.
+    let other_window = ReadOptions {
+        windows: WindowOptions::default(),
+        ..opts.clone()
+    };
+    let again = dataset::read_file(&file, DatasetKind::Interaction, &other_window).expect("reads");
+    assert_eq!(again.len(), 2);
+}
+
+#[test]
+fn prediction_challenge_bad_inputs_name_file_and_case() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let root = dir.path();
+    let read = |file: &Path| {
+        dataset::read_file(file, DatasetKind::Interaction, &options(root)).expect_err("refused")
+    };
+    // A test file has no futures.
+    let obs = challenge_release(
+        root,
+        "ROAD_obs.csv",
+        &case_rows(&[(1, &[("1", "car", 10, 1.75)])]),
+    );
+    let e = read(&obs);
+    assert_eq!(e.file, obs);
+    assert!(e.to_string().contains("test file"), "{e}");
+    // A case too short to predict anything is named.
+    let short = challenge_release(
+        root,
+        "ROAD_val.csv",
+        &case_rows(&[
+            (1, &[("1", "car", 40, 1.75)]),
+            (7, &[("1", "car", 8, 1.75)]),
+        ]),
+    );
+    let e = read(&short);
+    assert!(e.to_string().contains("case 7: 8 frame(s)"), "{e}");
+    // Frames going back within a case name the case and the line.
+    let rows = case_rows(&[(3, &[("1", "car", 40, 1.75)])]);
+    let mut lines: Vec<&str> = rows.lines().collect();
+    lines.swap(2, 3);
+    let back = challenge_release(root, "ROAD_train.csv", &(lines.join("\n") + "\n"));
+    let e = read(&back);
+    assert_eq!(e.location, Location::Line(4), "{e}");
+    assert!(
+        e.to_string()
+            .contains("of track 1 in case 3 does not increase"),
+        "{e}"
+    );
+    // A case_id that is not an integer.
+    let e = read(&challenge_release(
+        root,
+        "ROAD_train.csv",
+        &rows.replacen("3.0,", "3.5,", 1),
+    ));
+    assert!(
+        e.to_string().contains("case_id 3.5 is not an integer"),
+        "{e}"
+    );
+    // A challenge-named file without case_id, and a track file with one.
+    let no_case = challenge_release(root, "ROAD_train.csv", &vehicle_rows(true));
+    assert_eq!(
+        read(&no_case).kind,
+        ErrorKind::MissingColumn("case_id".into())
+    );
+    let track = release(root, &rows, None);
+    let e = read(&track);
+    assert!(e.to_string().contains("has a case_id column"), "{e}");
+}
+
 #[test]
 fn generated_release_reads_back_on_its_lanes() {
     use scene::interaction_synth::{LOCATIONS, ReleaseSpec, write_release};
