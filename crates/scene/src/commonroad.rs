@@ -5,7 +5,11 @@
 //! 2018b and `<dynamicObstacle>` elements in 2020a. Lanelet centerline = mean of
 //! the two bounds after resampling both by arc length; `adjacentLeft/Right` with
 //! `drivingDir="same"` become neighbours (opposite-direction ones are not lanes one
-//! can change into).
+//! can change into). `<laneletType>` (2020a on) decides what a lanelet is:
+//! sidewalks, crosswalks and borders become map features, `busLane` / `busStop`
+//! bus lanes, `bicycleLane` bike lanes, every other type a vehicle lane; a type
+//! the format does not define is an error. `userBidirectional` is not read:
+//! every lanelet is one lane in its bounds' direction.
 //!
 //! Uncertain states (2018b files from real sensors) give a position set and value
 //! intervals: the set's centre and the interval midpoints are used. A state
@@ -26,7 +30,7 @@ use roxmltree::Node;
 
 use crate::error::{ErrorKind, Result, SceneError};
 use crate::geom::midline;
-use crate::map::{LaneMap, RawLane};
+use crate::map::{LaneMap, LaneType, MapFeature, RawLane};
 use crate::{DatasetKind, ObjectType, Scenario, Track, TrackCategory, TrackState};
 
 /// How a scene is cut into scenarios.
@@ -208,6 +212,7 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
     );
 
     let mut lanes = Vec::new();
+    let mut features = Vec::new();
     let mut seen = std::collections::HashSet::new();
     let mut tracks: Vec<Track> = Vec::new();
     let mut obstacle_ids = std::collections::HashSet::new();
@@ -272,7 +277,30 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
                         _ => Ok(None),
                     }
                 };
+                let lane_type = lanelet_lane_type(el).map_err(|name| {
+                    err(
+                        el,
+                        ErrorKind::Unknown {
+                            what: "laneletType",
+                            name,
+                        },
+                    )
+                })?;
+                let Some(lane_type) = lane_type else {
+                    // Sidewalks, crosswalks and borders are kept as map
+                    // features (their outline), never offered as lanes.
+                    let mut outline = left.clone();
+                    outline.extend(right.iter().rev());
+                    features.push(MapFeature {
+                        id,
+                        kind: lanelet_types(el).collect::<Vec<_>>().join("+"),
+                        points: outline,
+                        closed: true,
+                    });
+                    continue;
+                };
                 lanes.push(RawLane {
+                    lane_type,
                     predecessors: refs("predecessor")?,
                     successors: refs("successor")?,
                     left_neighbor: neighbour("adjacentLeft")?,
@@ -404,7 +432,8 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
         t.states.resize(steps, None);
     }
     let map = LaneMap::new(benchmark_id.clone(), lanes)
-        .map_err(|e| SceneError::in_file(path, ErrorKind::Invalid(e.to_string())))?;
+        .map_err(|e| SceneError::in_file(path, ErrorKind::Invalid(e.to_string())))?
+        .with_features(features);
     Ok(Scene {
         dataset: DatasetKind::CommonRoad,
         city: benchmark_id.clone(),
@@ -415,6 +444,58 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
         tracks,
         steps,
     })
+}
+
+/// The `<laneletType>` values of a lanelet (2020a on; none in 2018b).
+fn lanelet_types<'a>(el: Node<'a, '_>) -> impl Iterator<Item = &'a str> {
+    children(el, "laneletType").filter_map(|t| t.text().map(str::trim))
+}
+
+/// What a lanelet is, from its `<laneletType>`s (commonroad-io's `LaneletType`
+/// values): `None` when every type is one no vehicle drives on (`sidewalk`,
+/// `crosswalk`, `border`), a bus lane for `busLane` / `busStop`, a bike lane
+/// for `bicycleLane`, and a vehicle lane otherwise (also with no type, 2018b).
+///
+/// # Errors
+/// A type the format does not define: its name.
+fn lanelet_lane_type(el: Node) -> std::result::Result<Option<LaneType>, String> {
+    const WALKED: [&str; 3] = ["sidewalk", "crosswalk", "border"];
+    const DRIVEN: [&str; 16] = [
+        "urban",
+        "country",
+        "highway",
+        "driveWay",
+        "mainCarriageWay",
+        "accessRamp",
+        "exitRamp",
+        "shoulder",
+        "interstate",
+        "intersection",
+        "parking",
+        "restricted",
+        "unknown",
+        "busLane",
+        "busStop",
+        "bicycleLane",
+    ];
+    let types: Vec<&str> = lanelet_types(el).collect();
+    if let Some(bad) = types
+        .iter()
+        .find(|t| !WALKED.contains(t) && !DRIVEN.contains(t))
+    {
+        return Err((*bad).to_string());
+    }
+    if !types.is_empty() && types.iter().all(|t| WALKED.contains(t)) {
+        return Ok(None);
+    }
+    let has = |name: &str| types.contains(&name);
+    Ok(Some(if has("busLane") || has("busStop") {
+        LaneType::Bus
+    } else if has("bicycleLane") {
+        LaneType::Bike
+    } else {
+        LaneType::Vehicle
+    }))
 }
 
 /// The object type of a CommonRoad obstacle `<type>` (commonroad-io's

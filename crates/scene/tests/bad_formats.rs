@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use scene::commonroad::{self, WindowOptions};
-use scene::{ErrorKind, Location, av2};
+use scene::{ErrorKind, LaneType, Location, av2};
 
 fn data_dir(sub: &str) -> Option<PathBuf> {
     let dir = common::manifest_dir(env!("CARGO_MANIFEST_DIR"))
@@ -109,6 +109,56 @@ fn argoverse2_bad_files() {
         let (p, q) = (x.centerline[0], y.centerline[0]);
         assert!(p.distance(q) < 0.5, "lane {}: {p:?} vs {q:?}", x.id);
     }
+}
+
+#[test]
+fn commonroad_lanelet_types_decide_lanes_and_features() {
+    let Some(dir) = data_dir("commonroad") else {
+        return;
+    };
+    let text = std::fs::read_to_string(dir.join("USA_Peach-4_8_T-1.xml")).expect("xml");
+    let tmp = tempfile::tempdir().expect("tempdir");
+    // The first lanelet (43349) gets the type given; the file has 79 lanelets.
+    let first = text.find("<laneletType>urban</laneletType>").expect("type");
+    let with_type = |kind: &str| {
+        let body = format!(
+            "{}<laneletType>{kind}</laneletType>{}",
+            &text[..first],
+            &text[first + "<laneletType>urban</laneletType>".len()..]
+        );
+        let p = tmp.path().join(format!("{kind}.xml"));
+        std::fs::write(&p, body).expect("write");
+        commonroad::read_scene(&p)
+    };
+    let scene = with_type("urban").expect("urban");
+    let lane = scene.map.index_of(43349).expect("a lane");
+    assert_eq!(scene.map.lane(lane).lane_type, LaneType::Vehicle);
+    assert_eq!(scene.map.len(), 79);
+    let crossing = with_type("crosswalk").expect("crosswalk");
+    assert_eq!(crossing.map.index_of(43349), None, "a crosswalk is no lane");
+    assert_eq!(crossing.map.len(), 78);
+    let f = crossing
+        .map
+        .features()
+        .iter()
+        .find(|f| f.id == 43349)
+        .expect("kept as a feature");
+    assert!(
+        f.closed && f.kind == "crosswalk" && f.points.len() >= 4,
+        "{f:?}"
+    );
+    let bus = with_type("busLane").expect("bus lane");
+    let lane = bus.map.index_of(43349).expect("a lane");
+    assert_eq!(bus.map.lane(lane).lane_type, LaneType::Bus);
+    let e = with_type("spaceway").expect_err("unknown type");
+    assert_eq!(
+        e.kind,
+        ErrorKind::Unknown {
+            what: "laneletType",
+            name: "spaceway".into()
+        }
+    );
+    assert!(matches!(e.location, Location::Line(17)), "{e}");
 }
 
 /// `text` without every `<NAME>…</NAME>` element.
