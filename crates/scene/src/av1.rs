@@ -416,6 +416,16 @@ pub fn parse_scenario(path: &Path, bytes: &[u8], maps: Option<&MapSet>) -> Resul
     })
 }
 
+/// The tags every way of a vector map has: `predecessor` and `successor` may be
+/// absent (no link), these may not.
+const REQUIRED_LANE_TAGS: [&str; 5] = [
+    "has_traffic_control",
+    "turn_direction",
+    "is_intersection",
+    "l_neighbor_id",
+    "r_neighbor_id",
+];
+
 /// The city of a map file named `pruned_argoverse_<CITY>_<ID>_vector_map.xml`.
 pub fn city_of_map_file(path: &Path) -> Option<String> {
     let name = path.file_name()?.to_str()?;
@@ -508,6 +518,7 @@ pub fn parse_map(path: &Path, text: &str, city: &str) -> Result<LaneMap> {
             "way" => {
                 let id = int("lane_id", attr("lane_id")?)?;
                 let mut lane = RawLane::new(id, Vec::new());
+                let mut keys: Vec<&str> = Vec::new();
                 for child in el.children().filter(roxmltree::Node::is_element) {
                     let cl = line_of(child);
                     let cattr = |name: &'static str| {
@@ -544,7 +555,11 @@ pub fn parse_map(path: &Path, text: &str, city: &str) -> Result<LaneMap> {
                             })?;
                             lane.centerline.push(*p);
                         }
-                        "tag" => apply_tag(path, cl, &mut lane, cattr("k")?, cattr("v")?)?,
+                        "tag" => {
+                            let k = cattr("k")?;
+                            apply_tag(path, cl, &mut lane, k, cattr("v")?)?;
+                            keys.push(k);
+                        }
                         other => {
                             return Err(SceneError::at_line(
                                 path,
@@ -556,6 +571,14 @@ pub fn parse_map(path: &Path, text: &str, city: &str) -> Result<LaneMap> {
                             ));
                         }
                     }
+                }
+                // argoverse-api reads these five of every lane (a KeyError there).
+                if let Some(missing) = REQUIRED_LANE_TAGS.iter().find(|k| !keys.contains(k)) {
+                    return Err(SceneError::at_line(
+                        path,
+                        line,
+                        ErrorKind::MissingColumn(format!("tag {missing} of lane {id}")),
+                    ));
                 }
                 if lane.centerline.len() < 2 {
                     return Err(SceneError::at_line(

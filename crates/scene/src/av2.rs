@@ -502,28 +502,33 @@ fn ids(p: &mut Json) -> JResult<Vec<i64>> {
     Ok(out)
 }
 
+/// The fields every lane segment has (av2-api's `LaneSegment.from_dict` reads
+/// each); `centerline` may be absent (it is then computed).
+const LANE_SEGMENT_FIELDS: [&str; 9] = [
+    "id",
+    "is_intersection",
+    "lane_type",
+    "left_lane_boundary",
+    "right_lane_boundary",
+    "left_neighbor_id",
+    "right_neighbor_id",
+    "predecessors",
+    "successors",
+];
+
 fn segment(p: &mut Json) -> JResult<LaneSegmentJson> {
     let mut s = LaneSegmentJson::default();
-    let mut has = (false, false, false, false);
+    let mut has = [false; LANE_SEGMENT_FIELDS.len()];
     p.object(|p, key| {
+        if let Some(k) = LANE_SEGMENT_FIELDS.iter().position(|f| *f == key) {
+            has[k] = true;
+        }
         match key {
             "id" => s.id = Some(p.int()?),
-            "is_intersection" => {
-                s.is_intersection = p.bool()?;
-                has.0 = true;
-            }
-            "lane_type" => {
-                s.lane_type = p.string()?.into_owned();
-                has.1 = true;
-            }
-            "left_lane_boundary" => {
-                s.left_lane_boundary = points(p)?;
-                has.2 = true;
-            }
-            "right_lane_boundary" => {
-                s.right_lane_boundary = points(p)?;
-                has.3 = true;
-            }
+            "is_intersection" => s.is_intersection = p.bool()?,
+            "lane_type" => s.lane_type = p.string()?.into_owned(),
+            "left_lane_boundary" => s.left_lane_boundary = points(p)?,
+            "right_lane_boundary" => s.right_lane_boundary = points(p)?,
             "left_neighbor_id" => s.left_neighbor_id = if p.null() { None } else { Some(p.int()?) },
             "right_neighbor_id" => {
                 s.right_neighbor_id = if p.null() { None } else { Some(p.int()?) }
@@ -535,17 +540,12 @@ fn segment(p: &mut Json) -> JResult<LaneSegmentJson> {
         }
         Ok(())
     })?;
-    let missing = [
-        (s.id.is_some(), "id"),
-        (has.0, "is_intersection"),
-        (has.1, "lane_type"),
-        (has.2, "left_lane_boundary"),
-        (has.3, "right_lane_boundary"),
-    ]
-    .into_iter()
-    .find(|(present, _)| !present);
-    match missing {
-        Some((_, field)) => p.error(format!("a lane segment lacks the field '{field}'")),
+    match LANE_SEGMENT_FIELDS
+        .iter()
+        .zip(has)
+        .find(|(_, present)| !present)
+    {
+        Some((field, _)) => p.error(format!("a lane segment lacks the field '{field}'")),
         None => Ok(s),
     }
 }

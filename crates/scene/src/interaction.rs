@@ -304,15 +304,17 @@ fn parse_tracks(path: &Path, text: &str, pedestrians: bool) -> Result<Cases> {
         }
         fields.clear();
         fields.extend(line.split(',').map(str::trim));
-        if fields.len() < names.len() {
+        if fields.len() != names.len() {
+            let counts = format!("{} field(s), the header has {}", fields.len(), names.len());
             return Err(SceneError::at_line(
                 path,
                 line_no,
-                ErrorKind::Truncated(format!(
-                    "{} field(s), the header has {}",
-                    fields.len(),
-                    names.len()
-                )),
+                if fields.len() < names.len() {
+                    ErrorKind::Truncated(counts)
+                } else {
+                    // An unquoted comma in a field, or rows of another file.
+                    ErrorKind::Invalid(counts)
+                },
             ));
         }
         let num = |c: usize, name: &str| parse_f64(path, line_no, name, fields[c]);

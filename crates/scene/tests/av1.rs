@@ -145,6 +145,13 @@ fn bad_map_files_give_their_errors() {
             Box::new(|k| matches!(k, ErrorKind::Invalid(m) if m.contains("True or False"))),
         ),
         (
+            "MISSING_TAG",
+            "lane_id=\"101\"",
+            Box::new(
+                |k| matches!(k, ErrorKind::MissingColumn(c) if c == "tag is_intersection of lane 101"),
+            ),
+        ),
+        (
             "NAN_COORDINATE",
             "y=\"nan\"",
             Box::new(|k| matches!(k, ErrorKind::NonFinite { column, .. } if column == "y")),

@@ -84,6 +84,22 @@ fn argoverse2_bad_files() {
         "{e}"
     );
 
+    // A segment without its successors (av2-api reads the field of every one).
+    let mut value: serde_json::Value = serde_json::from_str(&json).expect("json");
+    if let Some(lane) = value["lane_segments"]
+        .as_object_mut()
+        .and_then(|lanes| lanes.values_mut().next())
+    {
+        lane.as_object_mut().expect("lane").remove("successors");
+    }
+    std::fs::write(name("nosucc"), &bytes).expect("write");
+    std::fs::write(map_for("nosucc"), value.to_string()).expect("write");
+    let e = av2::read_scenario(&name("nosucc")).expect_err("no successors");
+    assert!(
+        e.to_string().contains("lacks the field 'successors'"),
+        "{e}"
+    );
+
     // A UTF-8 byte-order mark before the JSON is accepted.
     std::fs::write(name("bom"), &bytes).expect("write");
     std::fs::write(map_for("bom"), format!("\u{feff}{json}")).expect("write");

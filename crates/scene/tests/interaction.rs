@@ -642,6 +642,21 @@ fn bad_inputs_name_file_and_place() {
     );
     assert_eq!(e.location, Location::Line(2), "{e}");
 
+    // A row with more fields than the header is refused at its line.
+    let rows = vehicle_rows(true);
+    let file = release(
+        dir.path(),
+        &rows.replacen(",4.5,1.8\n", ",4.5,1.8,9\n", 2),
+        None,
+    );
+    let e = dataset::read_file(&file, DatasetKind::Interaction, &options(dir.path()))
+        .expect_err("extra field");
+    assert_eq!(
+        e.kind,
+        ErrorKind::Invalid("12 field(s), the header has 11".into())
+    );
+    assert_eq!(e.location, Location::Line(2), "{e}");
+
     // A missing column is named.
     let file = release(
         dir.path(),
