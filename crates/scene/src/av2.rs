@@ -169,6 +169,23 @@ fn read_column(
             (Column::Int(v), ColumnReader::Int32ColumnReader(r)) => {
                 v.extend(read!(r).into_iter().map(i64::from));
             }
+            (Column::Int(v), ColumnReader::DoubleColumnReader(r)) => {
+                // Integers stored as doubles (a pandas round trip through NaN):
+                // whole values read, any other is an error at its row.
+                for (k, x) in read!(r).into_iter().enumerate() {
+                    if x.fract() != 0.0 || x.abs() > 9.0e15 {
+                        return Err(SceneError::at_record(
+                            path,
+                            format!("row {}", row0 + k),
+                            ErrorKind::BadNumber {
+                                column: name.to_string(),
+                                value: x.to_string(),
+                            },
+                        ));
+                    }
+                    v.push(x as i64);
+                }
+            }
             (Column::Float(v), ColumnReader::Int32ColumnReader(r)) => {
                 v.extend(read!(r).into_iter().map(f64::from));
             }

@@ -2,6 +2,8 @@
 //! values computed independently (pandas / ElementTree on the same files). Skips
 //! with a message when the folder is absent (a user's fresh clone); CI has it.
 
+use std::path::{Path, PathBuf};
+
 use scene::commonroad::WindowOptions;
 use scene::dataset::{self, ReadOptions};
 use scene::{DatasetKind, ObjectType, TrackCategory, av1, av2, commonroad};
@@ -403,14 +405,118 @@ fn whole_folders_scan_without_failures() {
 
 /// The scenario files re-encoded with every codec a dataset tool writes by
 /// default (polars: zstd; pyarrow: snappy) read back to the same scenario.
-#[test]
-fn argoverse2_parquet_reads_with_every_common_codec() {
-    use parquet::basic::{Compression, GzipLevel, ZstdLevel};
+/// Copies the Argoverse 2 scenario `src` into `folder/<id>/` beside its map,
+/// re-encoded with `codec`; with `double_timestep`, the `timestep` column is
+/// stored as DOUBLE instead of INT64 (as after a pandas round trip through NaN).
+fn rewrite_av2(
+    src: &Path,
+    folder: &Path,
+    codec: parquet::basic::Compression,
+    double_timestep: bool,
+) -> PathBuf {
     use parquet::column::reader::ColumnReader;
     use parquet::column::writer::ColumnWriter;
     use parquet::file::properties::WriterProperties;
     use parquet::file::reader::{FileReader, SerializedFileReader};
     use parquet::file::writer::SerializedFileWriter;
+
+    let target = folder.join(src.parent().and_then(|p| p.file_name()).expect("id"));
+    std::fs::create_dir_all(&target).expect("mkdir");
+    for f in std::fs::read_dir(src.parent().expect("folder")).expect("list") {
+        let f = f.expect("entry").path();
+        if f.extension().is_some_and(|e| e == "json") {
+            std::fs::copy(&f, target.join(f.file_name().expect("name"))).expect("map");
+        }
+    }
+    let dst = target.join(src.file_name().expect("name"));
+    let reader =
+        SerializedFileReader::new(std::fs::File::open(src).expect("open")).expect("parquet");
+    let mut schema = reader
+        .metadata()
+        .file_metadata()
+        .schema_descr()
+        .root_schema_ptr();
+    if double_timestep {
+        let mut printed = Vec::new();
+        parquet::schema::printer::print_schema(&mut printed, &schema);
+        let printed = String::from_utf8(printed).expect("utf8");
+        let line = printed
+            .lines()
+            .find(|l| l.contains(" timestep"))
+            .unwrap_or_else(|| panic!("no timestep column in\n{printed}"));
+        let altered = printed.replace(
+            line,
+            &format!(
+                "{} DOUBLE timestep;",
+                line.split_whitespace().next().expect("repetition")
+            ),
+        );
+        schema = std::sync::Arc::new(
+            parquet::schema::parser::parse_message_type(&altered).expect("schema"),
+        );
+    }
+    let props = std::sync::Arc::new(WriterProperties::builder().set_compression(codec).build());
+    let mut writer =
+        SerializedFileWriter::new(std::fs::File::create(&dst).expect("create"), schema, props)
+            .expect("writer");
+    for g in 0..reader.num_row_groups() {
+        let group = reader.get_row_group(g).expect("row group");
+        let n = group.metadata().num_rows() as usize;
+        let mut out = writer.next_row_group().expect("row group");
+        for c in 0..group.num_columns() {
+            let mut column = out.next_column().expect("column").expect("a column");
+            let mut defs = Vec::with_capacity(n);
+            macro_rules! copy {
+                ($r:expr, $w:expr) => {{
+                    let mut values = Vec::with_capacity(n);
+                    $r.read_records(n, Some(&mut defs), None, &mut values)
+                        .expect("read");
+                    $w.write_batch(&values, Some(&defs), None).expect("write");
+                }};
+            }
+            match (
+                group.get_column_reader(c).expect("reader"),
+                column.untyped(),
+            ) {
+                (ColumnReader::BoolColumnReader(mut r), ColumnWriter::BoolColumnWriter(w)) => {
+                    copy!(r, w)
+                }
+                (ColumnReader::Int32ColumnReader(mut r), ColumnWriter::Int32ColumnWriter(w)) => {
+                    copy!(r, w)
+                }
+                (ColumnReader::Int64ColumnReader(mut r), ColumnWriter::Int64ColumnWriter(w)) => {
+                    copy!(r, w)
+                }
+                (ColumnReader::Int64ColumnReader(mut r), ColumnWriter::DoubleColumnWriter(w)) => {
+                    let mut values: Vec<i64> = Vec::with_capacity(n);
+                    r.read_records(n, Some(&mut defs), None, &mut values)
+                        .expect("read");
+                    let doubles: Vec<f64> = values.iter().map(|&v| v as f64).collect();
+                    w.write_batch(&doubles, Some(&defs), None).expect("write");
+                }
+                (ColumnReader::FloatColumnReader(mut r), ColumnWriter::FloatColumnWriter(w)) => {
+                    copy!(r, w)
+                }
+                (ColumnReader::DoubleColumnReader(mut r), ColumnWriter::DoubleColumnWriter(w)) => {
+                    copy!(r, w)
+                }
+                (
+                    ColumnReader::ByteArrayColumnReader(mut r),
+                    ColumnWriter::ByteArrayColumnWriter(w),
+                ) => copy!(r, w),
+                _ => panic!("column {c}: a type the AV2 schema does not use"),
+            }
+            column.close().expect("close column");
+        }
+        out.close().expect("close row group");
+    }
+    writer.close().expect("close");
+    dst
+}
+
+#[test]
+fn argoverse2_parquet_reads_with_every_common_codec() {
+    use parquet::basic::{Compression, GzipLevel, ZstdLevel};
 
     let Some(dir) = data_dir("argoverse2") else {
         return;
@@ -419,91 +525,19 @@ fn argoverse2_parquet_reads_with_every_common_codec() {
     let src = &files[0];
     let original = av2::read_scenario(src).expect("av2");
     let tmp = tempfile::tempdir().expect("tempdir");
-    for codec in [
-        Compression::ZSTD(ZstdLevel::default()),
-        Compression::LZ4_RAW,
-        Compression::GZIP(GzipLevel::default()),
-        Compression::UNCOMPRESSED,
-    ] {
-        // The same folder layout: `<id>/scenario_<id>.parquet` beside its map.
+    let cases = [
+        (Compression::ZSTD(ZstdLevel::default()), false),
+        (Compression::LZ4_RAW, false),
+        (Compression::GZIP(GzipLevel::default()), false),
+        (Compression::UNCOMPRESSED, false),
+        // Integers stored as doubles read as the integers they are.
+        (Compression::SNAPPY, true),
+    ];
+    for (codec, double_timestep) in cases {
         let folder = tmp
             .path()
-            .join(format!("{codec:?}").replace(['(', ')', ' '], "_"));
-        let target = folder.join(src.parent().and_then(|p| p.file_name()).expect("id"));
-        std::fs::create_dir_all(&target).expect("mkdir");
-        for f in std::fs::read_dir(src.parent().expect("folder")).expect("list") {
-            let f = f.expect("entry").path();
-            if f.extension().is_some_and(|e| e == "json") {
-                std::fs::copy(&f, target.join(f.file_name().expect("name"))).expect("map");
-            }
-        }
-        let dst = target.join(src.file_name().expect("name"));
-        let reader =
-            SerializedFileReader::new(std::fs::File::open(src).expect("open")).expect("parquet");
-        let schema = reader
-            .metadata()
-            .file_metadata()
-            .schema_descr()
-            .root_schema_ptr();
-        let props = std::sync::Arc::new(WriterProperties::builder().set_compression(codec).build());
-        let mut writer =
-            SerializedFileWriter::new(std::fs::File::create(&dst).expect("create"), schema, props)
-                .expect("writer");
-        for g in 0..reader.num_row_groups() {
-            let group = reader.get_row_group(g).expect("row group");
-            let n = group.metadata().num_rows() as usize;
-            let mut out = writer.next_row_group().expect("row group");
-            for c in 0..group.num_columns() {
-                let mut column = out.next_column().expect("column").expect("a column");
-                let mut defs = Vec::with_capacity(n);
-                macro_rules! copy {
-                    ($r:expr, $w:expr) => {{
-                        let mut values = Vec::with_capacity(n);
-                        $r.read_records(n, Some(&mut defs), None, &mut values)
-                            .expect("read");
-                        $w.write_batch(&values, Some(&defs), None).expect("write");
-                    }};
-                }
-                match (
-                    group.get_column_reader(c).expect("reader"),
-                    column.untyped(),
-                ) {
-                    (ColumnReader::BoolColumnReader(mut r), ColumnWriter::BoolColumnWriter(w)) => {
-                        copy!(r, w)
-                    }
-                    (
-                        ColumnReader::Int32ColumnReader(mut r),
-                        ColumnWriter::Int32ColumnWriter(w),
-                    ) => {
-                        copy!(r, w)
-                    }
-                    (
-                        ColumnReader::Int64ColumnReader(mut r),
-                        ColumnWriter::Int64ColumnWriter(w),
-                    ) => {
-                        copy!(r, w)
-                    }
-                    (
-                        ColumnReader::FloatColumnReader(mut r),
-                        ColumnWriter::FloatColumnWriter(w),
-                    ) => {
-                        copy!(r, w)
-                    }
-                    (
-                        ColumnReader::DoubleColumnReader(mut r),
-                        ColumnWriter::DoubleColumnWriter(w),
-                    ) => copy!(r, w),
-                    (
-                        ColumnReader::ByteArrayColumnReader(mut r),
-                        ColumnWriter::ByteArrayColumnWriter(w),
-                    ) => copy!(r, w),
-                    _ => panic!("column {c}: a type the AV2 schema does not use"),
-                }
-                column.close().expect("close column");
-            }
-            out.close().expect("close row group");
-        }
-        writer.close().expect("close");
+            .join(format!("{codec:?}_{double_timestep}").replace(['(', ')', ' '], "_"));
+        let dst = rewrite_av2(src, &folder, codec, double_timestep);
         let again = av2::read_scenario(&dst).unwrap_or_else(|e| panic!("{codec:?}: {e}"));
         assert_eq!(again.tracks.len(), original.tracks.len(), "{codec:?}");
         assert_eq!(again.timestamps_s, original.timestamps_s, "{codec:?}");
