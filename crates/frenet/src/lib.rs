@@ -79,7 +79,9 @@ mod path;
 pub mod workload;
 
 pub use error::FrenetError;
-pub use path::{FrenetSweep, MAX_ABS_COORD_M, MAX_TURN_DEG, MIN_SEGMENT_M, ReferencePath};
+pub use path::{
+    FrenetSweep, MAX_ABS_COORD_M, MAX_TURN_DEG, MIN_SEGMENT_M, ReferencePath, wrap_angle,
+};
 
 /// A point in a Cartesian frame (the city frame unless a name says otherwise), metres.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]

@@ -824,7 +824,7 @@ fn finite_or_zero(x: f64) -> f64 {
 }
 
 /// Wraps an angle (radians) into (−π, π].
-fn wrap_angle(a: f64) -> f64 {
+pub fn wrap_angle(a: f64) -> f64 {
     let w = a.sin().atan2(a.cos());
     if w <= -std::f64::consts::PI {
         std::f64::consts::PI

@@ -97,16 +97,6 @@ fn offset_m(path: &ReferencePath, p: Point2) -> f64 {
         .map_or(f64::INFINITY, |foot| foot.distance(p))
 }
 
-/// Wraps an angle to (−π, π].
-fn wrap(a: f64) -> f64 {
-    let w = a.sin().atan2(a.cos());
-    if w <= -std::f64::consts::PI {
-        w + std::f64::consts::TAU
-    } else {
-        w
-    }
-}
-
 /// Where the observed motion continues to after `horizon_s`: speed and heading
 /// from the displacement over the last [`KINEMATIC_WINDOW_S`], yaw rate from the
 /// change of that heading against the window before, integrated every `step_s`.
@@ -134,7 +124,7 @@ pub fn kinematic_endpoint(observed: &[Point2], step_s: f64, horizon_s: f64) -> O
     let h0 = (b.y - a.y).atan2(b.x - a.x);
     // The chord headings belong to the middles of their windows.
     let between_s = (ic - ia) as f64 * step_s / 2.0;
-    let yaw_rate = wrap(h1 - h0) / between_s;
+    let yaw_rate = frenet::wrap_angle(h1 - h0) / between_s;
     // The chord of the last window is shorter than the arc driven.
     let half = (yaw_rate * window_s / 2.0).abs();
     let arc_per_chord = if half > 1e-9 { half / half.sin() } else { 1.0 };

@@ -392,7 +392,7 @@ impl FrameMap {
         match self {
             FrameMap::Cartesian {
                 cos_sin: (c, s), ..
-            } => wrap(heading_rad + s.atan2(*c)),
+            } => frenet::wrap_angle(heading_rad + s.atan2(*c)),
             FrameMap::Frenet { path, s_offset, .. } => {
                 path.heading_to_city(q[0] + s_offset, heading_rad)
             }
@@ -404,16 +404,12 @@ impl FrameMap {
         match self {
             FrameMap::Cartesian {
                 cos_sin: (c, s), ..
-            } => wrap(heading_rad - s.atan2(*c)),
+            } => frenet::wrap_angle(heading_rad - s.atan2(*c)),
             FrameMap::Frenet { path, s_offset, .. } => {
                 path.heading_to_frenet(q[0] + s_offset, heading_rad)
             }
         }
     }
-}
-
-fn wrap(a: f64) -> f64 {
-    a.sin().atan2(a.cos())
 }
 
 fn to_f32(q: [f64; 2]) -> [f32; 2] {

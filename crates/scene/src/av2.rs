@@ -212,6 +212,35 @@ fn read_column(
     Ok(out)
 }
 
+/// Every column chunk's byte range must lie within the file: the parquet crate
+/// panics on a negative offset or size in corrupt metadata, and a range past the
+/// end would fail later with a less useful message.
+fn check_chunks(path: &Path, reader: &SerializedFileReader<Bytes>, file_len: u64) -> Result<()> {
+    for (g, group) in reader.metadata().row_groups().iter().enumerate() {
+        for (c, chunk) in group.columns().iter().enumerate() {
+            let start = chunk
+                .dictionary_page_offset()
+                .unwrap_or(chunk.data_page_offset());
+            let len = chunk.compressed_size();
+            let inside = u64::try_from(start)
+                .ok()
+                .zip(u64::try_from(len).ok())
+                .and_then(|(a, n)| a.checked_add(n))
+                .is_some_and(|end| end <= file_len);
+            if !inside {
+                return Err(SceneError::in_file(
+                    path,
+                    ErrorKind::Truncated(format!(
+                        "parquet metadata: column chunk {c} of row group {g} claims bytes \
+                         {start}+{len} of a {file_len}-byte file"
+                    )),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 fn text(b: &ByteArray) -> String {
     String::from_utf8_lossy(b.data()).into_owned()
 }
@@ -226,7 +255,9 @@ pub fn read_tracks(path: &Path) -> Result<Scenario> {
     if bytes.is_empty() {
         return Err(SceneError::in_file(path, ErrorKind::Empty));
     }
+    let file_len = bytes.len() as u64;
     let reader = SerializedFileReader::new(bytes).map_err(|e| parquet_err(path, e))?;
+    check_chunks(path, &reader, file_len)?;
     let names: Vec<String> = reader
         .metadata()
         .file_metadata()

@@ -361,12 +361,16 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
                             return Ok(None);
                         };
                         if child(f, "exact").is_some() {
-                            number(f, "exact").map(Some)
-                        } else {
-                            Ok(Some(
-                                0.5 * (number(f, "intervalStart")? + number(f, "intervalEnd")?),
-                            ))
+                            return number(f, "exact").map(Some);
                         }
+                        let (a, b) = (number(f, "intervalStart")?, number(f, "intervalEnd")?);
+                        if field == "orientation" {
+                            // An angle interval runs from start to end counter-
+                            // clockwise, through ±π when end < start.
+                            let mid = a + 0.5 * (b - a).rem_euclid(std::f64::consts::TAU);
+                            return Ok(Some(frenet::wrap_angle(mid)));
+                        }
+                        Ok(Some(0.5 * (a + b)))
                     };
                     let time = optional("time")?
                         .ok_or_else(|| err(s, ErrorKind::MissingColumn("time".into())))?;

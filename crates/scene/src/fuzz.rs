@@ -8,12 +8,15 @@
 
 use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use common::SplitMix64;
 
 use crate::DatasetKind;
 use crate::commonroad::WindowOptions;
+use crate::interaction::LocationMaps;
+use crate::lanelet2::GeoOrigin;
 
 /// One kind of input the fuzzer mutates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -28,6 +31,13 @@ pub enum Target {
     Av2Map,
     /// A CommonRoad scenario XML.
     CommonRoad,
+    /// A Lanelet2 map (OSM XML).
+    Lanelet2,
+    /// An INTERACTION recorded track file, read with its location's map (in a
+    /// folder named after the location).
+    InteractionTracks,
+    /// An INTERACTION prediction-challenge file (`<LOCATION>_train.csv`).
+    InteractionCases,
 }
 
 /// A seed file for the fuzzer.
@@ -40,10 +50,14 @@ pub struct Seed {
     pub path: PathBuf,
     /// Its bytes.
     pub bytes: Vec<u8>,
+    /// The Lanelet2 maps an INTERACTION file is read with.
+    pub maps: Option<Arc<LocationMaps>>,
 }
 
 /// The seed files found under a shared data folder (`argoverse1/`, `argoverse2/`,
-/// `commonroad/`, and Argoverse 1 maps in `argoverse1/map_files` or `map_files`).
+/// `commonroad/`, `lanelet2/`, and Argoverse 1 maps in `argoverse1/map_files` or
+/// `map_files`). INTERACTION may not be redistributed: see
+/// [`generated_interaction_seeds`].
 pub fn seeds(data: &Path) -> Vec<Seed> {
     let mut out = Vec::new();
     let mut add = |target, path: PathBuf| {
@@ -52,6 +66,7 @@ pub fn seeds(data: &Path) -> Vec<Seed> {
                 target,
                 path,
                 bytes,
+                maps: None,
             });
         }
     };
@@ -89,7 +104,72 @@ pub fn seeds(data: &Path) -> Vec<Seed> {
             add(Target::CommonRoad, p);
         }
     }
+    for p in sorted(data.join("lanelet2")) {
+        if has_ext(&p, "osm") {
+            add(Target::Lanelet2, p);
+        }
+    }
     out
+}
+
+/// INTERACTION seeds from a generated release written under `work`: a recorded
+/// track file and a prediction-challenge file of two 40-frame cases cut from it,
+/// both read with the release's maps.
+///
+/// # Errors
+/// The release cannot be written or its maps do not load.
+pub fn generated_interaction_seeds(work: &Path) -> crate::Result<Vec<Seed>> {
+    use crate::interaction_synth::{ReleaseSpec, write_release};
+    let root = work.join("interaction-seed");
+    let spec = ReleaseSpec {
+        vehicles_per_file: 12,
+        pedestrians_per_file: 2,
+        duration_s: 20.0,
+        ..ReleaseSpec::default()
+    };
+    let stats = write_release(&root, &spec)?;
+    let (maps, failures) =
+        LocationMaps::load_dir_lenient(&root.join("maps"), GeoOrigin::default())?;
+    if let Some(e) = failures.into_iter().next() {
+        return Err(e);
+    }
+    let maps = Arc::new(maps);
+    let tracks = stats.track_files.first().cloned().unwrap_or_default();
+    let text = crate::error::read_text(&tracks)?;
+    // Cases 1 and 2: frames 1–40 and 41–80, numbered from 1 again, as INTERPRET does.
+    let mut cases = String::from("case_id,");
+    let mut lines = text.lines();
+    cases.push_str(lines.next().unwrap_or_default());
+    cases.push('\n');
+    for line in lines {
+        let mut f: Vec<&str> = line.split(',').collect();
+        let Some(frame) = f.get(1).and_then(|v| v.parse::<i64>().ok()) else {
+            continue;
+        };
+        if !(1..=80).contains(&frame) {
+            continue;
+        }
+        let (case, local) = ((frame - 1) / 40 + 1, (frame - 1) % 40 + 1);
+        let (local, ms) = (local.to_string(), (local * 100).to_string());
+        f[1] = &local;
+        f[2] = &ms;
+        cases.push_str(&format!("{case}.0,{}\n", f.join(",")));
+    }
+    let location = crate::interaction::location_of(&tracks);
+    Ok(vec![
+        Seed {
+            target: Target::InteractionTracks,
+            bytes: text.into_bytes(),
+            path: tracks,
+            maps: Some(Arc::clone(&maps)),
+        },
+        Seed {
+            target: Target::InteractionCases,
+            path: root.join(format!("{location}_train.csv")),
+            bytes: cases.into_bytes(),
+            maps: Some(maps),
+        },
+    ])
 }
 
 /// One mutation.
@@ -235,6 +315,19 @@ fn read(target: Target, seed: &Seed, file: &Path, bytes: &[u8]) -> Result<(), St
             write()?;
             crate::commonroad::read_scenarios(file, &WindowOptions::default()).map(|_| ())
         }
+        Target::Lanelet2 => {
+            write()?;
+            crate::lanelet2::read_map(file, GeoOrigin::default(), "fuzz").map(|_| ())
+        }
+        Target::InteractionTracks | Target::InteractionCases => {
+            write()?;
+            crate::interaction::read_scenarios(
+                file,
+                seed.maps.as_deref(),
+                &WindowOptions::default(),
+            )
+            .map(|_| ())
+        }
     };
     r.map_err(|e| e.to_string())
 }
@@ -254,6 +347,12 @@ pub fn run(seeds: &[Seed], cases: usize, seed: u64, work: &Path) -> FuzzReport {
         let bytes = mutate(&s.bytes, &mut rng);
         // Argoverse 2 maps are found beside the parquet by the scenario id.
         let dir = work.join(format!("case{}", case % seeds.len()));
+        let _ = std::fs::create_dir_all(&dir);
+        // A recorded track file's location is its folder's name.
+        let dir = match s.target {
+            Target::InteractionTracks => dir.join(crate::interaction::location_of(&s.path)),
+            _ => dir,
+        };
         let _ = std::fs::create_dir_all(&dir);
         let file = dir.join(s.path.file_name().unwrap_or_default());
         let start = Instant::now();
@@ -296,5 +395,8 @@ pub fn kind_of(target: Target) -> DatasetKind {
         Target::Av1Csv | Target::Av1Map => DatasetKind::Av1,
         Target::Av2Parquet | Target::Av2Map => DatasetKind::Av2,
         Target::CommonRoad => DatasetKind::CommonRoad,
+        Target::Lanelet2 | Target::InteractionTracks | Target::InteractionCases => {
+            DatasetKind::Interaction
+        }
     }
 }

@@ -344,6 +344,31 @@ pub fn read_map(path: &Path, origin: GeoOrigin, name: &str) -> Result<LaneletMap
         }
     }
     summary.nodes = nodes.len();
+    // Maps that keep their geometry in `local_x` / `local_y` tags (an Autoware
+    // extension) may carry placeholder lat/lon: every node then lands on one
+    // spot, and every lane would have zero length.
+    if nodes.len() >= 2 {
+        let mut points = nodes.values();
+        let first = *points.next().unwrap_or(&Point2::new(0.0, 0.0));
+        if points.all(|p| p.distance(first) < 1e-3) {
+            let local = root
+                .descendants()
+                .any(|t| t.has_tag_name("tag") && t.attribute("k") == Some("local_x"));
+            let hint = if local {
+                "; its nodes have local_x / local_y tags, which Lanelet2's own reader ignores \
+                 too: write those coordinates into lat / lon"
+            } else {
+                ""
+            };
+            return Err(SceneError::in_file(
+                path,
+                ErrorKind::Invalid(format!(
+                    "all {} nodes project to one point (lat / lon are placeholders?){hint}",
+                    nodes.len()
+                )),
+            ));
+        }
+    }
 
     struct Way<'a> {
         nodes: Vec<i64>,

@@ -223,6 +223,30 @@ fn commonroad_optional_state_fields_and_out_of_range_times() {
             .flat_map(|t| t.states.iter().flatten())
             .all(|s| s.velocity_mps.is_none() && s.heading_rad.is_none())
     );
+    // An orientation interval through ±π (start 3.10, end −3.10) is centred
+    // on π, not averaged to 0.
+    let a9 = std::fs::read_to_string(dir.join("DEU_A9-3_1_T-1.xml")).expect("a9");
+    let turned = a9.replacen(
+        "<intervalStart>0.0011000000</intervalStart>\n        <intervalEnd>0.034700000</intervalEnd>",
+        "<intervalStart>3.10</intervalStart>\n        <intervalEnd>-3.10</intervalEnd>",
+        1,
+    );
+    assert_ne!(turned, a9, "the sample's first orientation interval");
+    let scene = commonroad::read_scene(&write("turned.xml", &turned)).expect("turned");
+    let heading = scene
+        .tracks
+        .iter()
+        .find_map(|t| {
+            t.states[0]
+                .and_then(|s| s.heading_rad)
+                .filter(|h| h.abs() > 3.0)
+        })
+        .expect("a heading near ±π");
+    assert!(
+        (heading.abs() - std::f64::consts::PI).abs() < 1e-9,
+        "{heading}"
+    );
+
     // A time far beyond any recording is refused, not allocated.
     let first = text.find("<exact>0</exact>").expect("time 0");
     let huge = format!(

@@ -610,6 +610,28 @@ fn bad_inputs_name_file_and_place() {
     );
     assert!(e.to_string().contains("999"), "{e}");
 
+    // Placeholder lat / lon with the geometry in local_x / local_y tags: refused,
+    // saying so, instead of a map of zero-length lanes.
+    let flat = dir.path().join("flat.osm");
+    let mut xml = String::from("<?xml version='1.0'?>\n<osm version='0.6'>\n");
+    for (id, x) in [(1, 0.0), (2, 50.0), (3, 0.0), (4, 50.0)] {
+        let y = if id <= 2 { 3.5 } else { 0.0 };
+        let _ = writeln!(
+            xml,
+            "  <node id='{id}' lat='0.0' lon='0.0'><tag k='local_x' v='{x}'/><tag k='local_y' v='{y}'/></node>"
+        );
+    }
+    xml.push_str(
+        "  <way id='10'><nd ref='1'/><nd ref='2'/><tag k='type' v='line_thin'/></way>\n  <way id='11'><nd ref='3'/><nd ref='4'/><tag k='type' v='line_thin'/></way>\n  <relation id='20'><member type='way' ref='10' role='left'/><member type='way' ref='11' role='right'/><tag k='type' v='lanelet'/><tag k='subtype' v='road'/></relation>\n</osm>\n",
+    );
+    std::fs::write(&flat, xml).expect("write");
+    let e = read_map(&flat, GeoOrigin::default(), "FLAT").expect_err("one point");
+    assert!(
+        e.to_string().contains("all 4 nodes project to one point"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("local_x"), "{e}");
+
     // A 20 Hz file (50 ms per frame) is refused as such.
     let fast: String = vehicle_rows(true)
         .lines()

@@ -144,10 +144,6 @@ pub const FEATURES: [FeatureDef; FEATURE_COUNT] = [
     },
 ];
 
-fn wrap(a: f64) -> f64 {
-    a.sin().atan2(a.cos())
-}
-
 fn heading(a: Point2, b: Point2) -> f64 {
     (b.y - a.y).atan2(b.x - a.x)
 }
@@ -173,7 +169,7 @@ fn nearest(line: &[Point2], p: Point2) -> (f64, f64) {
 /// Per-vertex curvatures (|turn| / mean adjacent segment length) of a polyline.
 fn curvatures(line: &[Point2]) -> impl Iterator<Item = f64> + '_ {
     line.windows(3).map(|w| {
-        let turn = wrap(heading(w[1], w[2]) - heading(w[0], w[1])).abs();
+        let turn = frenet::wrap_angle(heading(w[1], w[2]) - heading(w[0], w[1])).abs();
         turn / (0.5 * (w[0].distance(w[1]) + w[1].distance(w[2]))).max(1e-6)
     })
 }
@@ -282,7 +278,7 @@ pub fn road_features(map: &LaneMap, p: Point2, h: f64) -> [f64; FEATURE_COUNT] {
             .iter()
             .map(|&(i, _)| {
                 let c = &map.lane(i).centerline;
-                wrap(heading(c[c.len() - 2], c[c.len() - 1]) - heading(c[0], c[1]))
+                frenet::wrap_angle(heading(c[c.len() - 2], c[c.len() - 1]) - heading(c[0], c[1]))
                     .abs()
                     .to_degrees()
             })
@@ -332,7 +328,8 @@ pub fn road_features(map: &LaneMap, p: Point2, h: f64) -> [f64; FEATURE_COUNT] {
     let agent_lane = near
         .iter()
         .find(|&&(i, _)| {
-            wrap(nearest(&map.lane(i).centerline, p).1 - h).abs() <= std::f64::consts::FRAC_PI_2
+            frenet::wrap_angle(nearest(&map.lane(i).centerline, p).1 - h).abs()
+                <= std::f64::consts::FRAC_PI_2
         })
         .or(near.first())
         .map(|&(i, _)| i);
@@ -352,7 +349,10 @@ pub fn road_features(map: &LaneMap, p: Point2, h: f64) -> [f64; FEATURE_COUNT] {
                 .filter(|w| w[0].distance(w[1]) > 1e-6)
                 .map(|w| heading(w[0], w[1]))
                 .collect();
-            let turns: Vec<f64> = hs.windows(2).map(|w| wrap(w[1] - w[0])).collect();
+            let turns: Vec<f64> = hs
+                .windows(2)
+                .map(|w| frenet::wrap_angle(w[1] - w[0]))
+                .collect();
             f[14] = turns.iter().sum::<f64>().to_degrees();
             f[15] = turns.iter().map(|t| t.abs()).sum::<f64>().to_degrees();
         }

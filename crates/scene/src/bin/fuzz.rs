@@ -27,12 +27,19 @@ fn main() -> ExitCode {
         }
         i += 2;
     }
-    let seeds = scene::fuzz::seeds(&data);
+    let mut seeds = scene::fuzz::seeds(&data);
     if seeds.is_empty() {
         eprintln!("error: no seed files under {}", data.display());
         return ExitCode::from(1);
     }
     let work = std::env::temp_dir().join(format!("frenetshift-fuzz-{}", std::process::id()));
+    match scene::fuzz::generated_interaction_seeds(&work) {
+        Ok(generated) => seeds.extend(generated),
+        Err(e) => {
+            eprintln!("error: generated INTERACTION seeds: {e}");
+            return ExitCode::from(1);
+        }
+    }
     let start = std::time::Instant::now();
     let r = scene::fuzz::run(&seeds, cases, seed, &work);
     let _ = std::fs::remove_dir_all(&work);
