@@ -21,7 +21,7 @@ pub enum FormatArg {
     Av2,
     /// CommonRoad XML.
     Commonroad,
-    /// INTERACTION track CSVs + Lanelet2 maps.
+    /// INTERACTION track CSVs (recorded or prediction-challenge) + Lanelet2 maps.
     Interaction,
     /// Guess from the files in the folder.
     Auto,
@@ -53,8 +53,9 @@ pub struct MapArgs {
     /// Lanelet2 maps: the local frame's origin, `LAT,LON` in degrees.
     #[arg(long, default_value = "0,0")]
     pub origin: GeoOrigin,
-    /// CommonRoad and INTERACTION: seconds observed + predicted per scenario
-    /// (`1+3` is INTERACTION's own shape).
+    /// CommonRoad and INTERACTION recorded track files: seconds observed +
+    /// predicted per scenario (`1+3` is INTERACTION's own shape; prediction-
+    /// challenge cases always give their own 1 s + 3 s).
     #[arg(long, default_value = "2+3")]
     pub window: WindowOptions,
 }

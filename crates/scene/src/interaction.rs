@@ -8,11 +8,12 @@
 //!   `<LOCATION>_<NNN>_t<first step>_<track id>`.
 //! - **Prediction-challenge files** (INTERPRET, the single- and multi-agent
 //!   releases): `train/<LOCATION>_train.csv` and `val/<LOCATION>_val.csv`, with a
-//!   `case_id` column. Each case is its own short scene (40 frames: 1 s observed,
-//!   3 s predicted), frames and track ids restart per case, and pedestrians are
-//!   in the same file. A case gives one window, the challenge's: its first
-//!   [`CASE_OBS_FRAMES`] frames observed and the rest predicted (`--window` does
-//!   not apply); one scenario per vehicle present in every frame of the case, id
+//!   `case_id` column. Each case is its own short scene of [`CASE_FRAMES`]
+//!   frames from its first one (1 s observed, 3 s predicted), frames and track
+//!   ids restart per case, and pedestrians are in the same file. A case gives
+//!   one window, the challenge's: its first [`CASE_OBS_FRAMES`] frames observed
+//!   and the other 30 predicted (`--window` does not apply); one scenario per
+//!   vehicle present in every frame of the case, id
 //!   `<LOCATION>_<split>_c<case>_t0_<track id>`. The test files
 //!   (`<LOCATION>_obs.csv`) hold observed frames only, no future to score
 //!   against, and are refused as such.
@@ -50,6 +51,12 @@ pub const STEP_HZ: f64 = 10.0;
 /// Frames a prediction-challenge case observes (1 s at 10 Hz, INTERPRET's
 /// split); the rest of the case is predicted.
 pub const CASE_OBS_FRAMES: usize = 10;
+
+/// Frames of a prediction-challenge case (4 s at 10 Hz): [`CASE_OBS_FRAMES`]
+/// observed, the other 30 predicted. A case whose rows span fewer frames is
+/// padded at the end (no vehicle is then in every frame, so it gives no
+/// scenario); one that spans more is an error.
+pub const CASE_FRAMES: usize = 40;
 
 /// Lanelet2 maps by location, each loaded once and shared by every scenario there.
 #[derive(Clone, Debug, Default)]
@@ -471,7 +478,7 @@ pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
     }
     let number = stem(path).trim_start_matches("vehicle_tracks_").to_string();
     let benchmark_id = format!("{location}_{number}");
-    assemble(path, rows, location, benchmark_id, map, "")
+    assemble(path, rows, location, benchmark_id, map, "", None)
 }
 
 /// Reads a prediction-challenge file (`<LOCATION>_train.csv`, `_val.csv`) into
@@ -479,8 +486,8 @@ pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
 ///
 /// # Errors
 /// As [`read_scene`]; also a test file (`_obs.csv`, no futures), a file without
-/// a `case_id` column, a `case_id` that is not an integer, and a case of at
-/// most [`CASE_OBS_FRAMES`] frames (nothing to predict).
+/// a `case_id` column, a `case_id` that is not an integer, and a case whose rows
+/// span more than [`CASE_FRAMES`] frames.
 pub fn read_case_scenes(path: &Path, maps: Option<&LocationMaps>) -> Result<Vec<Scene>> {
     let Some((location, split)) = case_file_parts(path) else {
         return Err(SceneError::in_file(
@@ -527,17 +534,8 @@ pub fn read_case_scenes(path: &Path, maps: Option<&LocationMaps>) -> Result<Vec<
             id,
             Arc::clone(&map),
             &label,
+            Some(CASE_FRAMES),
         )?;
-        if scene.steps <= CASE_OBS_FRAMES {
-            return Err(SceneError::in_file(
-                path,
-                ErrorKind::Invalid(format!(
-                    "{label}{} frame(s); a case needs more than {CASE_OBS_FRAMES} ({CASE_OBS_FRAMES} \
-                     observed, the rest predicted)",
-                    scene.steps
-                )),
-            ));
-        }
         scenes.push(scene);
     }
     Ok(scenes)
@@ -545,7 +543,9 @@ pub fn read_case_scenes(path: &Path, maps: Option<&LocationMaps>) -> Result<Vec<
 
 /// One scene from the rows of its files (`label` starts messages about it,
 /// e.g. `case 12: `): a time per frame that every row agrees on, at 10 Hz,
-/// increasing, and each track's states by step.
+/// increasing, and each track's states by step. With `frames`, the scene has
+/// exactly that many steps from its first frame (rows spanning more are an
+/// error; missing frames at the end are empty).
 fn assemble(
     path: &Path,
     rows: Vec<(PathBuf, Rows)>,
@@ -553,6 +553,7 @@ fn assemble(
     benchmark_id: String,
     map: Arc<LaneMap>,
     label: &str,
+    frames: Option<usize>,
 ) -> Result<Scene> {
     let first = rows
         .iter()
@@ -568,7 +569,19 @@ fn assemble(
             ErrorKind::Truncated(format!("{label}no track rows")),
         ));
     };
-    let steps = usize::try_from(last - first + 1).unwrap_or(usize::MAX);
+    let span = usize::try_from(last - first + 1).unwrap_or(usize::MAX);
+    let steps = match frames {
+        Some(n) if span > n => {
+            return Err(SceneError::in_file(
+                path,
+                ErrorKind::Invalid(format!(
+                    "{label}frame_id spans {first}..={last}, {span} frames; a case has {n}"
+                )),
+            ));
+        }
+        Some(n) => n,
+        None => span,
+    };
     if steps > MAX_SCENE_STEPS {
         return Err(SceneError::in_file(
             path,
@@ -660,13 +673,12 @@ pub fn read_scenarios(
     }
     let mut out = Vec::new();
     for scene in read_case_scenes(path, maps)? {
-        let pred = scene.steps - CASE_OBS_FRAMES;
         out.extend(windows_in_steps(
             &scene,
             path,
             CASE_OBS_FRAMES,
-            pred,
-            scene.steps,
+            CASE_FRAMES - CASE_OBS_FRAMES,
+            CASE_FRAMES,
         ));
     }
     Ok(out)

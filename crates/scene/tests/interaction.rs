@@ -819,17 +819,34 @@ fn prediction_challenge_bad_inputs_name_file_and_case() {
     let e = read(&obs);
     assert_eq!(e.file, obs);
     assert!(e.to_string().contains("test file"), "{e}");
-    // A case too short to predict anything is named.
+    // A case longer than 40 frames is named; a shorter one is padded, so its
+    // vehicle is not in every frame and it gives no scenario.
+    let long = challenge_release(
+        root,
+        "ROAD_val.csv",
+        &case_rows(&[
+            (1, &[("1", "car", 40, 1.75)]),
+            (7, &[("1", "car", 45, 1.75)]),
+        ]),
+    );
+    let e = read(&long);
+    assert!(
+        e.to_string()
+            .contains("case 7: frame_id spans 1..=45, 45 frames; a case has 40"),
+        "{e}"
+    );
     let short = challenge_release(
         root,
         "ROAD_val.csv",
         &case_rows(&[
             (1, &[("1", "car", 40, 1.75)]),
-            (7, &[("1", "car", 8, 1.75)]),
+            (7, &[("1", "car", 20, 1.75)]),
         ]),
     );
-    let e = read(&short);
-    assert!(e.to_string().contains("case 7: 8 frame(s)"), "{e}");
+    let scenarios = dataset::read_file(&short, DatasetKind::Interaction, &options(root))
+        .expect("a short case reads");
+    let ids: Vec<&str> = scenarios.iter().map(|s| s.id.as_str()).collect();
+    assert_eq!(ids, vec!["ROAD_val_c1_t0_1"]);
     // Frames going back within a case name the case and the line.
     let rows = case_rows(&[(3, &[("1", "car", 40, 1.75)])]);
     let mut lines: Vec<&str> = rows.lines().collect();
