@@ -652,7 +652,9 @@ impl PyScenarioIter {
 /// Iterates over every scenario of a dataset folder (the CLI's layouts:
 /// Argoverse 1 `DIR/*.csv` or `DIR/data/*.csv`, Argoverse 2
 /// `DIR/*/scenario_*.parquet`, CommonRoad `DIR/*.xml`, INTERACTION
-/// `DIR/recorded_trackfiles/*/vehicle_tracks_*.csv` with `DIR/maps/*.osm`).
+/// `DIR/recorded_trackfiles/*/vehicle_tracks_*.csv` or the prediction-challenge
+/// `DIR/train/<LOCATION>_train.csv` and `DIR/val/<LOCATION>_val.csv`, with
+/// `DIR/maps/*.osm`).
 #[pyfunction]
 #[pyo3(signature = (dir, format, maps=None, chunk=64))]
 fn read_dir(

@@ -154,6 +154,20 @@ fn read_column(
                         )),
                     ));
                 }
+                // Nulls first: `values` holds only the non-null ones, so its
+                // indices are rows only when there is none.
+                if max_def > 0
+                    && let Some(k) = defs.iter().position(|&d| d < max_def)
+                {
+                    return Err(SceneError::at_record(
+                        path,
+                        format!("row {}", row0 + k),
+                        ErrorKind::BadNumber {
+                            column: name.to_string(),
+                            value: "null".into(),
+                        },
+                    ));
+                }
                 values
             }};
         }
@@ -194,18 +208,6 @@ fn read_column(
             (_, ColumnReader::ByteArrayColumnReader(_)) => return Err(wrong("text")),
             (Column::Text(_), _) => return Err(wrong("numeric")),
             _ => return Err(wrong("other")),
-        }
-        if max_def > 0
-            && let Some(k) = defs.iter().position(|&d| d < max_def)
-        {
-            return Err(SceneError::at_record(
-                path,
-                format!("row {}", row0 + k),
-                ErrorKind::BadNumber {
-                    column: name.to_string(),
-                    value: "null".into(),
-                },
-            ));
         }
         row0 += n;
     }
@@ -552,12 +554,14 @@ fn ids(p: &mut Json) -> JResult<Vec<i64>> {
 
 /// The fields every lane segment has (av2-api's `LaneSegment.from_dict` reads
 /// each); `centerline` may be absent (it is then computed).
-const LANE_SEGMENT_FIELDS: [&str; 9] = [
+const LANE_SEGMENT_FIELDS: [&str; 11] = [
     "id",
     "is_intersection",
     "lane_type",
     "left_lane_boundary",
     "right_lane_boundary",
+    "left_lane_mark_type",
+    "right_lane_mark_type",
     "left_neighbor_id",
     "right_neighbor_id",
     "predecessors",

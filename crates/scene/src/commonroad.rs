@@ -364,11 +364,19 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
                             return number(f, "exact").map(Some);
                         }
                         let (a, b) = (number(f, "intervalStart")?, number(f, "intervalEnd")?);
-                        if field == "orientation" {
-                            // An angle interval runs from start to end counter-
-                            // clockwise, through ±π when end < start.
+                        if field == "orientation" && a - b > std::f64::consts::PI {
+                            // An angle interval through ±π (start 3.10, end −3.10):
+                            // its middle, counter-clockwise from the start.
                             let mid = a + 0.5 * (b - a).rem_euclid(std::f64::consts::TAU);
                             return Ok(Some(frenet::wrap_angle(mid)));
+                        }
+                        if b < a {
+                            return Err(err(
+                                f,
+                                ErrorKind::Invalid(format!(
+                                    "{field} interval runs backwards ({a} to {b})"
+                                )),
+                            ));
                         }
                         Ok(Some(0.5 * (a + b)))
                     };
@@ -378,7 +386,8 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
                         return Err(err(
                             s,
                             ErrorKind::Invalid(format!(
-                                "time {time} is not a step index (0 to {MAX_SCENE_STEPS})"
+                                "time {time} is not a step index (0 to {})",
+                                MAX_SCENE_STEPS - 1
                             )),
                         ));
                     }
@@ -435,6 +444,18 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
     for t in &mut tracks {
         t.states.resize(steps, None);
     }
+    // Links from lanes to the lanelets kept as features (a road's
+    // `adjacentRight` sidewalk) are not broken data: drop them.
+    let feature_ids: std::collections::HashSet<i64> = features.iter().map(|f| f.id).collect();
+    for lane in &mut lanes {
+        lane.predecessors.retain(|id| !feature_ids.contains(id));
+        lane.successors.retain(|id| !feature_ids.contains(id));
+        for side in [&mut lane.left_neighbor, &mut lane.right_neighbor] {
+            if side.is_some_and(|id| feature_ids.contains(&id)) {
+                *side = None;
+            }
+        }
+    }
     let map = LaneMap::new(benchmark_id.clone(), lanes)
         .map_err(|e| SceneError::in_file(path, ErrorKind::Invalid(e.to_string())))?
         .with_features(features);
@@ -456,43 +477,49 @@ fn lanelet_types<'a>(el: Node<'a, '_>) -> impl Iterator<Item = &'a str> {
 }
 
 /// What a lanelet is, from its `<laneletType>`s (commonroad-io's `LaneletType`
-/// values): `None` when every type is one no vehicle drives on (`sidewalk`,
-/// `crosswalk`, `border`), a bus lane for `busLane` / `busStop`, a bike lane
-/// for `bicycleLane`, and a vehicle lane otherwise (also with no type, 2018b).
+/// values, a set): `None` (a map feature) when it has a type no vehicle drives
+/// on (`sidewalk`, `crosswalk`, `border`) and no type that says a vehicle uses
+/// it (`busLane`, `bicycleLane`, `mainCarriageWay`, `driveWay`, ...; the
+/// surroundings types `urban`, `country`, `highway`, `interstate`,
+/// `intersection`, `restricted` and `unknown` do not count); else a bus lane
+/// for `busLane` / `busStop`, a bike lane for `bicycleLane`, and a vehicle lane
+/// otherwise (also with no type, 2018b).
 ///
 /// # Errors
 /// A type the format does not define: its name.
 fn lanelet_lane_type(el: Node) -> std::result::Result<Option<LaneType>, String> {
     const WALKED: [&str; 3] = ["sidewalk", "crosswalk", "border"];
-    const DRIVEN: [&str; 16] = [
-        "urban",
-        "country",
-        "highway",
-        "driveWay",
+    const USED: [&str; 9] = [
         "mainCarriageWay",
+        "driveWay",
         "accessRamp",
         "exitRamp",
         "shoulder",
-        "interstate",
-        "intersection",
         "parking",
-        "restricted",
-        "unknown",
         "busLane",
         "busStop",
         "bicycleLane",
     ];
+    const SURROUNDINGS: [&str; 7] = [
+        "urban",
+        "country",
+        "highway",
+        "interstate",
+        "intersection",
+        "restricted",
+        "unknown",
+    ];
     let types: Vec<&str> = lanelet_types(el).collect();
     if let Some(bad) = types
         .iter()
-        .find(|t| !WALKED.contains(t) && !DRIVEN.contains(t))
+        .find(|t| !WALKED.contains(t) && !USED.contains(t) && !SURROUNDINGS.contains(t))
     {
         return Err((*bad).to_string());
     }
-    if !types.is_empty() && types.iter().all(|t| WALKED.contains(t)) {
+    let has = |name: &str| types.contains(&name);
+    if types.iter().any(|t| WALKED.contains(t)) && !types.iter().any(|t| USED.contains(t)) {
         return Ok(None);
     }
-    let has = |name: &str| types.contains(&name);
     Ok(Some(if has("busLane") || has("busStop") {
         LaneType::Bus
     } else if has("bicycleLane") {

@@ -35,7 +35,7 @@ impl DatasetKind {
     /// and `<LOCATION>_train.csv` / `_val.csv` / `_obs.csv` INTERACTION, then by extension (`.csv` Argoverse 1, `.parquet` Argoverse 2,
     /// `.xml` CommonRoad; any case); `None` otherwise.
     pub fn from_path(path: &Path) -> Option<DatasetKind> {
-        if interaction::is_scenario_file(path) {
+        if interaction::is_vehicle_track_file(path) || interaction::is_case_file(path) {
             return Some(DatasetKind::Interaction);
         }
         let ext = path.extension()?.to_str()?.to_ascii_lowercase();
@@ -74,8 +74,9 @@ fn has_ext(p: &Path, ext: &str) -> bool {
 /// Argoverse 1: `DIR/*.csv` or `DIR/data/*.csv`; Argoverse 2: `DIR/*/scenario_*.parquet`
 /// (or `DIR/scenario_*.parquet`); CommonRoad: `DIR/*.xml`; INTERACTION:
 /// `vehicle_tracks_*.csv` and prediction-challenge files (`<LOCATION>_train.csv`,
-/// `_val.csv`, `_obs.csv`) in `DIR`, `DIR/*/` or `DIR/recorded_trackfiles/*/`
-/// (a location folder, the track folder, `train/`, or the release root).
+/// `_val.csv`; not the test files `_obs.csv`, which have no futures) in `DIR`,
+/// `DIR/*/` or `DIR/recorded_trackfiles/*/` (a location folder, the track
+/// folder, `train/`, or the release root).
 ///
 /// # Errors
 /// The folder cannot be listed.
@@ -169,7 +170,9 @@ pub fn detect(dir: &Path) -> Result<DatasetKind> {
         [] => Err(SceneError::in_file(
             dir,
             ErrorKind::Invalid(
-                "no Argoverse 1 CSV, Argoverse 2 parquet, CommonRoad XML or INTERACTION track files found"
+                "no Argoverse 1 CSV, Argoverse 2 parquet, CommonRoad XML or INTERACTION track or \
+                 prediction-challenge (train, val) files found; INTERACTION test files (_obs.csv) \
+                 have no futures and are not read"
                     .into(),
             ),
         )),
@@ -210,7 +213,8 @@ pub fn find_map_dir(dir: &Path) -> Option<PathBuf> {
 pub struct ReadOptions {
     /// Argoverse 1 city maps; when set, every scenario's city must be in it.
     pub maps: Option<MapSet>,
-    /// How CommonRoad and INTERACTION scenes are cut into scenarios.
+    /// How CommonRoad scenes and INTERACTION recorded track files are cut into
+    /// scenarios (prediction-challenge cases keep their own 1 s + 3 s).
     pub windows: WindowOptions,
     /// INTERACTION Lanelet2 maps by location; every track file's location must be in it.
     pub locations: Option<LocationMaps>,

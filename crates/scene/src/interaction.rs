@@ -223,10 +223,12 @@ pub fn is_case_file(p: &Path) -> bool {
     case_file_parts(p).is_some()
 }
 
-/// Whether `p` is an INTERACTION scenario file: a vehicle track file or a
-/// prediction-challenge file.
+/// Whether `p` is an INTERACTION file with futures to score against: a vehicle
+/// track file or a prediction-challenge train / val file. Test files
+/// (`_obs.csv`) are not: they are never listed from a folder (a release root
+/// holds `test_*/` beside `train/` and `val/`), and reading one names why.
 pub fn is_scenario_file(p: &Path) -> bool {
-    is_vehicle_track_file(p) || is_case_file(p)
+    is_vehicle_track_file(p) || case_file_parts(p).is_some_and(|(_, split)| split != "obs")
 }
 
 /// The location of a track file: the name of its folder, or for a
@@ -449,8 +451,8 @@ fn location_map(path: &Path, location: &str, maps: Option<&LocationMaps>) -> Res
 ///
 /// # Errors
 /// A location without a map (naming the track file and the expected map), a
-/// missing column, a bad number, a row short of fields, a `frame_id` that does not
-/// increase within a track, frames whose `timestamp_ms` disagree or go back, or
+/// missing column, a bad number, a row with another number of fields than the
+/// header, a `frame_id` that does not increase within a track, frames whose `timestamp_ms` disagree or go back, or
 /// a `case_id` column (a prediction-challenge file named as a track file).
 pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
     let location = location_of(path);
@@ -572,8 +574,18 @@ fn assemble(
     let span = usize::try_from(last - first + 1).unwrap_or(usize::MAX);
     let steps = match frames {
         Some(n) if span > n => {
-            return Err(SceneError::in_file(
+            // The first row past the case's frames.
+            let beyond = first.saturating_add(n as i64);
+            let line = rows
+                .iter()
+                .flat_map(|(_, r)| r.times.iter())
+                .filter(|t| t.0 >= beyond)
+                .map(|t| t.2)
+                .min()
+                .unwrap_or(1);
+            return Err(SceneError::at_line(
                 path,
+                line,
                 ErrorKind::Invalid(format!(
                     "{label}frame_id spans {first}..={last}, {span} frames; a case has {n}"
                 )),

@@ -121,7 +121,7 @@ pub struct Lane {
 /// it, never routed on.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MapFeature {
-    /// Id in the dataset (the Lanelet2 relation or way id).
+    /// Id in the dataset (the Lanelet2 relation or way id, the CommonRoad lanelet id).
     pub id: i64,
     /// What it is, as the dataset names it (`crosswalk`, `walkway`, `stop_line`, ...).
     pub kind: String,

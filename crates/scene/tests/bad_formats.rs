@@ -134,23 +134,27 @@ fn commonroad_lanelet_types_decide_lanes_and_features() {
     };
     let text = std::fs::read_to_string(dir.join("USA_Peach-4_8_T-1.xml")).expect("xml");
     let tmp = tempfile::tempdir().expect("tempdir");
-    // The first lanelet (43349) gets the type given; the file has 79 lanelets.
+    // The first lanelet (43349) gets the types given; the file has 79 lanelets.
     let first = text.find("<laneletType>urban</laneletType>").expect("type");
-    let with_type = |kind: &str| {
+    let with_type = |kinds: &[&str]| {
+        let types: String = kinds
+            .iter()
+            .map(|k| format!("<laneletType>{k}</laneletType>"))
+            .collect();
         let body = format!(
-            "{}<laneletType>{kind}</laneletType>{}",
+            "{}{types}{}",
             &text[..first],
             &text[first + "<laneletType>urban</laneletType>".len()..]
         );
-        let p = tmp.path().join(format!("{kind}.xml"));
+        let p = tmp.path().join(format!("{}.xml", kinds.join("_")));
         std::fs::write(&p, body).expect("write");
         commonroad::read_scene(&p)
     };
-    let scene = with_type("urban").expect("urban");
+    let scene = with_type(&["urban"]).expect("urban");
     let lane = scene.map.index_of(43349).expect("a lane");
     assert_eq!(scene.map.lane(lane).lane_type, LaneType::Vehicle);
     assert_eq!(scene.map.len(), 79);
-    let crossing = with_type("crosswalk").expect("crosswalk");
+    let crossing = with_type(&["crosswalk"]).expect("crosswalk");
     assert_eq!(crossing.map.index_of(43349), None, "a crosswalk is no lane");
     assert_eq!(crossing.map.len(), 78);
     let f = crossing
@@ -163,10 +167,24 @@ fn commonroad_lanelet_types_decide_lanes_and_features() {
         f.closed && f.kind == "crosswalk" && f.points.len() >= 4,
         "{f:?}"
     );
-    let bus = with_type("busLane").expect("bus lane");
+    // Links to it from the other lanelets are dropped, not reported as broken.
+    // (Lanelets 43350 and others name 43349 as predecessor or left neighbour.)
+    assert_eq!(
+        crossing.map.dangling_links(),
+        scene.map.dangling_links(),
+        "no new dangling links"
+    );
+    // Types are a set: the surroundings (urban) do not make a crosswalk a lane,
+    // a use (busLane) does.
+    let urban_crossing = with_type(&["urban", "crosswalk"]).expect("urban crosswalk");
+    assert_eq!(urban_crossing.map.index_of(43349), None);
+    let bus_stop = with_type(&["crosswalk", "busStop"]).expect("bus stop");
+    let lane = bus_stop.map.index_of(43349).expect("a lane");
+    assert_eq!(bus_stop.map.lane(lane).lane_type, LaneType::Bus);
+    let bus = with_type(&["busLane"]).expect("bus lane");
     let lane = bus.map.index_of(43349).expect("a lane");
     assert_eq!(bus.map.lane(lane).lane_type, LaneType::Bus);
-    let e = with_type("spaceway").expect_err("unknown type");
+    let e = with_type(&["spaceway"]).expect_err("unknown type");
     assert_eq!(
         e.kind,
         ErrorKind::Unknown {
@@ -233,6 +251,18 @@ fn commonroad_optional_state_fields_and_out_of_range_times() {
     );
     assert_ne!(turned, a9, "the sample's first orientation interval");
     let scene = commonroad::read_scene(&write("turned.xml", &turned)).expect("turned");
+    // A narrow interval whose ends are swapped is an error, not a turn-around.
+    let swapped = a9.replacen(
+        "<intervalStart>0.0011000000</intervalStart>\n        <intervalEnd>0.034700000</intervalEnd>",
+        "<intervalStart>0.0347</intervalStart>\n        <intervalEnd>0.0011</intervalEnd>",
+        1,
+    );
+    let e = commonroad::read_scene(&write("swapped.xml", &swapped)).expect_err("swapped");
+    assert!(
+        e.to_string()
+            .contains("orientation interval runs backwards (0.0347 to 0.0011)"),
+        "{e}"
+    );
     let heading = scene
         .tracks
         .iter()

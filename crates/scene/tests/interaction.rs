@@ -794,13 +794,32 @@ fn prediction_challenge_cases_become_one_window_each() {
         let p = focal.position(k).expect("pos");
         assert!(map.distance_to_lane(map.index_of(11).expect("11"), p) < 0.01);
     }
-    // `--window` applies to recorded track files only.
+    // `--window` applies to recorded track files only: a 0.5 s + 0.5 s window
+    // every 0.1 s would give many scenarios per case.
     let other_window = ReadOptions {
-        windows: WindowOptions::default(),
+        windows: WindowOptions {
+            obs_s: 0.5,
+            pred_s: 0.5,
+            stride_s: 0.1,
+        },
         ..opts.clone()
     };
     let again = dataset::read_file(&file, DatasetKind::Interaction, &other_window).expect("reads");
-    assert_eq!(again.len(), 2);
+    let shapes: Vec<(usize, usize)> = again.iter().map(|s| (s.obs_steps, s.pred_steps)).collect();
+    assert_eq!(shapes, vec![(10, 30), (10, 30)]);
+    // Test files have no futures: a folder listing leaves them out (a release
+    // root holds test_*/ beside train/), reading one directly names why.
+    let test_dir = dir.path().join("test_multi-agent");
+    std::fs::create_dir_all(&test_dir).expect("test dir");
+    std::fs::write(test_dir.join("ROAD_obs.csv"), &rows).expect("write");
+    assert_eq!(
+        dataset::list_files(dir.path(), DatasetKind::Interaction).expect("list"),
+        vec![file.clone()]
+    );
+    let only_tests = tempfile::tempdir().expect("tmp");
+    std::fs::write(only_tests.path().join("ROAD_obs.csv"), &rows).expect("write");
+    let e = dataset::detect(only_tests.path()).expect_err("nothing to read");
+    assert!(e.to_string().contains("_obs.csv"), "{e}");
 }
 
 #[test]
@@ -835,6 +854,8 @@ fn prediction_challenge_bad_inputs_name_file_and_case() {
             .contains("case 7: frame_id spans 1..=45, 45 frames; a case has 40"),
         "{e}"
     );
+    // At the first row past frame 40: header, 40 rows of case 1, 40 of case 7.
+    assert_eq!(e.location, Location::Line(82), "{e}");
     let short = challenge_release(
         root,
         "ROAD_val.csv",

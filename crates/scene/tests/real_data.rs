@@ -406,13 +406,14 @@ fn whole_folders_scan_without_failures() {
 /// The scenario files re-encoded with every codec a dataset tool writes by
 /// default (polars: zstd; pyarrow: snappy) read back to the same scenario.
 /// Copies the Argoverse 2 scenario `src` into `folder/<id>/` beside its map,
-/// re-encoded with `codec`; with `double_timestep`, the `timestep` column is
-/// stored as DOUBLE instead of INT64 (as after a pandas round trip through NaN).
+/// re-encoded with `codec`; with `double_timestep: Some(shift)`, the `timestep`
+/// column is stored as DOUBLE instead of INT64 (as after a pandas round trip
+/// through NaN), its first value plus `shift`.
 fn rewrite_av2(
     src: &Path,
     folder: &Path,
     codec: parquet::basic::Compression,
-    double_timestep: bool,
+    double_timestep: Option<f64>,
 ) -> PathBuf {
     use parquet::column::reader::ColumnReader;
     use parquet::column::writer::ColumnWriter;
@@ -436,7 +437,7 @@ fn rewrite_av2(
         .file_metadata()
         .schema_descr()
         .root_schema_ptr();
-    if double_timestep {
+    if double_timestep.is_some() {
         let mut printed = Vec::new();
         parquet::schema::printer::print_schema(&mut printed, &schema);
         let printed = String::from_utf8(printed).expect("utf8");
@@ -491,7 +492,8 @@ fn rewrite_av2(
                     let mut values: Vec<i64> = Vec::with_capacity(n);
                     r.read_records(n, Some(&mut defs), None, &mut values)
                         .expect("read");
-                    let doubles: Vec<f64> = values.iter().map(|&v| v as f64).collect();
+                    let mut doubles: Vec<f64> = values.iter().map(|&v| v as f64).collect();
+                    doubles[0] += double_timestep.unwrap_or(0.0);
                     w.write_batch(&doubles, Some(&defs), None).expect("write");
                 }
                 (ColumnReader::FloatColumnReader(mut r), ColumnWriter::FloatColumnWriter(w)) => {
@@ -526,17 +528,17 @@ fn argoverse2_parquet_reads_with_every_common_codec() {
     let original = av2::read_scenario(src).expect("av2");
     let tmp = tempfile::tempdir().expect("tempdir");
     let cases = [
-        (Compression::ZSTD(ZstdLevel::default()), false),
-        (Compression::LZ4_RAW, false),
-        (Compression::GZIP(GzipLevel::default()), false),
-        (Compression::UNCOMPRESSED, false),
+        (Compression::ZSTD(ZstdLevel::default()), None),
+        (Compression::LZ4_RAW, None),
+        (Compression::GZIP(GzipLevel::default()), None),
+        (Compression::UNCOMPRESSED, None),
         // Integers stored as doubles read as the integers they are.
-        (Compression::SNAPPY, true),
+        (Compression::SNAPPY, Some(0.0)),
     ];
     for (codec, double_timestep) in cases {
         let folder = tmp
             .path()
-            .join(format!("{codec:?}_{double_timestep}").replace(['(', ')', ' '], "_"));
+            .join(format!("{codec:?}_{double_timestep:?}").replace(['(', ')', ' ', '.'], "_"));
         let dst = rewrite_av2(src, &folder, codec, double_timestep);
         let again = av2::read_scenario(&dst).unwrap_or_else(|e| panic!("{codec:?}: {e}"));
         assert_eq!(again.tracks.len(), original.tracks.len(), "{codec:?}");
@@ -546,4 +548,14 @@ fn argoverse2_parquet_reads_with_every_common_codec() {
             assert_eq!(a.states, b.states, "{codec:?}: track {}", a.id);
         }
     }
+    // A timestep that is not whole is an error at its row.
+    let dst = rewrite_av2(
+        src,
+        &tmp.path().join("fractional"),
+        Compression::SNAPPY,
+        Some(0.5),
+    );
+    let e = av2::read_scenario(&dst).expect_err("fractional timestep");
+    assert_eq!(e.location, scene::Location::Record("row 0".into()), "{e}");
+    assert!(e.to_string().contains("timestep"), "{e}");
 }
