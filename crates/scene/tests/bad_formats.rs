@@ -146,9 +146,7 @@ fn commonroad_lanelet_types_decide_lanes_and_features() {
             &text[..first],
             &text[first + "<laneletType>urban</laneletType>".len()..]
         );
-        let p = tmp.path().join(format!("{}.xml", kinds.join("_")));
-        std::fs::write(&p, body).expect("write");
-        commonroad::read_scene(&p)
+        commonroad::read_scene(&write_in(&tmp, &format!("{}.xml", kinds.join("_")), &body))
     };
     let scene = with_type(&["urban"]).expect("urban");
     let lane = scene.map.index_of(43349).expect("a lane");
@@ -195,6 +193,21 @@ fn commonroad_lanelet_types_decide_lanes_and_features() {
     assert!(matches!(e.location, Location::Line(17)), "{e}");
 }
 
+/// The CommonRoad sample folder, the text of `USA_US101-4_1_T-1.xml` and a temp
+/// folder to write variants into; `None` (skip) without the shared data.
+fn us101() -> Option<(PathBuf, String, tempfile::TempDir)> {
+    let dir = data_dir("commonroad")?;
+    let text = std::fs::read_to_string(dir.join("USA_US101-4_1_T-1.xml")).expect("xml");
+    Some((dir, text, tempfile::tempdir().expect("tempdir")))
+}
+
+/// Writes `body` to `tmp/name` and returns the path.
+fn write_in(tmp: &tempfile::TempDir, name: &str, body: &str) -> PathBuf {
+    let p = tmp.path().join(name);
+    std::fs::write(&p, body).expect("write");
+    p
+}
+
 /// `text` without every `<NAME>…</NAME>` element.
 fn without_element(text: &str, name: &str) -> String {
     let (open, close) = (format!("<{name}>"), format!("</{name}>"));
@@ -211,16 +224,10 @@ fn without_element(text: &str, name: &str) -> String {
 
 #[test]
 fn commonroad_optional_state_fields_and_out_of_range_times() {
-    let Some(dir) = data_dir("commonroad") else {
+    let Some((dir, text, tmp)) = us101() else {
         return;
     };
-    let text = std::fs::read_to_string(dir.join("USA_US101-4_1_T-1.xml")).expect("xml");
-    let tmp = tempfile::tempdir().expect("tempdir");
-    let write = |name: &str, body: &str| {
-        let p = tmp.path().join(name);
-        std::fs::write(&p, body).expect("write");
-        p
-    };
+    let write = |name: &str, body: &str| write_in(&tmp, name, body);
     let full = commonroad::read_scenarios(&dir.join("USA_US101-4_1_T-1.xml"), &Default::default())
         .expect("sample");
     // The schema makes velocity and orientation optional: without them the
@@ -294,16 +301,10 @@ fn commonroad_optional_state_fields_and_out_of_range_times() {
 
 #[test]
 fn commonroad_bad_files() {
-    let Some(dir) = data_dir("commonroad") else {
+    let Some((dir, text, tmp)) = us101() else {
         return;
     };
-    let text = std::fs::read_to_string(dir.join("USA_US101-4_1_T-1.xml")).expect("xml");
-    let tmp = tempfile::tempdir().expect("tempdir");
-    let write = |name: &str, body: &str| {
-        let p = tmp.path().join(name);
-        std::fs::write(&p, body).expect("write");
-        p
-    };
+    let write = |name: &str, body: &str| write_in(&tmp, name, body);
     let p = write("empty.xml", "");
     assert_eq!(
         commonroad::read_scene(&p).expect_err("empty").kind,

@@ -476,6 +476,18 @@ fn vehicle_rows(with_agent_type: bool) -> String {
     s
 }
 
+/// `root` is detected as INTERACTION and lists exactly `file`.
+fn assert_only_interaction_file(root: &Path, file: &Path) {
+    assert_eq!(
+        dataset::detect(root).expect("detect"),
+        DatasetKind::Interaction
+    );
+    assert_eq!(
+        dataset::list_files(root, DatasetKind::Interaction).expect("list"),
+        vec![file.to_path_buf()]
+    );
+}
+
 fn options(root: &Path) -> ReadOptions {
     ReadOptions::for_dir(root, DatasetKind::Interaction, None).expect("maps load")
 }
@@ -492,14 +504,7 @@ fn track_files_become_argoverse_shaped_scenarios() {
         );
     }
     let file = release(dir.path(), &vehicle_rows(true), Some(&peds));
-    assert_eq!(
-        dataset::detect(dir.path()).expect("detect"),
-        DatasetKind::Interaction
-    );
-    assert_eq!(
-        dataset::list_files(dir.path(), DatasetKind::Interaction).expect("list"),
-        vec![file.clone()]
-    );
+    assert_only_interaction_file(dir.path(), &file);
     let opts = options(dir.path());
     let scenarios = dataset::read_file(&file, DatasetKind::Interaction, &opts).expect("reads");
     // 60 frames, windows of 50 with a stride of 10: 2 windows, only vehicle 1
@@ -756,14 +761,7 @@ fn prediction_challenge_cases_become_one_window_each() {
         DatasetKind::from_path(&file),
         Some(DatasetKind::Interaction)
     );
-    assert_eq!(
-        dataset::detect(dir.path()).expect("detect"),
-        DatasetKind::Interaction
-    );
-    assert_eq!(
-        dataset::list_files(dir.path(), DatasetKind::Interaction).expect("list"),
-        vec![file.clone()]
-    );
+    assert_only_interaction_file(dir.path(), &file);
     // From the train folder itself the maps are found at ../maps.
     let train_dir = dir.path().join("train");
     assert_eq!(
