@@ -180,7 +180,7 @@ fn print_report(r: &experiment::dataset::ScanReport, map_failures: usize) -> Res
     }
     if !r.files_without_scenarios.is_empty() {
         outln!(
-            "  {} file(s) hold no scenario (scene shorter than one window):",
+            "  {} file(s) hold no scenario (no vehicle present at every step of a window):",
             r.files_without_scenarios.len()
         );
         for f in &r.files_without_scenarios {

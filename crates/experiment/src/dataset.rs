@@ -316,7 +316,7 @@ pub struct ScanReport {
     pub scenarios_failed: usize,
     /// Every failure, sorted by file.
     pub failures: Vec<Failure>,
-    /// Files that loaded but hold no scenario (CommonRoad scenes shorter than one window).
+    /// Files that loaded but hold no scenario (no vehicle present at every step of a window).
     pub files_without_scenarios: Vec<String>,
     /// Tracks over all loaded scenarios.
     pub tracks: usize,

@@ -5,10 +5,11 @@
 //! 2018b and `<dynamicObstacle>` elements in 2020a. Lanelet centerline = mean of
 //! the two bounds after resampling both by arc length; `adjacentLeft/Right` with
 //! `drivingDir="same"` become neighbours (opposite-direction ones are not lanes one
-//! can change into). `<laneletType>` (2020a on) decides what a lanelet is:
-//! sidewalks, crosswalks and borders become map features, `busLane` / `busStop`
-//! bus lanes, `bicycleLane` bike lanes, every other type a vehicle lane; a type
-//! the format does not define is an error. `userBidirectional` is not read:
+//! can change into). `<laneletType>` (2020a on, a set) decides what a lanelet
+//! is: one typed `sidewalk`, `crosswalk` or `border` without a type saying a
+//! vehicle uses it becomes a map feature (links to it are dropped), `busLane` /
+//! `busStop` a bus lane, `bicycleLane` a bike lane, anything else a vehicle
+//! lane; a type the format does not define is an error. `userBidirectional` is not read:
 //! every lanelet is one lane in its bounds' direction.
 //!
 //! Uncertain states (2018b files from real sensors) give a position set and value
@@ -516,10 +517,10 @@ fn lanelet_lane_type(el: Node) -> std::result::Result<Option<LaneType>, String> 
     {
         return Err((*bad).to_string());
     }
-    let has = |name: &str| types.contains(&name);
     if types.iter().any(|t| WALKED.contains(t)) && !types.iter().any(|t| USED.contains(t)) {
         return Ok(None);
     }
+    let has = |name: &str| types.contains(&name);
     Ok(Some(if has("busLane") || has("busStop") {
         LaneType::Bus
     } else if has("bicycleLane") {

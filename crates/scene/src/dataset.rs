@@ -32,8 +32,9 @@ impl std::str::FromStr for DatasetKind {
 
 impl DatasetKind {
     /// The format of one scenario file, from its name: `vehicle_tracks_*.csv`
-    /// and `<LOCATION>_train.csv` / `_val.csv` / `_obs.csv` INTERACTION, then by extension (`.csv` Argoverse 1, `.parquet` Argoverse 2,
-    /// `.xml` CommonRoad; any case); `None` otherwise.
+    /// and `<LOCATION>_train.csv` / `_val.csv` / `_obs.csv` INTERACTION, then by
+    /// extension (`.csv` Argoverse 1, `.parquet` Argoverse 2, `.xml` CommonRoad;
+    /// any case); `None` otherwise.
     pub fn from_path(path: &Path) -> Option<DatasetKind> {
         if interaction::is_vehicle_track_file(path) || interaction::is_case_file(path) {
             return Some(DatasetKind::Interaction);
@@ -140,8 +141,9 @@ pub fn list_files(dir: &Path, kind: DatasetKind) -> Result<Vec<PathBuf>> {
 /// Guesses a folder's format from the files in it. A folder that holds data of
 /// two formats (say Argoverse 1 CSVs in `data/` beside an INTERACTION
 /// `recorded_trackfiles/`) is refused rather than read as one of them.
-/// INTERACTION track and prediction-challenge CSVs do not count as Argoverse 1 CSVs, nor Argoverse 1 map
-/// XMLs (`pruned_argoverse_*_vector_map.xml`) as CommonRoad files.
+/// INTERACTION track and prediction-challenge CSVs do not count as Argoverse 1
+/// CSVs, nor Argoverse 1 map XMLs (`pruned_argoverse_*_vector_map.xml`) as
+/// CommonRoad files.
 ///
 /// # Errors
 /// The folder cannot be listed, holds no recognisable data file, or holds

@@ -136,20 +136,40 @@ pub fn generated_interaction_seeds(work: &Path) -> crate::Result<Vec<Seed>> {
     let maps = Arc::new(maps);
     let tracks = stats.track_files.first().cloned().unwrap_or_default();
     let text = crate::error::read_text(&tracks)?;
-    // Cases 1 and 2: frames 1–40 and 41–80, numbered from 1 again, as INTERPRET does.
+    // Cases 1 and 2: the 80 frames from the first frame of the first track that
+    // lasts that long (so both cases have a focal vehicle), numbered from 1
+    // again, as INTERPRET does.
+    let frame_of = |line: &str| line.split(',').nth(1).and_then(|v| v.parse::<i64>().ok());
+    let mut spans: std::collections::HashMap<&str, (i64, i64)> = Default::default();
+    let mut order: Vec<&str> = Vec::new();
+    for line in text.lines().skip(1) {
+        let (Some(id), Some(frame)) = (line.split(',').next(), frame_of(line)) else {
+            continue;
+        };
+        let span = spans.entry(id).or_insert_with(|| {
+            order.push(id);
+            (frame, frame)
+        });
+        span.1 = span.1.max(frame);
+    }
+    let start = order
+        .iter()
+        .map(|id| spans[id])
+        .find(|(a, b)| b - a >= 79)
+        .map_or(1, |(a, _)| a);
     let mut cases = String::from("case_id,");
     let mut lines = text.lines();
     cases.push_str(lines.next().unwrap_or_default());
     cases.push('\n');
     for line in lines {
         let mut f: Vec<&str> = line.split(',').collect();
-        let Some(frame) = f.get(1).and_then(|v| v.parse::<i64>().ok()) else {
+        let Some(frame) = frame_of(line) else {
             continue;
         };
-        if !(1..=80).contains(&frame) {
+        if !(start..start + 80).contains(&frame) {
             continue;
         }
-        let (case, local) = ((frame - 1) / 40 + 1, (frame - 1) % 40 + 1);
+        let (case, local) = ((frame - start) / 40 + 1, (frame - start) % 40 + 1);
         let (local, ms) = (local.to_string(), (local * 100).to_string());
         f[1] = &local;
         f[2] = &ms;

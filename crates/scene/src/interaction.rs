@@ -16,7 +16,7 @@
 //!   vehicle present in every frame of the case, id
 //!   `<LOCATION>_<split>_c<case>_t0_<track id>`. The test files
 //!   (`<LOCATION>_obs.csv`) hold observed frames only, no future to score
-//!   against, and are refused as such.
+//!   against: folder listings leave them out, and reading one says so.
 //!
 //! The location's Lanelet2 map is `maps/<LOCATION>.osm`.
 //!
@@ -452,8 +452,9 @@ fn location_map(path: &Path, location: &str, maps: Option<&LocationMaps>) -> Res
 /// # Errors
 /// A location without a map (naming the track file and the expected map), a
 /// missing column, a bad number, a row with another number of fields than the
-/// header, a `frame_id` that does not increase within a track, frames whose `timestamp_ms` disagree or go back, or
-/// a `case_id` column (a prediction-challenge file named as a track file).
+/// header, a `frame_id` that does not increase within a track, frames whose
+/// `timestamp_ms` disagree or go back, or a `case_id` column (a
+/// prediction-challenge file named as a track file).
 pub fn read_scene(path: &Path, maps: Option<&LocationMaps>) -> Result<Scene> {
     let location = location_of(path);
     let map = location_map(path, &location, maps)?;
