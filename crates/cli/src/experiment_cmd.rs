@@ -83,6 +83,24 @@ fn no_repeats<T: std::fmt::Display>(flag: &str, list: &[T]) -> Result<()> {
     }
 }
 
+/// The models of `--oracle` (`all`: every one of `models`): a usage error for
+/// one not in `models` (named `what` in the message) or named twice.
+fn oracle_models(oracle: &[String], models: &[String], what: &str) -> Result<Vec<String>> {
+    if oracle.iter().any(|o| o == "all") {
+        return Ok(models.to_vec());
+    }
+    no_repeats("--oracle", oracle)?;
+    for o in oracle {
+        if !models.contains(o) {
+            return Err(crate::usage(format!(
+                "--oracle {o}: not one of {what} ({})",
+                models.join(",")
+            )));
+        }
+    }
+    Ok(oracle.to_vec())
+}
+
 /// Runs `experiment`.
 pub fn run(args: &ExperimentArgs) -> Result<()> {
     no_repeats("--models", &args.models)?;
@@ -106,19 +124,7 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         },
         seeds: args.seeds.clone(),
         overwrite: args.overwrite,
-        oracle: if args.oracle.iter().any(|o| o == "all") {
-            args.models.clone()
-        } else {
-            for o in &args.oracle {
-                if !args.models.contains(o) {
-                    return Err(crate::usage(format!(
-                        "--oracle {o}: not one of --models ({})",
-                        args.models.join(",")
-                    )));
-                }
-            }
-            args.oracle.clone()
-        },
+        oracle: oracle_models(&args.oracle, &args.models, "--models")?,
         about: vec![(
             "command".to_string(),
             std::env::args().collect::<Vec<_>>().join(" "),
@@ -160,6 +166,12 @@ pub struct DemoArgs {
     /// broken tracks and other road users (the benchmark before they were added).
     #[arg(long)]
     clean: bool,
+    /// Models (comma separated, or `all`) that also train an oracle for the shift
+    /// gap, beside the profile's (quick: nn,lstm-ed; `all` adds about 45 min of
+    /// one core to its ~23 min on 2 cores; full: every model). A re-run into the
+    /// same `--out` trains only the oracles that are missing.
+    #[arg(long, value_delimiter = ',')]
+    oracle: Vec<String>,
 }
 
 /// Runs `demo`: synthetic benchmark → domain split → Frenét+ / Cartesian /
@@ -171,12 +183,18 @@ pub fn run_demo_cmd(args: &DemoArgs) -> Result<()> {
         ProfileArg::Quick => Profile::Quick,
         ProfileArg::Full => Profile::Full,
     };
+    let oracle = oracle_models(
+        &args.oracle,
+        &experiment::pipeline::DEMO_MODELS.map(String::from),
+        "the demo's models",
+    )?;
     let outcome = run_demo(
         &args.out,
         profile,
         args.seed,
         args.overwrite,
         args.clean,
+        &oracle,
         &log,
     )?;
     print_outcome(&outcome)?;

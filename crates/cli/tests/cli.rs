@@ -846,6 +846,54 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("seed: 1 → 2"), "{}", stderr(&o));
     assert!(stderr(&o).contains("--overwrite"), "{}", stderr(&o));
+    // `--oracle` adds oracles beside the profile's: a re-run trains only LSTM
+    // ED's three, and its rows gain the shift gap; NN+map's keep theirs.
+    let o = frenetshift(
+        &[
+            "demo",
+            "--out",
+            "demo",
+            "--profile",
+            "tiny",
+            "--oracle",
+            "nope",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--oracle nope: not one of the demo's models"),
+        "{}",
+        stderr(&o)
+    );
+    let o = frenetshift(
+        &[
+            "demo",
+            "--out",
+            "demo",
+            "--profile",
+            "tiny",
+            "--oracle",
+            "lstm-ed",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let added = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(
+        added.matches("already done").count(),
+        rows.len() + 3,
+        "{added}"
+    );
+    let results: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(d.join("demo/report/results.json")).expect("results"),
+    )
+    .expect("json");
+    for row in results["rows"].as_array().expect("rows") {
+        let has_gap = !row["shift_gap_pct"].is_null();
+        let oracle = matches!(row["model"].as_str(), Some("nn" | "lstm-ed"));
+        assert_eq!(has_gap, oracle, "{row}");
+    }
     // A scenario file broken after the split: `diagnose` names it and fails.
     let manifest: serde_json::Value = serde_json::from_slice(
         &std::fs::read(d.join("demo/bench/manifest.json")).expect("manifest"),

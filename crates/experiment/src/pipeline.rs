@@ -1150,7 +1150,9 @@ const WIMP_QUICK_EPOCHS: usize = 4;
 /// [`DEMO_MODELS`] in every frame into `out/report`. Each step is reused only
 /// when its folder was made by the same config ([`crate::stamp`]); a different
 /// one is refused, or rebuilt with `overwrite`. `clean` generates the benchmark
-/// without its realism layer ([`synth::Realism::clean`]).
+/// without its realism layer ([`synth::Realism::clean`]). `extra_oracles` names
+/// models that also train an oracle for the shift gap, beside
+/// [`Profile::oracle_models`].
 ///
 /// # Errors
 /// A folder made by another config (without `overwrite`), or any step's failure.
@@ -1160,6 +1162,7 @@ pub fn run_demo(
     seed: u64,
     overwrite: bool,
     clean: bool,
+    extra_oracles: &[String],
     log: Log<'_>,
 ) -> Result<ExperimentOutcome> {
     let (scenarios, epochs) = profile.size();
@@ -1240,7 +1243,15 @@ pub fn run_demo(
         frames: Frame::ALL.to_vec(),
         config: profile.train_config(seed),
         overwrite,
-        oracle: profile.oracle_models(),
+        oracle: {
+            let mut oracle = profile.oracle_models();
+            for m in DEMO_MODELS {
+                if extra_oracles.iter().any(|o| o == m) && !oracle.iter().any(|o| o == m) {
+                    oracle.push(m.to_string());
+                }
+            }
+            oracle
+        },
         seeds: Vec::new(),
         about: vec![
             (
