@@ -2007,6 +2007,19 @@ fn experiment_over_seeds_reports_std_intervals_and_the_shift_gap() {
             assert_eq!(&a[k], v, "{k} of {}-{}", b["model"], b["frame"]);
         }
     }
+    // A finished pair whose test predictions are gone has no gap, and the log
+    // says why.
+    let predictions = d.join("r/predictions/nn-cartesian-seed2-test/predictions.json");
+    let kept = std::fs::read(&predictions).expect("predictions");
+    std::fs::remove_file(&predictions).expect("predictions");
+    let o = frenetshift(&args, d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let log = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+    assert!(
+        log.contains("nn-cartesian-seed2: no shift gap: its test predictions"),
+        "{log}"
+    );
+    std::fs::write(&predictions, kept).expect("restore predictions");
     // When it cannot be predicted again, its stored gap stands without an
     // interval, and the log says so.
     std::fs::remove_file(&errors).expect("errors file");

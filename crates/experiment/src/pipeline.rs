@@ -801,16 +801,19 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         ));
     }
     let trained_now = unseen.len();
+    let predictions_file = |model: &str, frame, seed| {
+        split_dir(
+            &spec.out.join("predictions"),
+            &run_name(model, frame, seed),
+            Subset::Test,
+        )
+        .join("predictions.json")
+    };
     let unseen_of = |unseen: &HashMap<Key, SplitPrediction>, model: &str, frame, seed| {
-        unseen.get(&key(model, frame, seed)).cloned().or_else(|| {
-            let file = split_dir(
-                &spec.out.join("predictions"),
-                &run_name(model, frame, seed),
-                Subset::Test,
-            )
-            .join("predictions.json");
-            read_json(&file, "predictions").ok()
-        })
+        unseen
+            .get(&key(model, frame, seed))
+            .cloned()
+            .or_else(|| read_json(&predictions_file(model, frame, seed), "predictions").ok())
     };
     // The shift gap: the seen-only model and its oracle on the same fold-b
     // scenarios, per seed; then every pair's seeds averaged into its row.
@@ -823,8 +826,18 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
             let Some(mut row) = seed_rows.remove(&key(m, f, seed)) else {
                 continue;
             };
-            if folds && let Some(p) = unseen_of(&unseen, m, f, seed) {
-                row.unseen_b = evaluate_split(&on_fold_b(&p, &ids))?.all(K);
+            if folds {
+                match unseen_of(&unseen, m, f, seed) {
+                    Some(p) => row.unseen_b = evaluate_split(&on_fold_b(&p, &ids))?.all(K),
+                    // A finished pair whose test predictions are gone: its
+                    // oracle has nothing to be compared with.
+                    None if oracle_b.contains_key(&key(m, f, seed)) => log(&format!(
+                        "{}: no shift gap: its test predictions {} cannot be read (--overwrite trains the pair again)",
+                        run_name(m, f, seed),
+                        predictions_file(m, f, seed).display()
+                    )),
+                    None => {}
+                }
             }
             row.oracle_b = oracle_b.get(&key(m, f, seed)).cloned();
             row.shift_gap_pct = row
