@@ -848,36 +848,28 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
     assert!(stderr(&o).contains("--overwrite"), "{}", stderr(&o));
     // `--oracle` adds oracles beside the profile's: a re-run trains only LSTM
     // ED's three, and its rows gain the shift gap; NN+map's keep theirs.
-    let o = frenetshift(
-        &[
-            "demo",
-            "--out",
-            "demo",
-            "--profile",
-            "tiny",
-            "--oracle",
-            "nope",
-        ],
-        d,
-    );
+    let with_oracle = |models: &str| {
+        frenetshift(
+            &[
+                "demo",
+                "--out",
+                "demo",
+                "--profile",
+                "tiny",
+                "--oracle",
+                models,
+            ],
+            d,
+        )
+    };
+    let o = with_oracle("nope");
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("--oracle nope: not one of the demo's models"),
         "{}",
         stderr(&o)
     );
-    let o = frenetshift(
-        &[
-            "demo",
-            "--out",
-            "demo",
-            "--profile",
-            "tiny",
-            "--oracle",
-            "lstm-ed",
-        ],
-        d,
-    );
+    let o = with_oracle("lstm-ed");
     assert!(o.status.success(), "{}", stderr(&o));
     let added = String::from_utf8_lossy(&o.stdout).into_owned();
     assert_eq!(
