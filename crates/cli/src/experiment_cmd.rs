@@ -66,7 +66,7 @@ fn print_outcome(outcome: &ExperimentOutcome) -> Result<()> {
 /// Progress lines; a closed stdout drops them (the final output reports it).
 fn log(line: &str) {
     use std::io::Write as _;
-    let _ = writeln!(std::io::stdout().lock(), "{line}");
+    let _ = writeln!(std::io::stdout().lock(), "{}", crate::printable(line));
 }
 
 /// A usage error when `list` (the values of `flag`) names one twice: two jobs

@@ -143,6 +143,27 @@ pub struct PlotSelectionArgs {
 
 /// Runs `plot-selection`.
 pub fn run_plot_selection(args: &PlotSelectionArgs) -> Result<()> {
+    let (w, h) = args
+        .size
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
+        .filter(|&(w, h): &(u32, u32)| (64..=8192).contains(&w) && (64..=8192).contains(&h))
+        .ok_or_else(|| {
+            crate::usage(format!(
+                "--size {}: expected WIDTHxHEIGHT, 64..8192 each",
+                crate::printable(&args.size)
+            ))
+        })?;
+    if !args
+        .out
+        .extension()
+        .is_some_and(|x| x.eq_ignore_ascii_case("png"))
+    {
+        return Err(crate::usage(format!(
+            "--out {}: the figure is a PNG; name it *.png",
+            crate::printable(&args.out.display().to_string())
+        )));
+    }
     let kind = DatasetKind::from_path(&args.file).ok_or_else(|| {
         crate::usage(format!(
             "{}: not a .csv, .parquet or .xml scenario file",
@@ -165,12 +186,6 @@ pub fn run_plot_selection(args: &PlotSelectionArgs) -> Result<()> {
             args.index
         )
     })?;
-    let (w, h) = args
-        .size
-        .split_once('x')
-        .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
-        .filter(|&(w, h): &(u32, u32)| (64..=8192).contains(&w) && (64..=8192).contains(&h))
-        .with_context(|| format!("--size {}: expected WIDTHxHEIGHT, 64..8192 each", args.size))?;
     let fig = report::plot_selection(scenario, &NormalizerConfig::default(), &args.out, (w, h))?;
     outln!(
         "{}: scenario {}, {}, selected #{} (S1 + S2 = {:.3}) -> {}",

@@ -50,8 +50,9 @@ pub struct MapArgs {
     /// (default: `map_files` or `maps` beside or above the data folder).
     #[arg(long)]
     pub maps: Option<PathBuf>,
-    /// Lanelet2 maps: the local frame's origin, `LAT,LON` in degrees.
-    #[arg(long, default_value = "0,0")]
+    /// Lanelet2 maps: the local frame's origin, `LAT,LON` in degrees (a
+    /// negative latitude may follow the flag directly: `--origin -33.9,151.2`).
+    #[arg(long, default_value = "0,0", allow_hyphen_values = true)]
     pub origin: GeoOrigin,
     /// CommonRoad and INTERACTION recorded track files: seconds observed +
     /// predicted per scenario (`1+3` is INTERACTION's own shape; prediction-
@@ -66,8 +67,35 @@ impl MapArgs {
     /// # Errors
     /// A map folder that cannot be listed.
     pub fn lenient(&self, dir: &Path, kind: DatasetKind) -> Result<(ReadOptions, Vec<SceneError>)> {
+        self.check_folder()?;
         let (mut options, failures) =
             ReadOptions::for_dir_lenient_at(dir, kind, self.maps.as_deref(), self.origin)
+                .with_context(|| format!("loading the maps for {}", dir.display()))?;
+        options.windows = self.window;
+        Ok((options, failures))
+    }
+
+    /// A usage error when `--maps` names something that is not a folder.
+    fn check_folder(&self) -> Result<()> {
+        match &self.maps {
+            Some(m) if !m.is_dir() => Err(crate::usage(format!(
+                "--maps {}: not a folder",
+                crate::printable(&m.display().to_string())
+            ))),
+            _ => Ok(()),
+        }
+    }
+
+    /// Reader options for `dir` without the maps that fail to load: each
+    /// failure is returned, and only its own city's or location's files fail
+    /// when read ([`ReadOptions::for_dir_partial_at`]).
+    ///
+    /// # Errors
+    /// A map folder that cannot be listed, or no map left that loaded.
+    pub fn partial(&self, dir: &Path, kind: DatasetKind) -> Result<(ReadOptions, Vec<SceneError>)> {
+        self.check_folder()?;
+        let (mut options, failures) =
+            ReadOptions::for_dir_partial_at(dir, kind, self.maps.as_deref(), self.origin)
                 .with_context(|| format!("loading the maps for {}", dir.display()))?;
         options.windows = self.window;
         Ok((options, failures))
@@ -184,7 +212,7 @@ fn print_report(r: &experiment::dataset::ScanReport, map_failures: usize) -> Res
             r.files_without_scenarios.len()
         );
         for f in &r.files_without_scenarios {
-            outln!("    {f}");
+            outln!("    {}", crate::printable(f));
         }
     }
     if !r.failures.is_empty() {
@@ -192,7 +220,7 @@ fn print_report(r: &experiment::dataset::ScanReport, map_failures: usize) -> Res
         for f in &r.failures {
             outln!(
                 "    {}",
-                experiment::dataset::failure_line(&f.file, &f.error)
+                crate::printable(&experiment::dataset::failure_line(&f.file, &f.error))
             );
         }
     }

@@ -54,8 +54,24 @@ pub fn run(args: &SplitArgs) -> Result<()> {
     if args.restarts == 0 {
         return Err(crate::usage("--restarts must be at least 1"));
     }
+    if args.domains == 0 && args.assign.is_none() {
+        return Err(crate::usage("--domains must be at least 1"));
+    }
     let start = Instant::now();
-    let (kind, read) = args.dataset.open()?;
+    // A map that fails to load leaves out its own city's or location's files
+    // only (they fail one by one below); the rest of the split goes on.
+    let kind = args.dataset.format.resolve(&args.dataset.data)?;
+    let maps = &args.dataset.maps;
+    let (read, bad_maps) = maps.partial(&args.dataset.data, kind)?;
+    if !bad_maps.is_empty() {
+        eprintln!(
+            "{} map file(s) failed to load; their places' files are left out:",
+            bad_maps.len()
+        );
+        for e in &bad_maps {
+            eprintln!("  {}", crate::printable(&e.to_string()));
+        }
+    }
     let (records, failures) = collect_records(&args.dataset.data, kind, &read)?;
     let read_s = start.elapsed().as_secs_f64();
     if !failures.is_empty() {
@@ -64,7 +80,10 @@ pub fn run(args: &SplitArgs) -> Result<()> {
             failures.len()
         );
         for (f, e) in &failures {
-            eprintln!("  {}", experiment::dataset::failure_line(f, e));
+            eprintln!(
+                "  {}",
+                crate::printable(&experiment::dataset::failure_line(f, e))
+            );
         }
     }
     if let Some(manifest_path) = &args.assign {
@@ -88,7 +107,6 @@ pub fn run(args: &SplitArgs) -> Result<()> {
             ..SplitConfig::default()
         },
     )?;
-    let maps = &args.dataset.maps;
     let read = shift::ReadSpec::new(maps.maps.as_deref(), maps.window, maps.origin);
     let (manifest, fit_s) = write_bench(records, &config, read, &args.out)?;
     outln!(

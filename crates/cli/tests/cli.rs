@@ -838,6 +838,65 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
         rows.len() + 3,
         "{again}"
     );
+    // Outputs are pinned: a finished pair's predictions edited after the run
+    // (valid JSON, 2 m off) are refused, naming the file; `--overwrite`
+    // rebuilds that pair alone, to the same rows, and removes a figure no run
+    // drew any more.
+    let predictions = r.join("predictions/nn-frenet-test/predictions.json");
+    let kept = std::fs::read_to_string(&predictions).expect("predictions");
+    let mut edited: serde_json::Value = serde_json::from_str(&kept).expect("json");
+    let first = &mut edited["scenarios"][0]["modes"][0][0][0];
+    *first = serde_json::json!(first.as_f64().expect("x") + 2.0);
+    std::fs::write(&predictions, edited.to_string()).expect("edit");
+    let o = frenetshift(&["demo", "--out", "demo", "--profile", "tiny"], d);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("nn-frenet-test/predictions.json: changed since the step wrote it"),
+        "{}",
+        stderr(&o)
+    );
+    std::fs::write(r.join("figures/stale.png"), b"x").expect("stale figure");
+    let o = frenetshift(
+        &["demo", "--out", "demo", "--profile", "tiny", "--overwrite"],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let log = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(log.matches("already done").count(), rows.len() + 2, "{log}");
+    assert_eq!(
+        std::fs::read_to_string(&predictions).expect("predictions"),
+        kept
+    );
+    assert!(!r.join("figures/stale.png").exists(), "stale figure kept");
+    let rebuilt: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(r.join("results.json")).expect("results"))
+            .expect("json");
+    assert_eq!(&rebuilt["rows"], &results["rows"], "rebuilt to other rows");
+    // Inputs are pinned: a scenario file edited after the split is refused,
+    // naming it.
+    let data = d.join("demo/synth/data");
+    let csv = std::fs::read_dir(&data)
+        .expect("data")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| p.extension().is_some_and(|x| x == "csv"))
+        .expect("a csv");
+    let original = std::fs::read(&csv).expect("csv");
+    let mut changed = original.clone();
+    changed.extend_from_slice(b"\n");
+    std::fs::write(&csv, &changed).expect("edit csv");
+    let o = frenetshift(&["demo", "--out", "demo", "--profile", "tiny"], d);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let name = csv
+        .file_name()
+        .expect("name")
+        .to_string_lossy()
+        .into_owned();
+    assert!(
+        stderr(&o).contains(&name) && stderr(&o).contains("when split read it"),
+        "{}",
+        stderr(&o)
+    );
+    std::fs::write(&csv, &original).expect("restore csv");
     // Another seed into the same folder is refused, naming the difference.
     let o = frenetshift(
         &["demo", "--out", "demo", "--profile", "tiny", "--seed", "2"],
@@ -886,7 +945,8 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
         let oracle = matches!(row["model"].as_str(), Some("nn" | "lstm-ed"));
         assert_eq!(has_gap, oracle, "{row}");
     }
-    // A scenario file broken after the split: `diagnose` names it and fails.
+    // A scenario file broken after the split: `diagnose` refuses it by name
+    // before reading anything (the manifest pinned its size and hash).
     let manifest: serde_json::Value = serde_json::from_slice(
         &std::fs::read(d.join("demo/bench/manifest.json")).expect("manifest"),
     )
@@ -908,8 +968,8 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
         .to_string_lossy()
         .into_owned();
     assert!(
-        stderr(&o).contains("1 scenario file(s) could not be read for the diagnostics")
-            && stderr(&o).contains(&name),
+        stderr(&o).contains("1 scenario file(s) differ from what")
+            && stderr(&o).contains(&format!("{name}: 15 bytes")),
         "{}",
         stderr(&o)
     );
@@ -1982,60 +2042,52 @@ fn experiment_over_seeds_reports_std_intervals_and_the_shift_gap() {
         table2.contains("Frenét+ against each model's original frame"),
         "{table2}"
     );
-    // An oracle finished before its per-scenario errors were kept is
-    // predicted again on resume, not trained again, and gives the same row.
+    // Outputs are pinned: a file of a finished job that is gone or edited
+    // (valid JSON, other numbers) is refused on re-run, naming it, and
+    // `--overwrite` runs that job again to the same row.
+    let same_rows = |label: &str| {
+        let again: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.join("r/results.json")).expect("results"))
+                .expect("json");
+        for (a, b) in again["rows"].as_array().expect("rows").iter().zip(rows) {
+            for (k, v) in b.as_object().expect("row") {
+                assert_eq!(&a[k], v, "{label}: {k} of {}-{}", b["model"], b["frame"]);
+            }
+        }
+    };
+    let overwrite: Vec<&str> = args.iter().copied().chain(["--overwrite"]).collect();
     let errors = d.join("r/runs/nn-frenet-seed1-oracle/oracle_b_errors.json");
     std::fs::remove_file(&errors).expect("errors file");
     let o = frenetshift(&args, d);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let log = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
-    assert!(log.contains("predicted again"), "{log}");
-    assert!(errors.is_file());
-    let again: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(d.join("r/results.json")).expect("results"))
-            .expect("json");
-    for (a, b) in again["rows"].as_array().expect("rows").iter().zip(rows) {
-        for (k, v) in b.as_object().expect("row") {
-            assert_eq!(&a[k], v, "{k} of {}-{}", b["model"], b["frame"]);
-        }
-    }
-    // A finished pair whose test predictions are gone has no gap, and the log
-    // says why.
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("oracle_b_errors.json: missing or unreadable")
+            && stderr(&o).contains("--overwrite"),
+        "{}",
+        stderr(&o)
+    );
     let predictions = d.join("r/predictions/nn-cartesian-seed2-test/predictions.json");
-    let kept = std::fs::read(&predictions).expect("predictions");
-    std::fs::remove_file(&predictions).expect("predictions");
-    let o = frenetshift(&args, d);
+    let kept = std::fs::read_to_string(&predictions).expect("predictions");
+    let mut edited: serde_json::Value = serde_json::from_str(&kept).expect("json");
+    let first = &mut edited["scenarios"][0]["modes"][0][0][0];
+    *first = serde_json::json!(first.as_f64().expect("x") + 2.0);
+    std::fs::write(&predictions, edited.to_string()).expect("edit predictions");
+    let o = frenetshift(&overwrite, d);
     assert!(o.status.success(), "{}", stderr(&o));
-    let log = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+    let log = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(
-        log.contains("nn-cartesian-seed2: no shift gap: its test predictions"),
+        log.contains("predictions.json: changed since the step wrote it")
+            && log.contains("oracle_b_errors.json: missing")
+            && log.matches("--overwrite, rebuilding").count() == 2,
         "{log}"
     );
-    std::fs::write(&predictions, kept).expect("restore predictions");
-    // When it cannot be predicted again, its stored gap stands without an
-    // interval, and the log says so.
-    std::fs::remove_file(&errors).expect("errors file");
-    std::fs::remove_file(d.join("r/runs/nn-frenet-seed1-oracle/nn.index")).expect("index");
-    let o = frenetshift(&args, d);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let log = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
-    assert!(
-        log.contains("kept oracle_b.json, no interval")
-            && log.contains("nn-frenet: no interval for its shift gap: 1 of 2 seeds"),
-        "{log}"
+    assert!(errors.is_file());
+    assert_eq!(
+        std::fs::read_to_string(&predictions).expect("predictions"),
+        kept,
+        "rebuilt to the same predictions"
     );
-    let third: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(d.join("r/results.json")).expect("results"))
-            .expect("json");
-    let row = third["rows"]
-        .as_array()
-        .and_then(|r| {
-            r.iter()
-                .find(|r| r["model"] == "nn" && r["frame"] == "frenet")
-        })
-        .expect("nn-frenet");
-    assert!(row.get("shift_gap_ci").is_none(), "{row}");
-    assert!(row["shift_gap_pct"]["min_fde"].is_number(), "{row}");
+    same_rows("rebuilt");
     // An oracle trained on fold a: `predict --split test` scores fold b only,
     // the same scenarios its shift-gap row used, and says so.
     let oracle = "r/runs/nn-frenet-seed2-oracle";

@@ -1,8 +1,10 @@
-//! The small pieces every frenetshift crate shares, with no dependencies:
+//! The small pieces every frenetshift crate shares (one dependency, `sha2`):
 //!
 //! * [`write_atomic`] / [`write_atomic_with`]: the one way this project writes a
 //!   result file, so an interrupted run never leaves a half-written file;
 //! * [`fnv1a64`]: the one stable fingerprint;
+//! * [`sha256_hex`] / [`hash_file`]: the one content hash (what pins a step's
+//!   inputs and outputs, and makes cache file names injective);
 //! * [`SplitMix64`]: the one seeded generator (its output sequence never changes
 //!   between versions, unlike `rand`'s `StdRng`).
 
@@ -20,9 +22,11 @@ pub fn fnv1a64(bytes: &[u8]) -> u64 {
 }
 
 mod atomic;
+mod hash;
 mod rng;
 
 pub use atomic::{AtomicWriteError, write_atomic, write_atomic_with};
+pub use hash::{FileHash, hash_file, sha256_hex};
 pub use rng::SplitMix64;
 
 /// The package folder of a running test: the `CARGO_MANIFEST_DIR` that cargo

@@ -5,7 +5,8 @@
 //! 1. Mode selection: without probabilities the first `K` trajectories count;
 //!    with probabilities the `K` most probable (stable sort by descending
 //!    probability: equal probabilities keep their order), and their
-//!    probabilities are renormalised to sum to one over those `K`.
+//!    probabilities are renormalised to sum to one over those `K` (divided by
+//!    the largest first, so that huge scores such as 1e308 never overflow).
 //! 2. `j*` is the **first** selected trajectory with the minimum FDE (a later
 //!    trajectory must be strictly better to replace it).
 //! 3. minFDE = FDE of `j*`; **minADE = ADE of `j*`** (not the smallest ADE).
@@ -162,13 +163,17 @@ pub fn evaluate(
             // Stable: equal probabilities keep their order.
             order.sort_by(|&a, &b| p[b].total_cmp(&p[a]));
             order.truncate(take);
-            let sum: f64 = order.iter().map(|&i| p[i]).sum();
-            if sum <= 0.0 {
+            // Scaled by the largest first (sorted first), so that the sum is
+            // within [1, K] and never overflows (1e308s): every share is in
+            // [0, 1] and the brier term (1 − p)² is at most 1.
+            let top = order.first().map_or(0.0, |&i| p[i]);
+            if top <= 0.0 {
                 return Err(EvalError::Probabilities(
                     "the selected modes sum to 0".into(),
                 ));
             }
-            let normalised = order.iter().map(|&i| p[i] / sum).collect();
+            let sum: f64 = order.iter().map(|&i| p[i] / top).sum();
+            let normalised = order.iter().map(|&i| p[i] / top / sum).collect();
             (order, Some(normalised))
         }
     };

@@ -1,6 +1,22 @@
 //! Predictions of a whole split (the documented `predictions.json` format) and
 //! their metrics per K and domain (the `metrics.json` document). Shared by the
 //! CLI's `experiment`, `predict` and `evaluate` and by the Python bindings.
+//!
+//! A predictions document given to `evaluate` is read by [`parse_predictions`],
+//! strictly:
+//!
+//! * one JSON object `{"run"?, "split"?, "k"?, "scenarios": [{"id", "modes",
+//!   "probabilities"?, "domain"?, "ground_truth"?}]}` (`k` defaults to 6);
+//!   an unknown key at any level (a misspelt `probabilities`, `K` for `k`) is
+//!   an error naming its path, and so is anything but whitespace after the
+//!   object;
+//! * `probabilities` is null or one number per mode, each finite and
+//!   non-negative, not all 0. When they sum to 1 within
+//!   [`PROBABILITY_SUM_TOLERANCE`] (1e-6) they are used as given; otherwise
+//!   (scores, percentages, 1e308s) they are divided by their sum, without
+//!   overflow, and the scenario is reported ([`Normalised`]) so the caller can
+//!   warn. The metrics then renormalise the K most probable modes over
+//!   themselves, as argoverse-api does.
 
 use std::collections::BTreeMap;
 
@@ -9,8 +25,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::{EvalError, Forecast, Grouped, Summary, evaluate};
 
-/// One scenario's prediction, city frame.
+/// One scenario's prediction, city frame. Unknown fields are rejected.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ScenarioPrediction {
     /// Scenario id.
     pub id: String,
@@ -19,7 +36,9 @@ pub struct ScenarioPrediction {
     pub domain: usize,
     /// `[K][pred][2]`, city frame, metres.
     pub modes: Vec<Vec<[f64; 2]>>,
-    /// One per mode, or null (deterministic models: the mode order is the ranking).
+    /// One per mode, or null (deterministic models: the mode order is the
+    /// ranking). Finite and non-negative, summing to 1 (within 1e-6; else
+    /// [`parse_predictions`] normalises them and reports it).
     #[serde(default)]
     pub probabilities: Option<Vec<f64>>,
     /// `[pred][2]`, city frame, read from the scenario file (never through a
@@ -28,8 +47,9 @@ pub struct ScenarioPrediction {
     pub ground_truth: Vec<[f64; 2]>,
 }
 
-/// The predictions of one run on one split.
+/// The predictions of one run on one split. Unknown fields are rejected.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SplitPrediction {
     /// The run directory (or any name of the model).
     #[serde(default)]
@@ -46,6 +66,151 @@ pub struct SplitPrediction {
 
 fn default_k() -> usize {
     6
+}
+
+/// How far from 1 the probabilities of a scenario may sum before
+/// [`parse_predictions`] normalises them.
+pub const PROBABILITY_SUM_TOLERANCE: f64 = 1e-6;
+
+/// A scenario whose probabilities did not sum to 1 (within
+/// [`PROBABILITY_SUM_TOLERANCE`]) and were divided by their sum.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Normalised {
+    /// The scenario id.
+    pub scenario: String,
+    /// Their sum as given (infinite when it is beyond the range of f64).
+    pub sum: f64,
+}
+
+impl std::fmt::Display for Normalised {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.sum.is_finite() {
+            write!(
+                f,
+                "scenario {}: probabilities sum to {}",
+                self.scenario, self.sum
+            )
+        } else {
+            write!(
+                f,
+                "scenario {}: probabilities sum beyond the range of f64",
+                self.scenario
+            )
+        }
+    }
+}
+
+/// A predictions document read by [`parse_predictions`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParsedPredictions {
+    /// The predictions, probabilities normalised.
+    pub predictions: SplitPrediction,
+    /// The scenarios whose probabilities were normalised, in file order.
+    pub normalised: Vec<Normalised>,
+}
+
+/// Why a predictions document cannot be read.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PredictionsError {
+    /// Not JSON, or not of the format: a missing, unknown (misspelt) or
+    /// repeated key, a value of the wrong type, a number out of range.
+    #[error("not a predictions file: at {path}: {message}")]
+    Format {
+        /// Where in the document (`.` the top level, `scenarios[3].modes`).
+        path: String,
+        /// What is wrong there.
+        message: String,
+    },
+    /// Something other than whitespace after the JSON document.
+    #[error("not a predictions file: data after the JSON document: {0}")]
+    Trailing(String),
+    /// A scenario whose probabilities cannot be used.
+    #[error(transparent)]
+    Probabilities(#[from] SplitEvalError),
+}
+
+/// Reads a predictions document (the text of a `predictions.json`) strictly,
+/// as the [module docs](self) describe: unknown keys at any level and trailing
+/// data are errors naming where; probabilities must be one per mode, finite
+/// and non-negative, and are normalised when they do not sum to 1 within
+/// [`PROBABILITY_SUM_TOLERANCE`] (each such scenario listed in
+/// [`ParsedPredictions::normalised`]). A leading byte-order mark is skipped.
+///
+/// # Errors
+/// [`PredictionsError`]: naming the key path, or the scenario.
+pub fn parse_predictions(text: &str) -> Result<ParsedPredictions, PredictionsError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let mut de = serde_json::Deserializer::from_str(text);
+    let mut predictions: SplitPrediction =
+        serde_path_to_error::deserialize(&mut de).map_err(|e| PredictionsError::Format {
+            path: e.path().to_string(),
+            message: e.inner().to_string(),
+        })?;
+    de.end()
+        .map_err(|e| PredictionsError::Trailing(e.to_string()))?;
+    let normalised = normalise_probabilities(&mut predictions)?;
+    Ok(ParsedPredictions {
+        predictions,
+        normalised,
+    })
+}
+
+/// Checks every scenario's probabilities (one per mode, finite and
+/// non-negative, not all 0) and divides those that do not sum to 1 within
+/// [`PROBABILITY_SUM_TOLERANCE`] by their sum (scaled by their largest value
+/// first, so that no sum overflows). Returns the scenarios normalised.
+///
+/// # Errors
+/// The first scenario whose probabilities cannot be used, named.
+pub fn normalise_probabilities(
+    predictions: &mut SplitPrediction,
+) -> Result<Vec<Normalised>, SplitEvalError> {
+    let mut normalised = Vec::new();
+    for p in &mut predictions.scenarios {
+        let modes = p.modes.len();
+        let Some(probabilities) = p.probabilities.as_mut() else {
+            continue;
+        };
+        let fail = |reason: String| SplitEvalError {
+            scenario: p.id.clone(),
+            reason: EvalError::Probabilities(reason),
+        };
+        if probabilities.len() != modes {
+            return Err(fail(format!(
+                "{} for {modes} trajectories",
+                probabilities.len()
+            )));
+        }
+        if let Some((i, v)) = probabilities
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
+        {
+            return Err(fail(format!(
+                "probability {i} is {v}: each must be finite and non-negative"
+            )));
+        }
+        let sum: f64 = probabilities.iter().sum();
+        if (sum - 1.0).abs() <= PROBABILITY_SUM_TOLERANCE {
+            continue;
+        }
+        let top = probabilities.iter().copied().fold(0.0, f64::max);
+        if top <= 0.0 {
+            if modes == 0 {
+                continue;
+            }
+            return Err(fail("all 0: they cannot be normalised".into()));
+        }
+        let scaled: f64 = probabilities.iter().map(|v| v / top).sum();
+        for v in probabilities.iter_mut() {
+            *v = *v / top / scaled;
+        }
+        normalised.push(Normalised {
+            scenario: p.id.clone(),
+            sum,
+        });
+    }
+    Ok(normalised)
 }
 
 /// Metrics of one split.

@@ -20,19 +20,29 @@ pub struct Benchmark {
     pub manifest: Manifest,
     /// FNV-1a 64 of `manifest.json`'s bytes, hex: the benchmark's identity in stamps.
     pub fingerprint: String,
+    /// The scenario files checked against the manifest when it was opened.
+    pub inputs: shift::inputs::Verified,
+    /// How long that check took, seconds.
+    pub inputs_check_s: f64,
 }
 
 impl Benchmark {
-    /// Opens `dir/manifest.json`.
+    /// Opens `dir/manifest.json` and checks every scenario file against the
+    /// size and SHA-256 the split pinned ([`shift::inputs::verify`]).
     ///
     /// # Errors
-    /// A missing or unreadable manifest.
+    /// A missing or unreadable manifest; scenario files missing or changed
+    /// since the split (named), or a manifest made before they were pinned.
     pub fn open(dir: &Path) -> Result<Self> {
         let (manifest, fingerprint) = shift::bench::open_manifest(dir)?;
+        let start = std::time::Instant::now();
+        let inputs = shift::inputs::verify(&manifest, &dir.join("manifest.json"))?;
         Ok(Self {
             dir: dir.to_path_buf(),
             manifest,
             fingerprint,
+            inputs,
+            inputs_check_s: start.elapsed().as_secs_f64(),
         })
     }
 

@@ -232,6 +232,7 @@ pub fn write_bench(
     let fit_start = Instant::now();
     let mut manifest = Manifest::build(records, config)?;
     manifest.read = Some(read);
+    shift::inputs::pin(&mut manifest)?;
     // Made only now: a split that cannot be built leaves no empty folder.
     create_dir(out)?;
 

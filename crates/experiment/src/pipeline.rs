@@ -19,7 +19,8 @@ use crate::run::{
 };
 use crate::stamp::{self, Stamp};
 use crate::{
-    Benchmark, ExperimentError, Log, Result, create_dir, read_json, write_file, write_json,
+    Benchmark, ExperimentError, Log, Result, create_dir, io_error, read_json, write_file,
+    write_json,
 };
 
 /// What [`run_experiment`] trains and evaluates.
@@ -151,8 +152,11 @@ fn row(
     })
 }
 
-/// Trains and evaluates one pair unless its `result.json` exists (resume).
-/// Returns its row and, when it ran now, its unseen predictions.
+/// Trains and evaluates one pair unless it finished before (resume): its seal
+/// ([`stamp::SEAL_FILE`]) pins every file it wrote, its run folder and its
+/// prediction folders, and a pair is reused only when each is as it was
+/// written (otherwise refused, or rebuilt with `--overwrite`). Returns its row
+/// and, when it ran now, its unseen predictions.
 fn run_pair(
     bench: &Benchmark,
     spec: &ExperimentSpec,
@@ -163,8 +167,15 @@ fn run_pair(
 ) -> Result<(TableRow, Option<SplitPrediction>)> {
     let name = Job::Pair(model, frame, seed).name();
     let (dir, config) = prepare_job(bench, spec, "pair", &name, model, frame, seed)?;
+    let predictions_root = spec.out.join("predictions");
+    let mut outputs = vec![dir.clone()];
+    outputs.extend(
+        [Subset::Val, Subset::ValReport, Subset::Test]
+            .map(|subset| split_dir(&predictions_root, &name, subset)),
+    );
     let done = dir.join("result.json");
-    if let Ok(row) = read_json::<TableRow>(&done, "a Table II row") {
+    if stamp::verify_seal(&dir, &spec.out, &outputs, spec.overwrite, log)? {
+        let row = read_json::<TableRow>(&done, "a Table II row")?;
         log(&format!("{name}: already done (same config)"));
         return Ok((row, None));
     }
@@ -177,7 +188,6 @@ fn run_pair(
         &dir,
         RunOptions::quiet(TrainSet::Seen),
     )?;
-    let predictions_root = spec.out.join("predictions");
     let evaluate = |subset| -> Result<(SplitPrediction, SplitMetrics)> {
         let p = predict_split(&dir, bench, subset)?;
         let m = evaluate_split(&p)?;
@@ -189,6 +199,7 @@ fn run_pair(
     let (unseen_predictions, unseen) = evaluate(Subset::Test)?;
     let row = row(model, frame, &seen, &seen_select, &unseen)?;
     write_json(&done, &row)?;
+    stamp::seal(&dir, &spec.out, &outputs)?;
     log(&format!(
         "{name}: seen minFDE {:.3} m, unseen minFDE {:.3} m ({:.0} s)",
         row.seen.min_fde,
@@ -301,8 +312,8 @@ impl Job<'_> {
 enum JobOutcome {
     /// The pair's row and, when it ran now, its unseen predictions.
     Pair(Box<TableRow>, Option<SplitPrediction>),
-    /// The oracle on fold `b`: its summary and, when known, per-scenario errors.
-    Oracle(Summary, Option<ScenarioErrors>),
+    /// The oracle on fold `b`: its summary and per-scenario errors.
+    Oracle(Summary, ScenarioErrors),
 }
 
 /// The predictions of `p` on the fold-`b` scenarios only.
@@ -319,12 +330,10 @@ fn on_fold_b(p: &SplitPrediction, ids: &std::collections::HashSet<&str>) -> Spli
 }
 
 /// Trains the oracle of a (model, frame) pair (fold `a` in its training set,
-/// [`TrainSet::Oracle`]) unless its `oracle_b.json` exists (resume), and scores it
-/// on fold `b` at K = 6: the summary, and each scenario's errors (kept in
-/// `oracle_b_errors.json` for the gap's interval). An oracle finished without
-/// them (or with a count that does not match) is predicted again, not trained;
-/// when that fails or no longer gives the stored summary, the stored summary
-/// stands, without errors (said in the log).
+/// [`TrainSet::Oracle`]) unless it finished before (its seal pins its folder, as
+/// a pair's does), and scores it on fold `b` at K = 6: the summary
+/// (`oracle_b.json`), and each scenario's errors (`oracle_b_errors.json`, for
+/// the gap's interval).
 fn run_oracle(
     bench: &Benchmark,
     spec: &ExperimentSpec,
@@ -332,50 +341,19 @@ fn run_oracle(
     frame: Frame,
     seed: Option<u64>,
     log: Log<'_>,
-) -> Result<(Summary, Option<ScenarioErrors>)> {
+) -> Result<(Summary, ScenarioErrors)> {
     let name = Job::Oracle(model, frame, seed).name();
     let (dir, config) = prepare_job(bench, spec, "oracle", &name, model, frame, seed)?;
+    let outputs = [dir.clone()];
     let done = dir.join("oracle_b.json");
     let errors_file = dir.join("oracle_b_errors.json");
-    let start = Instant::now();
-    if let Ok(stored) = read_json::<Summary>(&done, "an oracle result") {
-        match read_json::<ScenarioErrors>(&errors_file, "oracle errors") {
-            Ok(errors) if errors.len() == stored.count => {
-                log(&format!("{name}: already done (same config)"));
-                return Ok((stored, Some(errors)));
-            }
-            Ok(errors) => log(&format!(
-                "{}: {} scenarios where oracle_b.json has {}: predicting again",
-                errors_file.display(),
-                errors.len(),
-                stored.count
-            )),
-            Err(e) if errors_file.exists() => log(&format!("{e}: predicting again")),
-            Err(_) => {}
-        }
-        let (summary, errors) = match score_oracle(&dir, bench, &name) {
-            Ok(scored) => scored,
-            Err(e) => {
-                log(&format!(
-                    "{name}: kept oracle_b.json, no interval for its gap: predicting again failed: {e}"
-                ));
-                return Ok((stored, None));
-            }
-        };
-        if !same_summary(&summary, &stored) {
-            log(&format!(
-                "{name}: kept oracle_b.json (fold-b minFDE {:.4} m), no interval for its gap: predicting again gives {:.4} m (another build? --overwrite retrains it)",
-                stored.min_fde, summary.min_fde
-            ));
-            return Ok((stored, None));
-        }
-        write_json(&errors_file, &errors)?;
-        log(&format!(
-            "{name}: already done (same config), predicted again for its per-scenario errors ({:.0} s)",
-            start.elapsed().as_secs_f64()
-        ));
-        return Ok((stored, Some(errors)));
+    if stamp::verify_seal(&dir, &spec.out, &outputs, spec.overwrite, log)? {
+        let stored = read_json::<Summary>(&done, "an oracle result")?;
+        let errors = read_json::<ScenarioErrors>(&errors_file, "oracle errors")?;
+        log(&format!("{name}: already done (same config)"));
+        return Ok((stored, errors));
     }
+    let start = Instant::now();
     train_run(
         bench,
         model,
@@ -385,15 +363,15 @@ fn run_oracle(
         RunOptions::quiet(TrainSet::Oracle),
     )?;
     let (summary, errors) = score_oracle(&dir, bench, &name)?;
-    // The errors first: `oracle_b.json` marks the job done.
     write_json(&errors_file, &errors)?;
     write_json(&done, &summary)?;
+    stamp::seal(&dir, &spec.out, &outputs)?;
     log(&format!(
         "{name}: fold-b minFDE {:.3} m ({:.0} s)",
         summary.min_fde,
         start.elapsed().as_secs_f64()
     ));
-    Ok((summary, Some(errors)))
+    Ok((summary, errors))
 }
 
 /// An oracle run's fold-`b` summary at K = 6 and each scenario's errors.
@@ -406,15 +384,6 @@ fn score_oracle(dir: &Path, bench: &Benchmark, name: &str) -> Result<(Summary, S
         .all(K)
         .ok_or_else(|| ExperimentError::Data(format!("{name}: no scenario in fold b")))?;
     Ok((summary, mean_scenario_errors(std::slice::from_ref(&p), K)?))
-}
-
-/// Whether two summaries of the same scenarios agree (to 1e-9, relative).
-fn same_summary(a: &Summary, b: &Summary) -> bool {
-    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1.0);
-    a.count == b.count
-        && close(a.min_ade, b.min_ade)
-        && close(a.min_fde, b.min_fde)
-        && close(a.mr, b.mr)
 }
 
 /// The training seed of an experiment config (1 when it has none).
@@ -744,6 +713,12 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
     }
     let started = Instant::now();
     let bench = Benchmark::open(&spec.bench)?;
+    log(&format!(
+        "inputs: {} scenario files ({:.1} MB) as the split pinned them (SHA-256, {:.2} s)",
+        bench.inputs.files,
+        bench.inputs.bytes as f64 / 1e6,
+        bench.inputs_check_s
+    ));
     create_dir(&spec.out)?;
     let pairs: Vec<(&str, Frame)> = spec
         .models
@@ -788,9 +763,7 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
             }
             (Job::Oracle(m, f, seed), JobOutcome::Oracle(summary, errors)) => {
                 oracle_b.insert(key(m, *f, *seed), summary);
-                if let Some(errors) = errors {
-                    oracle_errors.insert(key(m, *f, *seed), errors);
-                }
+                oracle_errors.insert(key(m, *f, *seed), errors);
             }
             _ => {}
         }
@@ -1056,6 +1029,16 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
         true,
     );
 
+    // The figures folder holds this run's figures only: one an earlier run drew
+    // (another seed's scenarios, a model no longer run) is removed.
+    for entry in std::fs::read_dir(&dir).map_err(|e| io_error(&dir, e))? {
+        let path = entry.map_err(|e| io_error(&dir, e))?.path();
+        if path.extension().is_some_and(|x| x == "png") && !figures.contains(&path) {
+            std::fs::remove_file(&path)
+                .map_err(|e| io_error(&path, format!("cannot remove: {e}")))?;
+        }
+    }
+
     let histories: Vec<Vec<models::train::EpochMetrics>> = jobs
         .iter()
         .map(|j| models::train::read_history(&spec.out.join("runs").join(j.name())))
@@ -1180,6 +1163,21 @@ pub fn run_demo(
 ) -> Result<ExperimentOutcome> {
     let (scenarios, epochs) = profile.size();
     let synth_dir = out.join("synth");
+    let bench = out.join("bench");
+    // A split whose scenario files changed since it pinned them is never reused:
+    // refused, or (with `overwrite`) generated and split again.
+    if bench.join("manifest.json").is_file()
+        && let Err(e) = Benchmark::open(&bench)
+    {
+        if !overwrite {
+            return Err(e);
+        }
+        log(&format!("{e}\n--overwrite: generating and splitting again"));
+        for dir in [&synth_dir, &bench] {
+            std::fs::remove_dir_all(dir)
+                .map_err(|e| io_error(dir, format!("cannot remove: {e}")))?;
+        }
+    }
     let synth_config = synth::SynthConfig {
         scenarios,
         seed,
@@ -1204,15 +1202,15 @@ pub fn run_demo(
         ));
         synth::write_dataset(&synth_dir, &synth_config, true)?;
     }
-    let bench = out.join("bench");
     let split_config = shift::SplitConfig {
         seed,
         ..shift::SplitConfig::default()
     };
-    // `manifest: 2`: manifests with folds of the unseen domains (shift gap).
+    // `manifest: 3`: manifests with folds of the unseen domains (shift gap, 2)
+    // and pinned scenario files (3).
     let split_stamp = Stamp::new(
         "split",
-        serde_json::json!({"data": synth_stamp.config, "split": split_config, "manifest": 2}),
+        serde_json::json!({"data": synth_stamp.config, "split": split_config, "manifest": 3}),
     );
     stamp::prepare(&bench, &split_stamp, overwrite)?;
     if bench.join("manifest.json").is_file() {

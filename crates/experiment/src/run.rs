@@ -76,7 +76,7 @@ pub fn load_train_config(path: Option<&Path>, epochs: Option<usize>) -> Result<s
 }
 
 /// What a run directory holds besides its stamp (removed by an overwrite).
-pub const RUN_ENTRIES: [&str; 9] = [
+pub const RUN_ENTRIES: [&str; 12] = [
     "run.json",
     "config.json",
     "data.json",
@@ -85,6 +85,10 @@ pub const RUN_ENTRIES: [&str; 9] = [
     "last.model",
     "last.optim",
     "best.model",
+    // Checkpoints written but not yet committed by `state.json`.
+    "last.model.next",
+    "last.optim.next",
+    "best.model.next",
     "nn.index",
 ];
 
@@ -374,22 +378,40 @@ pub fn split_dir(root: &Path, name: &str, subset: Subset) -> PathBuf {
     root.join(format!("{name}-{}", subset.as_str()))
 }
 
+/// What [`evaluate_file`] scored.
+#[derive(Clone, Debug)]
+pub struct EvaluatedFile {
+    /// The predictions as scored (manifest order, with the ground truth and
+    /// domains, probabilities normalised).
+    pub predictions: SplitPrediction,
+    /// Their metrics.
+    pub metrics: SplitMetrics,
+    /// The scenarios whose probabilities did not sum to 1 within 1e-6 and were
+    /// normalised (for the caller to warn about), in file order.
+    pub normalised: Vec<eval::split::Normalised>,
+}
+
 /// Scores a `predictions.json` made by any model (the [`SplitPrediction`]
 /// format: city frame, K modes per scenario, optional probabilities; its
 /// `ground_truth` and `domain` fields may be left out) on `subset`, exactly as
 /// `experiment` scores its own, and writes `out/predictions.json` (with the
-/// ground truth) and `out/metrics.json`.
+/// ground truth) and `out/metrics.json`. The file is read strictly
+/// ([`eval::split::parse_predictions`]): unknown keys and trailing data are
+/// errors, probabilities must be finite and non-negative, and those that do
+/// not sum to 1 within 1e-6 are normalised (listed in
+/// [`EvaluatedFile::normalised`]).
 ///
 /// # Errors
-/// An unreadable or malformed file (naming the field), scenarios of the split
-/// missing from it or unknown to it (listed), a prediction the metrics reject,
+/// An unreadable or malformed file (naming the key path), scenarios of the
+/// split missing from it or unknown to it (listed), probabilities or a
+/// prediction the metrics reject (naming the scenario), all naming the file;
 /// or an `out` whose `predictions.json` is `file` itself (a usage error).
 pub fn evaluate_file(
     bench: &Benchmark,
     subset: Subset,
     file: &Path,
     out: &Path,
-) -> Result<(SplitPrediction, SplitMetrics)> {
+) -> Result<EvaluatedFile> {
     scene::dataset::check_input_file(file)?;
     if same_file(file, &out.join("predictions.json")) {
         return Err(ExperimentError::Usage(format!(
@@ -398,23 +420,21 @@ pub fn evaluate_file(
         )));
     }
     let text = std::fs::read_to_string(file).map_err(|e| crate::io_error(file, e))?;
-    let mut de = serde_json::Deserializer::from_str(&text);
-    let predictions: SplitPrediction = serde_path_to_error::deserialize(&mut de).map_err(|e| {
-        crate::io_error(
-            file,
-            format!("not a predictions file: at {}: {}", e.path(), e.inner()),
-        )
-    })?;
+    let parsed = eval::split::parse_predictions(&text).map_err(|e| crate::io_error(file, e))?;
     // A scenario that cannot be scored is an error in this file: name it.
     let (predictions, metrics) =
-        shift::bench::score_predictions(&bench.manifest, subset, predictions).map_err(
+        shift::bench::score_predictions(&bench.manifest, subset, parsed.predictions).map_err(
             |e| match e {
                 shift::bench::BenchError::Eval(e) => crate::io_error(file, e),
                 other => other.into(),
             },
         )?;
     write_split(out, &predictions, &metrics)?;
-    Ok((predictions, metrics))
+    Ok(EvaluatedFile {
+        predictions,
+        metrics,
+        normalised: parsed.normalised,
+    })
 }
 
 /// Whether two paths name one existing file: the same device and inode on

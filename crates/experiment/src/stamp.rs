@@ -3,7 +3,7 @@
 //! record matches. Otherwise the step refuses, naming the difference, or — when
 //! the caller asks to overwrite — removes its own folder and rebuilds. Never mixed.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
@@ -161,6 +161,132 @@ pub fn prepare_entries(
     }
     create_dir(dir)?;
     write_json(&path, stamp)
+}
+
+/// The file in a job's folder that pins what the job wrote: each output file's
+/// size and SHA-256, by path relative to the experiment's output root. A job is
+/// finished only when its seal exists and every file still matches it.
+pub const SEAL_FILE: &str = "frenetshift-outputs.json";
+
+/// A file a seal pins.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Pinned {
+    /// Size, bytes.
+    pub bytes: u64,
+    /// SHA-256 of the content, lowercase hex.
+    pub sha256: String,
+}
+
+/// Every regular file under `dirs` (recursively; missing folders hold none),
+/// sorted, except seals and stamps.
+fn files_under(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    let mut todo: Vec<PathBuf> = dirs.iter().filter(|d| d.is_dir()).cloned().collect();
+    while let Some(dir) = todo.pop() {
+        for entry in std::fs::read_dir(&dir).map_err(|e| io_error(&dir, e))? {
+            let entry = entry.map_err(|e| io_error(&dir, e))?;
+            let path = entry.path();
+            let kind = entry.file_type().map_err(|e| io_error(&path, e))?;
+            if kind.is_dir() {
+                todo.push(path);
+            } else if kind.is_file() && !is_stamp(&entry.file_name()) {
+                out.push(path);
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+fn relative(path: &Path, root: &Path) -> String {
+    path.strip_prefix(root)
+        .unwrap_or(path)
+        .to_string_lossy()
+        .replace('\\', "/")
+}
+
+fn pin(path: &Path) -> Result<Pinned> {
+    let h = common::hash_file(path).map_err(|e| io_error(path, e))?;
+    Ok(Pinned {
+        bytes: h.bytes,
+        sha256: h.sha256,
+    })
+}
+
+/// Seals a finished job: writes [`SEAL_FILE`] into `dir` with every file under
+/// `outputs` (its run folder, its prediction folders), keyed relative to `root`.
+///
+/// # Errors
+/// A file that cannot be read, or the seal cannot be written.
+pub fn seal(dir: &Path, root: &Path, outputs: &[PathBuf]) -> Result<()> {
+    let mut files = std::collections::BTreeMap::new();
+    for f in files_under(outputs)? {
+        files.insert(relative(&f, root), pin(&f)?);
+    }
+    write_json(&dir.join(SEAL_FILE), &files)
+}
+
+/// Whether `dir` holds a seal whose every file is as it was sealed.
+///
+/// `Ok(false)`: no seal (the job has not finished). A seal that does not parse,
+/// or a file missing or changed since it was sealed, is an error naming the
+/// file and what changed, unless `overwrite`: then every file under `outputs`
+/// and the seal are removed (the step's stamps stay), the reason is logged, and
+/// `Ok(false)` says the job runs again.
+///
+/// # Errors
+/// A mismatch without `overwrite`; a file-system failure.
+pub fn verify_seal(
+    dir: &Path,
+    root: &Path,
+    outputs: &[PathBuf],
+    overwrite: bool,
+    log: crate::Log<'_>,
+) -> Result<bool> {
+    let seal_path = dir.join(SEAL_FILE);
+    if !seal_path.is_file() {
+        return Ok(false);
+    }
+    let why = match read_json::<std::collections::BTreeMap<String, Pinned>>(&seal_path, "a seal")
+    {
+        Err(e) => Some(e.to_string()),
+        Ok(files) => files.iter().find_map(|(name, want)| {
+            let path = root.join(name);
+            match pin(&path) {
+                Err(_) => Some(format!(
+                    "{}: missing or unreadable, though {} pins it",
+                    path.display(),
+                    seal_path.display()
+                )),
+                Ok(got) if &got != want => Some(format!(
+                    "{}: changed since the step wrote it ({} bytes, sha256 {} now; {} bytes, sha256 {} pinned in {})",
+                    path.display(),
+                    got.bytes,
+                    &got.sha256[..12],
+                    want.bytes,
+                    &want.sha256[..want.sha256.len().min(12)],
+                    seal_path.display()
+                )),
+                Ok(_) => None,
+            }
+        }),
+    };
+    let Some(why) = why else {
+        return Ok(true);
+    };
+    if !overwrite {
+        return Err(ExperimentError::Usage(format!(
+            "{why}; not reused: pass --overwrite to rebuild it"
+        )));
+    }
+    log(&format!("{why}: --overwrite, rebuilding"));
+    for f in files_under(outputs)?
+        .into_iter()
+        .chain(std::iter::once(seal_path))
+    {
+        std::fs::remove_file(&f).map_err(|e| io_error(&f, format!("cannot remove: {e}")))?;
+    }
+    Ok(false)
 }
 
 /// The stamp of a synthetic benchmark made with `config`.

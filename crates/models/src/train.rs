@@ -179,6 +179,55 @@ struct RunState {
     epochs_done: usize,
     best_val_ade_m: f64,
     best_epoch: usize,
+    /// SHA-256 of each checkpoint file as written (`last.model`, `last.optim`,
+    /// `best.model`): a resume or a load checks the file against it first.
+    #[serde(default)]
+    checkpoints: std::collections::BTreeMap<String, String>,
+}
+
+/// The name a checkpoint is written under before `state.json` commits it
+/// (`last.model` → `last.model.next`).
+pub fn pending_name(name: &str) -> String {
+    format!("{name}.next")
+}
+
+impl RunState {
+    /// The bytes of checkpoint `name` of `run`, checked against the hash this
+    /// state recorded when it was written.
+    ///
+    /// A checkpoint is written as `<name>.next`, then `state.json` commits it,
+    /// then it is renamed to `<name>`: a run killed between the two last steps
+    /// left the committed checkpoint pending, and this finishes the rename.
+    fn read_checkpoint(&self, run: &Path, name: &str) -> Result<Vec<u8>, ModelError> {
+        let path = run.join(name);
+        let want = self.checkpoints.get(name);
+        let pending = run.join(pending_name(name));
+        if let (Some(want), Ok(bytes)) = (want, std::fs::read(&pending))
+            && &common::sha256_hex(&bytes) == want
+        {
+            std::fs::rename(&pending, &path).map_err(|e| io_error(&pending, e))?;
+            return Ok(bytes);
+        }
+        let bytes = std::fs::read(&path).map_err(|e| io_error(&path, e))?;
+        let Some(want) = want else {
+            return Err(io_error(
+                &path,
+                "state.json records no hash of it (a run of an older frenetshift): train into a fresh folder",
+            ));
+        };
+        let got = common::sha256_hex(&bytes);
+        if &got != want {
+            return Err(io_error(
+                &path,
+                format!(
+                    "changed since training wrote it (sha256 {} now, {} in state.json): train into a fresh folder",
+                    &got[..12],
+                    &want[..want.len().min(12)]
+                ),
+            ));
+        }
+        Ok(bytes)
+    }
 }
 
 /// burn's seed is global to the backend: hold this while seeding and drawing
@@ -186,10 +235,63 @@ struct RunState {
 /// interleave their draws.
 static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+/// Visits every parameter burn has not drawn yet (burn initialises a parameter
+/// on its first use): counts them, and draws them when `draw` is set.
+struct LazyParams {
+    draw: bool,
+    count: usize,
+}
+
+impl LazyParams {
+    fn see<T: burn::module::ParameterValue>(&mut self, param: &burn::module::Param<T>) {
+        if !param.is_initialized() {
+            self.count += 1;
+            if self.draw {
+                let _ = param.val();
+            }
+        }
+    }
+}
+
+impl burn::module::ModuleVisitor for LazyParams {
+    fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+        self.see(param);
+    }
+    fn visit_int<const D: usize>(
+        &mut self,
+        param: &burn::module::Param<Tensor<D, burn::tensor::Int>>,
+    ) {
+        self.see(param);
+    }
+    fn visit_bool<const D: usize>(
+        &mut self,
+        param: &burn::module::Param<Tensor<D, burn::tensor::Bool>>,
+    ) {
+        self.see(param);
+    }
+}
+
+/// Parameters of `module` that burn has not drawn yet: each would draw from
+/// the backend's global generator on first use, racing any run beside it.
+pub fn lazy_parameters<M: burn::module::Module>(module: &M) -> usize {
+    let mut lazy = LazyParams {
+        draw: false,
+        count: 0,
+    };
+    module.visit(&mut lazy);
+    lazy.count
+}
+
 /// Initialises a network reproducibly from `seed`.
 ///
-/// burn initialises parameters lazily, on first use: [`Network::touch`] inside
-/// the lock draws every initial weight before another run can touch the generator.
+/// burn initialises parameters lazily, on first use. Inside the lock,
+/// [`Network::touch`] draws the weights its minimal forward pass uses (in the
+/// order every earlier run drew them), then every parameter that pass did not
+/// reach is drawn too (LaneGCN's attention and lane-fusion weights are skipped
+/// by a scene without neighbours or lane links): no weight is left to be drawn
+/// later, outside the lock, from a generator another run is using. After this
+/// call the network holds no lazy parameter ([`lazy_parameters`] is 0), so
+/// training never touches burn's global generator.
 pub fn seeded_init<N: Network>(
     config: &N::Config,
     shape: DataShape,
@@ -202,6 +304,10 @@ pub fn seeded_init<N: Network>(
     device.seed(seed);
     let model = N::init(config, shape, device);
     model.touch(device);
+    model.visit(&mut LazyParams {
+        draw: true,
+        count: 0,
+    });
     model
 }
 
@@ -246,17 +352,18 @@ fn optimizer<C>(config: &TrainConfig<C>) -> ModuleOptimizer {
     }
 }
 
-/// Saves a network's weights atomically.
+/// Saves a network's weights atomically; returns the SHA-256 of what it wrote.
 ///
 /// # Errors
 /// Encoding or writing fails.
-pub fn save_model<N: Network>(model: &N, path: &Path) -> Result<(), ModelError> {
+pub fn save_model<N: Network>(model: &N, path: &Path) -> Result<String, ModelError> {
     let bytes = model
         .clone()
         .into_record()
         .into_bytes()
         .map_err(|e| io_error(path, format!("cannot encode the weights: {e:?}")))?;
-    write_file(path, &bytes)
+    write_file(path, &bytes)?;
+    Ok(common::sha256_hex(&bytes))
 }
 
 /// Counts non-finite values over every float parameter of a module.
@@ -285,6 +392,17 @@ pub fn load_model<N: Network>(
     device: &Device,
 ) -> Result<N, ModelError> {
     let bytes = std::fs::read(path).map_err(|e| io_error(path, e))?;
+    weights_from_bytes(config, shape, bytes, path, device)
+}
+
+/// [`load_model`] of weights already read from `path` (named in errors).
+fn weights_from_bytes<N: Network>(
+    config: &N::Config,
+    shape: DataShape,
+    bytes: Vec<u8>,
+    path: &Path,
+    device: &Device,
+) -> Result<N, ModelError> {
     let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes))
         .map_err(|e| io_error(path, format!("not a weights file: {e:?}")))?;
     // Initialising draws from burn's global generator too: go through the lock.
@@ -332,7 +450,10 @@ impl<N: Network> Trained<N> {
         let config: TrainConfig<N::Config> = read_json(&run.join("config.json"))?;
         let shape: DataShape = read_json(&run.join("data.json"))?;
         let device = training_device();
-        let network = load_model::<N>(&config.model, shape, &run.join("best.model"), &device)?;
+        let state: RunState = read_json(&run.join("state.json"))?;
+        let best = state.read_checkpoint(run, "best.model")?;
+        let network =
+            weights_from_bytes::<N>(&config.model, shape, best, &run.join("best.model"), &device)?;
         Ok(Self {
             network,
             config,
@@ -388,6 +509,7 @@ pub fn train<N: Network>(
         epochs_done: 0,
         best_val_ade_m: f64::INFINITY,
         best_epoch: 0,
+        checkpoints: std::collections::BTreeMap::new(),
     };
     let mut history: Vec<EpochMetrics> = Vec::new();
     if state_path.exists() {
@@ -408,9 +530,11 @@ pub fn train<N: Network>(
         }
         write_json(&config_path, config)?;
         state = read_json(&state_path)?;
-        model = load_model::<N>(&config.model, shape, &run.join("last.model"), &device)?;
+        let last = state.read_checkpoint(run, "last.model")?;
+        model =
+            weights_from_bytes::<N>(&config.model, shape, last, &run.join("last.model"), &device)?;
         let optim_path = run.join("last.optim");
-        let bytes = std::fs::read(&optim_path).map_err(|e| io_error(&optim_path, e))?;
+        let bytes = state.read_checkpoint(run, "last.optim")?;
         optim = optim
             .from_bytes(Bytes::from_bytes_vec(bytes))
             .map_err(|e| io_error(&optim_path, format!("not an optimizer state: {e:?}")))?;
@@ -493,16 +617,25 @@ pub fn train<N: Network>(
             samples_per_s: count as f64 / train_seconds.max(1e-9),
         };
         // Checkpoint: weights and optimizer first, then the state that points at them.
-        save_model(&model, &run.join("last.model"))?;
-        let optim_path = run.join("last.optim");
+        // Each file goes to `<name>.next` first; `state.json` commits them with
+        // their hashes; then they take their names (see `read_checkpoint`).
+        let mut written = vec!["last.model", "last.optim"];
+        let last = save_model(&model, &run.join(pending_name("last.model")))?;
+        state.checkpoints.insert("last.model".into(), last);
+        let optim_path = run.join(pending_name("last.optim"));
         let optim_bytes = optim
             .into_bytes()
             .map_err(|e| io_error(&optim_path, format!("cannot encode: {e:?}")))?;
         write_file(&optim_path, &optim_bytes)?;
+        state
+            .checkpoints
+            .insert("last.optim".into(), common::sha256_hex(&optim_bytes));
         if val_ade < state.best_val_ade_m {
             state.best_val_ade_m = val_ade;
             state.best_epoch = epoch + 1;
-            save_model(&model, &run.join("best.model"))?;
+            let best = save_model(&model, &run.join(pending_name("best.model")))?;
+            state.checkpoints.insert("best.model".into(), best);
+            written.push("best.model");
         }
         history.push(metrics);
         let lines: String = history
@@ -513,6 +646,10 @@ pub fn train<N: Network>(
         write_file(&run.join("metrics.jsonl"), lines.as_bytes())?;
         state.epochs_done = epoch + 1;
         write_json(&state_path, &state)?;
+        for name in written {
+            let pending = run.join(pending_name(name));
+            std::fs::rename(&pending, run.join(name)).map_err(|e| io_error(&pending, e))?;
+        }
     }
     bar.finish_and_clear();
     Ok(history)

@@ -455,3 +455,83 @@ fn a_checkpoint_with_non_finite_weights_is_refused() {
         "{err}"
     );
 }
+
+/// Every network of the registry, freshly seeded, holds no lazy parameter: none
+/// is left to draw from burn's global generator later, outside the seeding
+/// lock (where a run beside it may be drawing), whether or not its minimal
+/// forward pass reaches every layer.
+#[test]
+fn a_seeded_network_has_no_weight_left_to_draw() {
+    use models::hivt::{Hivt, HivtConfig};
+    use models::lanegcn::{LaneGcn, LaneGcnConfig};
+    use models::train::{lazy_parameters, seeded_init};
+    use models::wimp::{Wimp, WimpConfig};
+    fn check<N: Network>(config: &N::Config, name: &str) -> usize {
+        let device = training_device();
+        let touched = N::init(config, SHAPE, &device);
+        touched.touch(&device);
+        let left_by_touch = lazy_parameters(&touched);
+        let seeded = seeded_init::<N>(config, SHAPE, 1, &device);
+        assert_eq!(
+            lazy_parameters(&seeded),
+            0,
+            "{name}: lazy after seeded_init"
+        );
+        left_by_touch
+    }
+    check::<LstmEd>(&LstmEdConfig::default(), "lstm-ed");
+    check::<Hivt>(&HivtConfig::default(), "hivt");
+    check::<Wimp>(&WimpConfig::default(), "wimp");
+    let lanegcn = check::<LaneGcn>(&LaneGcnConfig::default(), "lanegcn");
+    assert!(lanegcn > 0, "LaneGCN's touch now draws every weight");
+}
+
+/// Checkpoints are pinned: `state.json` records each one's SHA-256, a resume
+/// or a load refuses one changed since (4 overwritten weight bytes), and a run
+/// killed after `state.json` committed its checkpoints but before they took
+/// their names resumes exactly as if it had not been.
+#[test]
+fn a_changed_checkpoint_is_refused_and_a_committed_pending_one_resumes() {
+    let (train_set, val_set) = (toy_set(32, 0), toy_set(8, 100));
+    let straight = tempfile::tempdir().expect("tempdir");
+    let full =
+        train::<LstmEd>(straight.path(), &tiny(2), &train_set, &val_set, false).expect("train");
+
+    let killed = tempfile::tempdir().expect("tempdir");
+    train::<LstmEd>(killed.path(), &tiny(1), &train_set, &val_set, false).expect("train");
+    for name in ["last.model", "last.optim"] {
+        std::fs::rename(
+            killed.path().join(name),
+            killed.path().join(models::train::pending_name(name)),
+        )
+        .expect("rename");
+    }
+    let resumed =
+        train::<LstmEd>(killed.path(), &tiny(2), &train_set, &val_set, false).expect("resume");
+    let losses = |h: &[models::train::EpochMetrics]| -> Vec<(f64, f64)> {
+        h.iter().map(|m| (m.train_loss, m.val_ade_m)).collect()
+    };
+    assert_eq!(losses(&resumed), losses(&full));
+
+    let tampered = tempfile::tempdir().expect("tempdir");
+    train::<LstmEd>(tampered.path(), &tiny(1), &train_set, &val_set, false).expect("train");
+    for name in ["last.model", "best.model"] {
+        let path = tampered.path().join(name);
+        let mut bytes = std::fs::read(&path).expect("read");
+        let at = bytes.len() - 16;
+        bytes[at..at + 4].copy_from_slice(&[0x7f, 0x7f, 0x7f, 0x7f]);
+        std::fs::write(&path, bytes).expect("write");
+    }
+    let err = train::<LstmEd>(tampered.path(), &tiny(2), &train_set, &val_set, false)
+        .expect_err("resume refused")
+        .to_string();
+    assert!(
+        err.contains("last.model") && err.contains("changed since training wrote it"),
+        "{err}"
+    );
+    let err = models::train::Trained::<LstmEd>::load(tampered.path())
+        .err()
+        .expect("load refused")
+        .to_string();
+    assert!(err.contains("best.model"), "{err}");
+}

@@ -1,5 +1,8 @@
 //! The sample cache: one postcard file per scenario under a folder named by the
 //! normalizer config's hash, so a different config never reads a stale cache.
+//! A sample's file is named by a readable prefix of its scenario id and a
+//! 128-bit hash (SHA-256, cut) of the exact id ([`sample_file_name`]), and holds the id, which
+//! [`Cache::read`] checks.
 //! Files are written atomically (temporary file, then rename); each finished input
 //! file leaves a marker, so an interrupted run resumes where it stopped.
 
@@ -32,7 +35,8 @@ pub fn config_key(config: &NormalizerConfig) -> String {
     )
 }
 
-/// A file-name-safe version of an id.
+/// A file-name-safe version of an id (not injective: `a b` and `a_b` give
+/// the same; [`sample_file_name`] adds a hash of the exact id).
 fn safe(id: &str) -> String {
     id.chars()
         .map(|c| {
@@ -44,6 +48,42 @@ fn safe(id: &str) -> String {
         })
         .collect()
 }
+
+/// Characters of the readable prefix of a sample's file name.
+const NAME_PREFIX_CHARS: usize = 48;
+
+/// The file name of scenario `id`'s sample: a readable prefix (the id made
+/// file-name safe, at most [`NAME_PREFIX_CHARS`] characters), `-`, the first
+/// 128 bits of the SHA-256 of the exact id in 32 lowercase hex digits,
+/// `.sample`. The hash, unlike the prefix, depends on every byte of the id, so
+/// distinct ids get distinct names unless their 128-bit hashes collide (and
+/// [`Cache::read`] refuses a file holding another id's sample even then),
+/// also on case-insensitive file systems (the hex digits are lowercase);
+/// every name is at most 88 bytes long, whatever the id's length.
+pub fn sample_file_name(id: &str) -> String {
+    let prefix: String = safe(id).chars().take(NAME_PREFIX_CHARS).collect();
+    format!(
+        "{prefix}-{}.sample",
+        &common::sha256_hex(id.as_bytes())[..32]
+    )
+}
+
+/// Whether `name` has the form of [`sample_file_name`] (`…-<32 hex>.sample`).
+fn is_current_name(name: &str) -> bool {
+    name.strip_suffix(".sample")
+        .and_then(|stem| stem.get(stem.len().checked_sub(33)?..))
+        .and_then(|tail| tail.strip_prefix('-'))
+        .is_some_and(|hex| {
+            hex.len() == 32 && hex.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f'))
+        })
+}
+
+/// The file in a cache folder that says its samples are named by
+/// [`sample_file_name`] (caches written before hold `<safe id>.sample` files).
+const NAMES_MARKER: &str = "sample-names";
+
+/// What [`NAMES_MARKER`] holds.
+const NAMES_VERSION: &str = "prefix-sha256-128 1\n";
 
 fn cache_err(path: &Path, message: impl Into<String>) -> PrepError {
     PrepError::Cache {
@@ -105,7 +145,44 @@ impl Cache {
             Ok(_) => return Err(cache_err(&config_path, "holds a different config")),
             Err(_) => write_atomic(&config_path, json.as_bytes())?,
         }
-        Ok(Self { dir })
+        let cache = Self { dir };
+        cache.drop_old_names()?;
+        Ok(cache)
+    }
+
+    /// A cache written before samples were named by [`sample_file_name`] is
+    /// rebuilt, not misread: its `<safe id>.sample` files (where two ids could
+    /// share one) are never opened by the new names, so the marker of every
+    /// input file lists samples that are missing and the file is normalized
+    /// again ([`Cache::is_done`]). Here, once per folder (until
+    /// [`NAMES_MARKER`] is written), those old files are removed so they do
+    /// not take up space beside the new ones.
+    fn drop_old_names(&self) -> Result<(), PrepError> {
+        let marker = self.dir.join(NAMES_MARKER);
+        if std::fs::read_to_string(&marker).is_ok_and(|m| m == NAMES_VERSION) {
+            return Ok(());
+        }
+        let samples = self.dir.join("samples");
+        let entries = std::fs::read_dir(&samples)
+            .map_err(|e| cache_err(&samples, format!("cannot list: {e}")))?;
+        for entry in entries {
+            let entry = entry.map_err(|e| cache_err(&samples, format!("cannot list: {e}")))?;
+            let name = entry.file_name();
+            let Some(name) = name.to_str() else { continue };
+            if name.ends_with(".sample") && !is_current_name(name) {
+                let path = entry.path();
+                match std::fs::remove_file(&path) {
+                    Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                        return Err(cache_err(
+                            &path,
+                            format!("cannot remove an old sample: {e}"),
+                        ));
+                    }
+                    _ => {}
+                }
+            }
+        }
+        write_atomic(&marker, NAMES_VERSION.as_bytes())
     }
 
     /// The cache folder.
@@ -113,11 +190,10 @@ impl Cache {
         &self.dir
     }
 
-    /// Where the sample of scenario `id` is stored.
+    /// Where the sample of scenario `id` is stored: `samples/` and
+    /// [`sample_file_name`], one file per distinct id.
     pub fn sample_path(&self, id: &str) -> PathBuf {
-        self.dir
-            .join("samples")
-            .join(format!("{}.sample", safe(id)))
+        self.dir.join("samples").join(sample_file_name(id))
     }
 
     fn marker(&self, source: &Path) -> PathBuf {
@@ -180,8 +256,10 @@ impl Cache {
         }
     }
 
-    /// Stores a sample atomically: postcard bytes, then their FNV-1a 64 checksum
-    /// (8 bytes, little-endian). Returns the file's length.
+    /// Stores a sample atomically at [`Cache::sample_path`] of its scenario id:
+    /// postcard bytes (holding the id, `Sample::scenario_id`, which
+    /// [`Cache::read`] checks), then their FNV-1a 64 checksum (8 bytes,
+    /// little-endian). Returns the file's length.
     ///
     /// # Errors
     /// Encoding or writing fails.
@@ -195,10 +273,13 @@ impl Cache {
         Ok(bytes.len() as u64)
     }
 
-    /// Reads the sample of scenario `id`, verifying its checksum.
+    /// Reads the sample of scenario `id`, verifying its checksum and that it is
+    /// the sample of `id` (the id stored in it, `Sample::scenario_id`, is
+    /// exactly `id`).
     ///
     /// # Errors
-    /// The file is missing, truncated, fails its checksum, or does not decode.
+    /// The file is missing, truncated, fails its checksum, does not decode, or
+    /// holds another scenario's sample (naming both ids).
     pub fn read(&self, id: &str) -> Result<Sample, PrepError> {
         let path = self.sample_path(id);
         let bytes =
@@ -214,6 +295,15 @@ impl Cache {
         }
         let sample: Sample = postcard::from_bytes(body)
             .map_err(|e| cache_err(&path, format!("cannot decode: {e}")))?;
+        if sample.scenario_id != id {
+            return Err(cache_err(
+                &path,
+                format!(
+                    "holds the sample of scenario {:?}, not of {id:?} (a file name collision or a misplaced file)",
+                    sample.scenario_id
+                ),
+            ));
+        }
         sample
             .check()
             .map_err(|why| cache_err(&path, format!("an inconsistent sample: {why}")))?;

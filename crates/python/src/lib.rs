@@ -965,6 +965,7 @@ fn subset_of(split: &str) -> PyResult<shift::Subset> {
 #[pyfunction]
 fn load_benchmark<'py>(py: Python<'py>, dir: PathBuf) -> PyResult<Bound<'py, PyDict>> {
     let (manifest, fingerprint) = shift::bench::open_manifest(&dir).map_err(value_error)?;
+    shift::inputs::verify(&manifest, &dir.join("manifest.json")).map_err(value_error)?;
     let out = PyDict::new(py);
     out.set_item("dir", dir.display().to_string())?;
     out.set_item("fingerprint", fingerprint)?;
@@ -1015,10 +1016,12 @@ fn evaluate<'py>(
         to_json(py, predictions)?
     };
     let doc = py.detach(|| -> Result<String, String> {
-        let mut de = serde_json::Deserializer::from_str(&text);
-        let parsed: eval::split::SplitPrediction = serde_path_to_error::deserialize(&mut de)
-            .map_err(|e| format!("not a predictions file: at {}: {}", e.path(), e.inner()))?;
+        let parsed = eval::split::parse_predictions(&text)
+            .map_err(|e| e.to_string())?
+            .predictions;
         let (manifest, _) = shift::bench::open_manifest(&bench).map_err(|e| e.to_string())?;
+        shift::inputs::verify(&manifest, &bench.join("manifest.json"))
+            .map_err(|e| e.to_string())?;
         let (_, metrics) = shift::bench::score_predictions(&manifest, subset, parsed)
             .map_err(|e| e.to_string())?;
         Ok(metrics.document().to_string())

@@ -148,7 +148,7 @@ impl MapSet {
 /// # Errors
 /// Any of the bad-input cases, naming the file and line.
 pub fn read_scenario(path: &Path, maps: Option<&MapSet>) -> Result<Scenario> {
-    let bytes = std::fs::read(path).map_err(|e| SceneError::io(path, &e))?;
+    let bytes = crate::error::read_bytes(path, crate::dataset::MAX_FILE_BYTES, "a scenario file")?;
     parse_scenario(path, &bytes, maps)
 }
 
@@ -333,10 +333,32 @@ pub fn parse_scenario(path: &Path, bytes: &[u8], maps: Option<&MapSet>) -> Resul
                 OBS_STEPS + PRED_STEPS
             ))
         } else {
-            ErrorKind::Invalid(format!(
-                "{steps} distinct timestamps, expected at most {}",
-                OBS_STEPS + PRED_STEPS
-            ))
+            // An outlier is a TIMESTAMP few rows share (every real step has a
+            // row of the AGENT and most other tracks): name the rarest (on a
+            // tie, one without an AGENT row), at its first line.
+            let mut count = vec![(0usize, false, usize::MAX); steps];
+            for r in &rows {
+                let c = &mut count[timestamps.partition_point(|&t| t < r.t)];
+                c.0 += 1;
+                c.1 |= track_info[r.track].1 == "AGENT";
+                c.2 = c.2.min(r.line);
+            }
+            let (k, &(n, _, line)) = count
+                .iter()
+                .enumerate()
+                .min_by_key(|&(_, &c)| c)
+                .unwrap_or((0, &(0, false, 1)));
+            return Err(SceneError::at_line(
+                path,
+                line,
+                ErrorKind::Invalid(format!(
+                    "{steps} distinct timestamps, expected at most {}: TIMESTAMP {} (step {} of \
+                     {steps}) is on only {n} row(s), first on this line: an outlier?",
+                    OBS_STEPS + PRED_STEPS,
+                    timestamps[k],
+                    k + 1
+                )),
+            ));
         };
         return Err(SceneError::in_file(path, kind));
     }

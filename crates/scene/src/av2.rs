@@ -253,7 +253,11 @@ fn text(b: &ByteArray) -> String {
 /// As [`read_scenario`], for the parquet part.
 pub fn read_tracks(path: &Path) -> Result<Scenario> {
     // One read of the whole file (~100 KB) instead of a seek and read per column chunk.
-    let bytes = Bytes::from(std::fs::read(path).map_err(|e| SceneError::io(path, &e))?);
+    let bytes = Bytes::from(crate::error::read_bytes(
+        path,
+        crate::dataset::MAX_FILE_BYTES,
+        "a scenario file",
+    )?);
     if bytes.is_empty() {
         return Err(SceneError::in_file(path, ErrorKind::Empty));
     }
@@ -606,9 +610,15 @@ fn segment(p: &mut Json) -> JResult<LaneSegmentJson> {
 /// missing `centerline` is computed from the two boundaries ([`midline`]).
 ///
 /// # Errors
-/// Unreadable or malformed JSON (with its line), a bad lane, a duplicate id.
+/// Not a regular file of at most [`crate::dataset::MAX_AV2_MAP_BYTES`] (a FIFO,
+/// a device or a link to one is refused before it is opened), unreadable or
+/// malformed JSON (with its line), a bad lane, a duplicate id.
 pub fn read_map(path: &Path, city: &str) -> Result<LaneMap> {
-    let text = crate::error::read_text(path)?;
+    let text = crate::error::read_text_at_most(
+        path,
+        crate::dataset::MAX_AV2_MAP_BYTES,
+        "an Argoverse 2 map JSON",
+    )?;
     if text.trim().is_empty() {
         return Err(SceneError::in_file(path, ErrorKind::Empty));
     }

@@ -45,9 +45,11 @@ pub struct WindowOptions {
     pub stride_s: f64,
 }
 
-/// Most time steps a scene may span (CommonRoad `time`, INTERACTION
-/// `frame_id`): 10 million, 11.6 days at 10 Hz. A corrupt value beyond it would
-/// otherwise allocate a state slot per step.
+/// Most time steps a dense scene may span (CommonRoad `time`, and the dense
+/// [`crate::interaction::read_scene`]): 10 million, 11.6 days at 10 Hz. A
+/// corrupt value beyond it would otherwise allocate a state slot per step.
+/// (INTERACTION's [`crate::interaction::read_scenarios`] keeps no slot per
+/// step and needs no such limit.)
 pub const MAX_SCENE_STEPS: usize = 10_000_000;
 
 /// Shortest CommonRoad `timeStepSize` read, seconds (10 kHz).
@@ -548,7 +550,7 @@ fn object_type(kind: &str) -> Option<ObjectType> {
 }
 
 /// Number of steps of a window part lasting `seconds` at `step_s`.
-fn steps_for(seconds: f64, step_s: f64) -> usize {
+pub(crate) fn steps_for(seconds: f64, step_s: f64) -> usize {
     (seconds / step_s).round().max(1.0) as usize
 }
 

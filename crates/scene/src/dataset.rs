@@ -1,6 +1,33 @@
 //! A dataset is a folder: find its files, read them in parallel (rayon) with a
 //! progress bar, stream the scenarios to a callback, and collect every failure
 //! instead of stopping at the first.
+//!
+//! # Input checks and memory
+//!
+//! Every file a reader opens (scenario files, INTERACTION pedestrian files,
+//! every map) must be a regular file (no device, FIFO or link to one) of at
+//! most [`MAX_FILE_BYTES`], checked before it is opened ([`check_input_file`]);
+//! Argoverse 2 map JSON at most [`MAX_AV2_MAP_BYTES`]. Nothing reads past its
+//! cap, even from a file that grows while read. Memory per file read, besides
+//! the scenarios returned (each holds its own copy of its window's tracks), is:
+//!
+//! - **Argoverse 1 CSV**: O(file) (50 steps; the text and one record per row).
+//! - **Argoverse 2 parquet + map JSON**: O(file) each (110 steps).
+//! - **CommonRoad XML**: O(file + steps × obstacles) (the document tree, and one
+//!   state slot per step of the scene for each obstacle; steps at most
+//!   [`crate::commonroad::MAX_SCENE_STEPS`]).
+//! - **INTERACTION recorded track files**: O(rows): tracks are stored per run of
+//!   consecutive frames, and windows are cut only where frames have rows, so a
+//!   far `frame_id` costs one row, not the frame span.
+//! - **INTERACTION prediction-challenge files**: O(largest case): the file is
+//!   read line by line and each case is cut into its scenarios as soon as its
+//!   rows end (rows of a case must be contiguous, as in the release; a case
+//!   that appears again later is an error at that line; the ids seen are kept
+//!   as ranges, one range for increasing ids). The scenarios returned are the
+//!   larger part: a case of V vehicles and T tracks gives V scenarios of T
+//!   tracks × 40 steps (a 55 MB file of 10-vehicle cases: 0.48 GB peak).
+//! - **Lanelet2 and Argoverse 1 map XML**: O(file) (the document tree), once
+//!   per map for the whole dataset.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -289,33 +316,69 @@ impl ReadOptions {
     }
 }
 
+impl ReadOptions {
+    /// Like [`ReadOptions::for_dir_lenient_at`], for a batch job that goes on
+    /// without the maps that fail: a bad map affects only its own city's or
+    /// location's files, which then fail one by one naming the map and why
+    /// ([`ErrorKind::MapFailed`] for INTERACTION, [`ErrorKind::UnknownCity`]
+    /// for Argoverse 1). Returns the failed maps for the job to count and name.
+    ///
+    /// # Errors
+    /// A map folder that cannot be listed, or maps that failed with none left
+    /// that loaded (the error lists every failure).
+    pub fn for_dir_partial_at(
+        dir: &Path,
+        kind: DatasetKind,
+        maps: Option<&Path>,
+        origin: GeoOrigin,
+    ) -> Result<(Self, Vec<SceneError>)> {
+        let (options, failures) = Self::for_dir_lenient_at(dir, kind, maps, origin)?;
+        let loaded = options.maps.as_ref().map_or(0, MapSet::len)
+            + options
+                .locations
+                .as_ref()
+                .map_or(0, |l| l.locations().len());
+        if failures.is_empty() || loaded > 0 {
+            return Ok((options, failures));
+        }
+        let folder = options
+            .locations
+            .as_ref()
+            .map(|l| l.dir.clone())
+            .or_else(|| maps.map(Path::to_path_buf))
+            .unwrap_or_else(|| dir.to_path_buf());
+        let list: Vec<String> = failures.iter().map(|e| format!("  {e}")).collect();
+        Err(SceneError::in_file(
+            &folder,
+            ErrorKind::Invalid(format!(
+                "every map failed to load ({}), so no city or location is left:\n{}",
+                failures.len(),
+                list.join("\n")
+            )),
+        ))
+    }
+}
+
 /// Largest scenario or map file read, bytes (2 GiB): memory stays proportional
 /// to real inputs, and a device or a runaway file is refused before reading.
 pub const MAX_FILE_BYTES: u64 = 2 << 30;
 
+/// Largest Argoverse 2 map JSON (`log_map_archive_*.json`) read, bytes
+/// (64 MiB). The maps of the motion-forecasting release are local to one
+/// scenario, 0.1 to 0.2 MB in the public samples; the whole file is parsed in
+/// memory (a few times its size), so a far smaller cap than for scenario files
+/// keeps a wrong or runaway file from taking the machine.
+pub const MAX_AV2_MAP_BYTES: u64 = 64 << 20;
+
 /// Refuses what is not a regular file of at most [`MAX_FILE_BYTES`] (devices such
-/// as `/dev/zero`, FIFOs, folders), naming the file.
+/// as `/dev/zero` and links to them, FIFOs, sockets, folders), naming the file.
+/// Every file a reader opens goes through this check (scenario files, the
+/// pedestrian file beside an INTERACTION track file, every map).
 ///
 /// # Errors
 /// Missing, not a regular file, or too large.
 pub fn check_input_file(path: &Path) -> Result<()> {
-    let meta = std::fs::metadata(path).map_err(|e| SceneError::io(path, &e))?;
-    if !meta.is_file() {
-        return Err(SceneError::in_file(
-            path,
-            ErrorKind::Io("not a regular file".into()),
-        ));
-    }
-    if meta.len() > MAX_FILE_BYTES {
-        return Err(SceneError::in_file(
-            path,
-            ErrorKind::Io(format!(
-                "{} bytes, more than the limit of {MAX_FILE_BYTES}",
-                meta.len()
-            )),
-        ));
-    }
-    Ok(())
+    crate::error::check_input(path, MAX_FILE_BYTES, "a scenario or map file")
 }
 
 /// Reads one data file into its scenarios (one for Argoverse, zero or more for CommonRoad).

@@ -86,6 +86,16 @@ pub enum ErrorKind {
         /// Whether that file exists (then it failed to load), when the error was made.
         present: bool,
     },
+    /// A track file's location has a map file, but that map failed to load.
+    #[error("no map for location '{location}': its map failed to load: {reason}")]
+    MapFailed {
+        /// The location (the track file's folder name, or the name before `_train`).
+        location: String,
+        /// The map file.
+        map: Box<Path>,
+        /// The map's own error (naming the map file and where in it).
+        reason: Box<str>,
+    },
     /// A number outside the range its field allows (e.g. a latitude).
     #[error("column or field '{column}': {value} is outside {range}")]
     OutOfRange {
@@ -187,16 +197,112 @@ pub(crate) fn strip_bom(text: &str) -> &str {
     text.strip_prefix('\u{feff}').unwrap_or(text)
 }
 
-/// Reads `path` as UTF-8 text without its byte-order mark, if any.
+/// Refuses what is not a regular file of at most `cap` bytes, naming the file:
+/// a device such as `/dev/zero` (or a link to one), a FIFO, a socket, a folder.
+/// Checked by path before opening, since opening a FIFO would wait for a writer.
 ///
 /// # Errors
-/// The file cannot be read or is not UTF-8 (naming the file).
-pub(crate) fn read_text(path: &Path) -> Result<String> {
-    let mut text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, &e))?;
+/// Missing, not a regular file, or larger than `cap`.
+pub(crate) fn check_input(path: &Path, cap: u64, what: &str) -> Result<()> {
+    let meta = std::fs::metadata(path).map_err(|e| SceneError::io(path, &e))?;
+    check_meta(path, &meta, cap, what)
+}
+
+fn check_meta(path: &Path, meta: &std::fs::Metadata, cap: u64, what: &str) -> Result<()> {
+    if !meta.is_file() {
+        use std::os::unix::fs::FileTypeExt;
+        let ft = meta.file_type();
+        let kind = if ft.is_fifo() {
+            "a FIFO"
+        } else if ft.is_char_device() || ft.is_block_device() {
+            "a device"
+        } else if ft.is_socket() {
+            "a socket"
+        } else if ft.is_dir() {
+            "a folder"
+        } else {
+            "neither file nor folder"
+        };
+        return Err(SceneError::in_file(
+            path,
+            ErrorKind::Io(format!("not a regular file ({kind}), refused for {what}")),
+        ));
+    }
+    if meta.len() > cap {
+        return Err(SceneError::in_file(
+            path,
+            ErrorKind::Io(format!(
+                "{} bytes, more than the limit of {cap} for {what}",
+                meta.len()
+            )),
+        ));
+    }
+    Ok(())
+}
+
+/// Opens `path` for reading after [`check_input`], and checks the opened file
+/// again (it may have been replaced in between).
+///
+/// # Errors
+/// As [`check_input`], or the file cannot be opened.
+pub(crate) fn open_input(path: &Path, cap: u64, what: &str) -> Result<std::fs::File> {
+    check_input(path, cap, what)?;
+    let file = std::fs::File::open(path).map_err(|e| SceneError::io(path, &e))?;
+    let meta = file.metadata().map_err(|e| SceneError::io(path, &e))?;
+    check_meta(path, &meta, cap, what)?;
+    Ok(file)
+}
+
+/// Reads all of `path`, a regular file of at most `cap` bytes ([`open_input`]);
+/// never more than `cap` bytes, even from a file that grows while read.
+///
+/// # Errors
+/// As [`open_input`], a read error, or a file that grew past `cap`.
+pub(crate) fn read_bytes(path: &Path, cap: u64, what: &str) -> Result<Vec<u8>> {
+    use std::io::Read as _;
+    let file = open_input(path, cap, what)?;
+    let len = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let mut bytes = Vec::with_capacity(usize::try_from(len.min(cap)).unwrap_or(0));
+    file.take(cap.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(|e| SceneError::io(path, &e))?;
+    if bytes.len() as u64 > cap {
+        return Err(SceneError::in_file(
+            path,
+            ErrorKind::Io(format!(
+                "grew past the limit of {cap} bytes for {what} while being read"
+            )),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// Reads `path` (a regular file of at most `cap` bytes) as UTF-8 text without
+/// its byte-order mark, if any.
+///
+/// # Errors
+/// As [`read_bytes`], or the file is not UTF-8 (naming the file).
+pub(crate) fn read_text_at_most(path: &Path, cap: u64, what: &str) -> Result<String> {
+    let bytes = read_bytes(path, cap, what)?;
+    let mut text = String::from_utf8(bytes).map_err(|e| {
+        SceneError::in_file(
+            path,
+            ErrorKind::Io(format!("stream did not contain valid UTF-8: {e}")),
+        )
+    })?;
     if text.starts_with('\u{feff}') {
         text.drain(..'\u{feff}'.len_utf8());
     }
     Ok(text)
+}
+
+/// Reads `path` as UTF-8 text without its byte-order mark, if any: a regular
+/// file of at most [`crate::dataset::MAX_FILE_BYTES`].
+///
+/// # Errors
+/// As [`read_text_at_most`].
+pub(crate) fn read_text(path: &Path) -> Result<String> {
+    read_text_at_most(path, crate::dataset::MAX_FILE_BYTES, "an input file")
 }
 
 /// Shorthand for results of this crate.

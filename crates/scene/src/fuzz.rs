@@ -61,7 +61,9 @@ pub struct Seed {
 pub fn seeds(data: &Path) -> Vec<Seed> {
     let mut out = Vec::new();
     let mut add = |target, path: PathBuf| {
-        if let Ok(bytes) = std::fs::read(&path) {
+        if let Ok(bytes) =
+            crate::error::read_bytes(&path, crate::dataset::MAX_FILE_BYTES, "a seed file")
+        {
             out.push(Seed {
                 target,
                 path,

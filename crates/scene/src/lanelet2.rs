@@ -14,6 +14,13 @@
 //! `bicycle_lane`: bike, as Argoverse 2 keeps bike lanes). Crosswalks, walkways,
 //! stairs, rails and every other subtype become [`MapFeature`]s, as do
 //! multipolygon areas, stop lines and traffic lights/signs.
+//! - A bound may be several ways (the INTERACTION release has lanelets with
+//!   three `right` members): they are chained in member order into one line
+//!   string, each turned where needed so that it starts where the chain ends;
+//!   ways that share no end node are an error naming the lanelet and the ways.
+//! - Every node must lie within [`MAX_NODE_OFFSET_M`] (and
+//!   [`MAX_NODE_LON_OFFSET_DEG`] of longitude) of the origin: farther, the
+//!   origin is wrong for the map, and the error names the node.
 //! - The bounds may be stored in either direction: the right bound is turned to
 //!   run the way the left one does, and if the left bound then lies to the right
 //!   of the direction of travel, both are reversed. The centerline is the mean of
@@ -22,7 +29,8 @@
 //!   the other way, with id `id + REVERSED_ID_OFFSET` (negative ids: minus).
 //! - Successor: the last nodes of one lane's two bounds are the first nodes of
 //!   the other's (Lanelet2's `follows`). Left/right neighbour: a shared bound way
-//!   run in the same direction (an oncoming lane is not a neighbour).
+//!   run in the same direction (an oncoming lane is not a neighbour); for a
+//!   chained bound, the lane sharing the most of its ways.
 //! - A lane has a traffic control when one of its regulatory elements is a
 //!   traffic light, a traffic sign other than a speed limit, an all-way stop, or a
 //!   right-of-way element that lists the lanelet among those that yield.
@@ -98,6 +106,17 @@ pub struct UtmProjector {
 /// Latitudes UTM covers, degrees.
 const UTM_LAT_RANGE: std::ops::RangeInclusive<f64> = -80.0..=84.0;
 
+/// Farthest a map node may lie from the origin along either axis of the local
+/// frame, metres (500 km): a UTM zone is 6° wide (668 km at the equator), and
+/// the projection about the origin's zone is only a faithful map within about
+/// that reach. A node beyond it means a wrong `--origin` (or a wrong node).
+pub const MAX_NODE_OFFSET_M: f64 = 500_000.0;
+
+/// Largest difference of longitude between a node and the origin, degrees
+/// (one UTM zone's width): beyond it the transverse Mercator series of the
+/// origin's zone are not a usable map at all, whatever they return.
+pub const MAX_NODE_LON_OFFSET_DEG: f64 = 6.0;
+
 impl UtmProjector {
     /// A projector about `origin`, in the origin's standard UTM zone.
     ///
@@ -134,6 +153,48 @@ impl UtmProjector {
 }
 
 impl UtmProjector {
+    /// [`UtmProjector::forward`] for a map node, refusing a point too far from
+    /// the origin for the projection to be a map: more than
+    /// [`MAX_NODE_LON_OFFSET_DEG`] of longitude or [`MAX_NODE_OFFSET_M`] along
+    /// either axis from it.
+    ///
+    /// # Errors
+    /// The point is too far from the origin (the message gives its lat/lon, the
+    /// origin and the distance).
+    pub fn local(&self, lat_deg: f64, lon_deg: f64) -> std::result::Result<Point2, String> {
+        let (olat, olon) = self.origin_lat_lon();
+        // Longitude difference wrapped to (-180, 180]: 179 and -179 are 2° apart.
+        let mut dlon = (lon_deg - olon) % 360.0;
+        if dlon > 180.0 {
+            dlon -= 360.0;
+        } else if dlon <= -180.0 {
+            dlon += 360.0;
+        }
+        let too_far = |how: String| {
+            format!(
+                "lat {lat_deg}, lon {lon_deg} is {how} from the origin ({olat}, {olon}): a map's \
+                 nodes must lie within {} km of the origin (a UTM zone's reach); is the origin \
+                 (--origin LAT,LON) right for this map?",
+                MAX_NODE_OFFSET_M / 1e3
+            )
+        };
+        if dlon.abs() > MAX_NODE_LON_OFFSET_DEG {
+            return Err(too_far(format!(
+                "{:.3}° of longitude (more than {MAX_NODE_LON_OFFSET_DEG}°)",
+                dlon.abs()
+            )));
+        }
+        let p = self.forward(lat_deg, lon_deg);
+        if !(p.x.abs() <= MAX_NODE_OFFSET_M && p.y.abs() <= MAX_NODE_OFFSET_M) {
+            return Err(too_far(format!(
+                "{:.0} km east and {:.0} km north",
+                p.x / 1e3,
+                p.y / 1e3
+            )));
+        }
+        Ok(p)
+    }
+
     /// Latitude and longitude (degrees) of local point `p`: the inverse of
     /// [`UtmProjector::forward`], by Newton steps on it (to well under a
     /// millimetre within hundreds of kilometres of the origin).
@@ -234,22 +295,70 @@ fn tags<'a>(n: Node<'a, '_>) -> HashMap<&'a str, &'a str> {
         .collect()
 }
 
-/// A lanelet bound after orientation: the way, whether it is run against its
-/// stored order, and its nodes and points in driving order.
+/// A lanelet bound after orientation: its ways in driving order, each with
+/// whether it is run against its stored order (one way, or several chained end
+/// to end), and its nodes and points in driving order.
 #[derive(Clone, Debug)]
 struct Bound {
-    way: i64,
-    reversed: bool,
+    ways: Vec<(i64, bool)>,
     nodes: Vec<i64>,
     points: Vec<Point2>,
 }
 
 impl Bound {
     fn reverse(&mut self) {
-        self.reversed = !self.reversed;
+        self.ways.reverse();
+        for w in &mut self.ways {
+            w.1 = !w.1;
+        }
         self.nodes.reverse();
         self.points.reverse();
     }
+}
+
+/// Chains the ways of one bound, in member order, into one line string: each
+/// next way is turned where needed so that its first node is the chain's last
+/// (the first way too, where only its first node meets the second way). A
+/// junction node is kept once. `ways` gives each way's (id, nodes, points);
+/// `Err` names the first two consecutive ways that share no end node.
+fn chain(ways: &[(i64, &[i64], &[Point2])]) -> std::result::Result<Bound, (i64, i64)> {
+    let mut bound = Bound {
+        ways: Vec::with_capacity(ways.len()),
+        nodes: Vec::new(),
+        points: Vec::new(),
+    };
+    let Some(&(first, nodes, points)) = ways.first() else {
+        return Ok(bound);
+    };
+    bound.ways.push((first, false));
+    bound.nodes.extend_from_slice(nodes);
+    bound.points.extend_from_slice(points);
+    for (k, &(id, nodes, points)) in ways.iter().enumerate().skip(1) {
+        let ends = |n: &[i64]| (n.first().copied(), n.last().copied());
+        let (head, tail) = ends(nodes);
+        let (start, end) = ends(&bound.nodes);
+        if k == 1 && end != head && end != tail && (start == head || start == tail) {
+            // Only the first way's start meets the second way: run it the other way.
+            bound.reverse();
+        }
+        let end = bound.nodes.last().copied();
+        let forward = if end == head {
+            true
+        } else if end == tail {
+            false
+        } else {
+            return Err((ways[k - 1].0, id));
+        };
+        bound.ways.push((id, !forward));
+        if forward {
+            bound.nodes.extend(nodes.iter().skip(1));
+            bound.points.extend(points.iter().skip(1));
+        } else {
+            bound.nodes.extend(nodes.iter().rev().skip(1));
+            bound.points.extend(points.iter().rev().skip(1));
+        }
+    }
+    Ok(bound)
 }
 
 struct DirectedLane {
@@ -262,10 +371,12 @@ struct DirectedLane {
 /// `name` (INTERACTION: the location).
 ///
 /// # Errors
-/// Malformed XML; a node without a numeric `lat`/`lon`; a way referring to a
-/// missing node; a lanelet without exactly one `left` and one `right` way, with a
-/// missing member way (named by the relation id), or with a bound of fewer than
-/// two points; an origin outside UTM.
+/// Malformed XML; a node without a numeric `lat`/`lon`, or one too far from
+/// `origin` for its UTM zone ([`UtmProjector::local`], naming the node); a way
+/// referring to a missing node; a lanelet without a `left` or a `right` way,
+/// with a missing member way (named by the relation id), with bound ways that
+/// do not chain (naming the lanelet and the ways), or with a bound way of fewer
+/// than two points; an origin outside UTM.
 pub fn read_map(path: &Path, origin: GeoOrigin, name: &str) -> Result<LaneletMap> {
     let text = crate::error::read_text(path)?;
     let doc = crate::xml::parse(path, &text)?;
@@ -332,7 +443,10 @@ pub fn read_map(path: &Path, origin: GeoOrigin, name: &str) -> Result<LaneletMap
                 ))
             }
         };
-        let p = projector.forward(coord("lat", UTM_LAT_RANGE)?, coord("lon", -180.0..=180.0)?);
+        let (lat, lon) = (coord("lat", UTM_LAT_RANGE)?, coord("lon", -180.0..=180.0)?);
+        let p = projector
+            .local(lat, lon)
+            .map_err(|why| at(n, ErrorKind::Invalid(format!("node {id}: {why}"))))?;
         if nodes.insert(id, p).is_some() {
             return Err(at(
                 n,
@@ -500,42 +614,50 @@ pub fn read_map(path: &Path, origin: GeoOrigin, name: &str) -> Result<LaneletMap
                 .children()
                 .filter(|c| c.has_tag_name("member") && c.attribute("role") == Some(role))
                 .collect();
-            let [m] = members.as_slice() else {
+            if members.is_empty() {
                 return Err(SceneError::at_record(
                     path,
                     record(),
-                    ErrorKind::Invalid(format!(
-                        "lanelet has {} '{role}' member(s), need exactly 1",
-                        members.len()
-                    )),
+                    ErrorKind::Invalid(format!("lanelet has no '{role}' member, need at least 1")),
                 ));
-            };
-            let way_id = id_of(*m, "ref")?;
-            let way = ways.get(&way_id).ok_or_else(|| {
+            }
+            let mut parts: Vec<(i64, &[i64], &[Point2])> = Vec::with_capacity(members.len());
+            for m in &members {
+                let way_id = id_of(*m, "ref")?;
+                let way = ways.get(&way_id).ok_or_else(|| {
+                    SceneError::at_record(
+                        path,
+                        record(),
+                        ErrorKind::Dangling {
+                            what: "lanelet",
+                            id: format!("{way_id} ({role} way)"),
+                        },
+                    )
+                })?;
+                if way.points.len() < 2 {
+                    return Err(SceneError::at_record(
+                        path,
+                        record(),
+                        ErrorKind::Invalid(format!(
+                            "{role} way {way_id} has {} point(s), need 2",
+                            way.points.len()
+                        )),
+                    ));
+                }
+                parts.push((way_id, &way.nodes, &way.points));
+            }
+            chain(&parts).map_err(|(a, b)| {
+                let all: Vec<String> = parts.iter().map(|p| p.0.to_string()).collect();
                 SceneError::at_record(
                     path,
                     record(),
-                    ErrorKind::Dangling {
-                        what: "lanelet",
-                        id: format!("{way_id} ({role} way)"),
-                    },
-                )
-            })?;
-            if way.points.len() < 2 {
-                return Err(SceneError::at_record(
-                    path,
-                    record(),
                     ErrorKind::Invalid(format!(
-                        "{role} way {way_id} has {} point(s), need 2",
-                        way.points.len()
+                        "lanelet {id}: its {} '{role}' ways ({}) do not chain: way {a} and \
+                         way {b} share no end node",
+                        parts.len(),
+                        all.join(", ")
                     )),
-                ));
-            }
-            Ok(Bound {
-                way: way_id,
-                reversed: false,
-                nodes: way.nodes.clone(),
-                points: way.points.clone(),
+                )
             })
         };
         let (mut left, mut right) = (bound("left")?, bound("right")?);
@@ -606,7 +728,8 @@ pub fn read_map(path: &Path, origin: GeoOrigin, name: &str) -> Result<LaneletMap
         directed.push(lane(id, left, right));
     }
 
-    // Lane graph: successors by shared end nodes, neighbours by shared bound ways.
+    // Lane graph: successors by shared end nodes, neighbours by shared bound
+    // ways run in the same direction (every way of a chained bound is indexed).
     let mut by_start: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
     let mut by_right: HashMap<(i64, bool), Vec<usize>> = HashMap::new();
     let mut by_left: HashMap<(i64, bool), Vec<usize>> = HashMap::new();
@@ -615,14 +738,12 @@ pub fn read_map(path: &Path, origin: GeoOrigin, name: &str) -> Result<LaneletMap
             .entry((d.left.nodes[0], d.right.nodes[0]))
             .or_default()
             .push(i);
-        by_right
-            .entry((d.right.way, d.right.reversed))
-            .or_default()
-            .push(i);
-        by_left
-            .entry((d.left.way, d.left.reversed))
-            .or_default()
-            .push(i);
+        for &w in &d.right.ways {
+            by_right.entry(w).or_default().push(i);
+        }
+        for &w in &d.left.ways {
+            by_left.entry(w).or_default().push(i);
+        }
     }
     let ids: Vec<i64> = directed.iter().map(|d| d.raw.id).collect();
     let mut successors: Vec<Vec<i64>> = vec![Vec::new(); directed.len()];
@@ -640,14 +761,23 @@ pub fn read_map(path: &Path, origin: GeoOrigin, name: &str) -> Result<LaneletMap
             }
         }
     }
+    // The neighbour is the other lane sharing the most of this bound's ways
+    // (one for single-way bounds); ties go to the first in file order.
     let neighbour = |index: &HashMap<(i64, bool), Vec<usize>>, b: &Bound, me: usize| {
-        index
-            .get(&(b.way, b.reversed))
-            .into_iter()
-            .flatten()
-            .copied()
-            .find(|&j| j != me)
-            .map(|j| ids[j])
+        let mut shared: Vec<(usize, usize)> = Vec::new();
+        for j in b.ways.iter().filter_map(|w| index.get(w)).flatten() {
+            if *j == me {
+                continue;
+            }
+            match shared.iter_mut().find(|(k, _)| k == j) {
+                Some((_, n)) => *n += 1,
+                None => shared.push((*j, 1)),
+            }
+        }
+        shared
+            .iter()
+            .max_by(|a, b| a.1.cmp(&b.1).then(b.0.cmp(&a.0)))
+            .map(|&(j, _)| ids[j])
     };
     let mut lanes = Vec::with_capacity(directed.len());
     for (i, d) in directed.iter().enumerate() {

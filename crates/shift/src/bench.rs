@@ -90,16 +90,32 @@ pub fn entries<'m>(manifest: &'m Manifest, subsets: &[Subset]) -> Vec<&'m Entry>
 /// The format and read options of the scenario files of `entries`: as `split`
 /// read them (the manifest's [`crate::ReadSpec`]: maps, windows, origin), or,
 /// for a manifest without one, the defaults with the maps found beside or
-/// above the files' folder.
+/// above the files' folder. A map file that fails to load affects only its own
+/// city's or location's files: they then fail one by one, naming the map and
+/// why ([`reader_with_map_failures`] also returns the failed maps).
 ///
 /// # Errors
 /// No entries, an unknown file type, a recorded window that does not parse,
-/// or maps that cannot be loaded.
+/// a map folder that cannot be listed, or maps that failed so that no city or
+/// location of `entries` is left with one.
 pub fn reader(
     manifest: &Manifest,
     entries: &[&Entry],
     what: &str,
 ) -> Result<(DatasetKind, ReadOptions), BenchError> {
+    reader_with_map_failures(manifest, entries, what).map(|(kind, options, _)| (kind, options))
+}
+
+/// [`reader`], with one error per map file that failed to load (for a caller
+/// to count and name them); the options hold the maps that did load.
+///
+/// # Errors
+/// As [`reader`].
+pub fn reader_with_map_failures(
+    manifest: &Manifest,
+    entries: &[&Entry],
+    what: &str,
+) -> Result<(DatasetKind, ReadOptions, Vec<scene::SceneError>), BenchError> {
     let Some(first) = entries.first() else {
         return Err(BenchError::Data(format!(
             "the manifest has no scenario in {what}"
@@ -109,27 +125,56 @@ pub fn reader(
     let kind = DatasetKind::from_path(first_file)
         .ok_or_else(|| io(first_file, "unknown scenario file type"))?;
     let data_dir = first_file.parent().unwrap_or(Path::new("."));
-    let Some(spec) = &manifest.read else {
-        return Ok((kind, ReadOptions::for_dir(data_dir, kind, None)?));
+    let (options, failures, recorded_maps) = match &manifest.read {
+        None => {
+            let (options, failures) = ReadOptions::for_dir_lenient(data_dir, kind, None)?;
+            (options, failures, None)
+        }
+        Some(spec) => {
+            let windows = spec
+                .window
+                .parse()
+                .map_err(|e| BenchError::Data(format!("manifest.json: read.window: {e}")))?;
+            let maps = spec.maps.as_deref().map(Path::new);
+            let (mut options, failures) =
+                ReadOptions::for_dir_lenient_at(data_dir, kind, maps, spec.origin).map_err(
+                    |e| match &spec.maps {
+                        Some(m) => BenchError::Data(format!(
+                            "the maps manifest.json records (read.maps: {m}) do not load: {e}"
+                        )),
+                        None => e.into(),
+                    },
+                )?;
+            options.windows = windows;
+            (options, failures, spec.maps.clone())
+        }
     };
-    let windows = spec
-        .window
-        .parse()
-        .map_err(|e| BenchError::Data(format!("manifest.json: read.window: {e}")))?;
-    let maps = spec.maps.as_deref().map(Path::new);
-    let recorded = |e: scene::SceneError| match &spec.maps {
-        Some(m) => BenchError::Data(format!(
-            "the maps manifest.json records (read.maps: {m}) do not load: {e}"
-        )),
-        None => e.into(),
-    };
-    let (mut options, failures) =
-        ReadOptions::for_dir_lenient_at(data_dir, kind, maps, spec.origin).map_err(recorded)?;
-    if let Some(e) = failures.into_iter().next() {
-        return Err(recorded(e));
+    if !failures.is_empty() {
+        let has_map = |place: &str| match kind {
+            DatasetKind::Av1 => options
+                .maps
+                .as_ref()
+                .is_some_and(|m| m.get(place).is_some()),
+            DatasetKind::Interaction => options
+                .locations
+                .as_ref()
+                .is_some_and(|m| m.get(place).is_some()),
+            DatasetKind::Av2 | DatasetKind::CommonRoad => true,
+        };
+        if !entries.iter().any(|e| has_map(&e.city)) {
+            let list: Vec<String> = failures.iter().map(|e| format!("  {e}")).collect();
+            let source = recorded_maps.map_or_else(String::new, |m| {
+                format!(" (the maps manifest.json records, read.maps: {m})")
+            });
+            return Err(BenchError::Data(format!(
+                "no city or location of {what} is left with a map: {} map file(s) failed to \
+                 load{source}:\n{}",
+                failures.len(),
+                list.join("\n")
+            )));
+        }
     }
-    options.windows = windows;
-    Ok((kind, options))
+    Ok((kind, options, failures))
 }
 
 /// The focal agent's ground-truth future, city frame, of every scenario of
@@ -268,4 +313,106 @@ pub fn score_predictions(
     predictions.split = subset.as_str().to_string();
     let metrics = evaluate_split(&predictions)?;
     Ok((predictions, metrics))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{DomainsBy, FEATURE_COUNT, ReadSpec, Record, SplitConfig};
+    use scene::ErrorKind;
+    use scene::interaction_synth::{LOCATIONS, ReleaseSpec, write_release};
+
+    /// A location split of a generated INTERACTION release (3 locations, one
+    /// track file each), with made-up features: only the files and places matter.
+    fn release_manifest(dir: &Path) -> (Manifest, Vec<PathBuf>) {
+        let spec = ReleaseSpec {
+            vehicles_per_file: 6,
+            pedestrians_per_file: 0,
+            duration_s: 12.0,
+            ..ReleaseSpec::default()
+        };
+        let stats = write_release(dir, &spec).expect("release");
+        let mut records = Vec::new();
+        for (k, file) in stats.track_files.iter().enumerate() {
+            let location = scene::interaction::location_of(file);
+            for j in 0..4 {
+                let mut features = [0.0; FEATURE_COUNT];
+                for (i, f) in features.iter_mut().enumerate() {
+                    *f = ((k * 31 + j * 7 + i * 3) % 11) as f64;
+                }
+                records.push(Record {
+                    id: format!("{location}_{j}"),
+                    file: file.display().to_string(),
+                    city: location.clone(),
+                    features,
+                });
+            }
+        }
+        let config = SplitConfig {
+            domains: LOCATIONS.len(),
+            unseen: vec![0],
+            domains_by: DomainsBy::Location,
+            restarts: 1,
+            ..SplitConfig::default()
+        };
+        let mut manifest = Manifest::build(records, &config).expect("split");
+        manifest.read = Some(ReadSpec::default());
+        (manifest, stats.track_files)
+    }
+
+    #[test]
+    fn a_map_that_fails_to_load_fails_only_its_own_locations_files() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let (manifest, files) = release_manifest(dir.path());
+        let all = entries(&manifest, &Subset::ALL);
+        let broken = dir
+            .path()
+            .join("maps")
+            .join(format!("{}.osm", LOCATIONS[1]));
+        std::fs::write(&broken, "<osm><node").expect("break a map");
+        // As found: the first failed map was an error for the whole split.
+        let (kind, options, failed) =
+            reader_with_map_failures(&manifest, &all, "the split").expect("the others go on");
+        assert_eq!(failed.len(), 1, "{failed:?}");
+        assert!(
+            failed[0].file.ends_with("maps/GEN_DEU_Merge.osm"),
+            "{failed:?}"
+        );
+        reader(&manifest, &all, "the split").expect("reader goes on too");
+        let bad_file = files
+            .iter()
+            .find(|f| scene::interaction::location_of(f) == LOCATIONS[1])
+            .expect("a file of the broken location");
+        for file in &files {
+            let read = scene::dataset::read_file(file, kind, &options);
+            if file == bad_file {
+                let e = read.expect_err("its map failed");
+                assert!(matches!(e.kind, ErrorKind::MapFailed { .. }), "{e}");
+                assert!(e.to_string().contains("its map failed to load"), "{e}");
+                assert!(e.to_string().contains("GEN_DEU_Merge.osm"), "{e}");
+            } else {
+                assert!(!read.expect("the other locations read").is_empty());
+            }
+        }
+        // A job over every file names the broken location's file, and only it.
+        let e = ground_truth(&manifest, &Subset::ALL).expect_err("one location lacks its map");
+        let text = e.to_string();
+        assert!(
+            text.contains("1 scenario file(s) could not be read"),
+            "{text}"
+        );
+        assert!(text.contains(&bad_file.display().to_string()), "{text}");
+        // With every map broken, no location is left: an error naming them.
+        for location in LOCATIONS {
+            let map = dir.path().join("maps").join(format!("{location}.osm"));
+            std::fs::write(&map, "<osm><node").expect("break");
+        }
+        let e = reader(&manifest, &all, "the split").expect_err("nothing left");
+        let text = e.to_string();
+        assert!(
+            text.contains("no city or location of the split is left"),
+            "{text}"
+        );
+        assert!(text.contains("3 map file(s) failed to load"), "{text}");
+    }
 }

@@ -7,6 +7,7 @@
 
 pub mod bench;
 pub mod features;
+pub mod inputs;
 pub mod kmeans;
 pub mod pca;
 
@@ -203,6 +204,12 @@ pub struct Manifest {
     pub read: Option<ReadSpec>,
     /// Every scenario, sorted by id.
     pub scenarios: Vec<Entry>,
+    /// Size and SHA-256 of every scenario file, by path, as `split` read them
+    /// ([`inputs::pin`]): every later step checks the files against them
+    /// ([`inputs::verify`]) and refuses data edited since. Empty in benchmarks
+    /// made before inputs were pinned.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub inputs: BTreeMap<String, inputs::Pinned>,
 }
 
 /// The reader options of a benchmark's scenario files, as given to `split`.
@@ -492,6 +499,7 @@ impl Manifest {
             domain_names: names,
             read: None,
             scenarios,
+            inputs: BTreeMap::new(),
         })
     }
 
