@@ -45,12 +45,7 @@ fn bad_arguments_are_usage_errors_with_status_2() {
         d,
     );
     assert_usage(&o, "--domains must be at least 1");
-    let o = frenetshift(
-        &[
-            "scan", "--data", "data", "--format", "av1", "--maps", "nowhere",
-        ],
-        d,
-    );
+    let o = frenetshift(&["scan", "data", "--format", "av1", "--maps", "nowhere"], d);
     assert_usage(&o, "--maps nowhere: not a folder");
 }
 
@@ -62,7 +57,6 @@ fn a_negative_origin_needs_no_equals_sign() {
     let o = frenetshift(
         &[
             "scan",
-            "--data",
             "data",
             "--format",
             "interaction",
@@ -72,7 +66,7 @@ fn a_negative_origin_needs_no_equals_sign() {
         d,
     );
     assert!(
-        !stderr(&o).contains("unexpected argument") && o.status.code() != Some(2),
+        !stderr(&o).contains("unexpected argument") && !stderr(&o).contains("a value is required"),
         "{}",
         stderr(&o)
     );

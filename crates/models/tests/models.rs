@@ -466,24 +466,23 @@ fn a_seeded_network_has_no_weight_left_to_draw() {
     use models::lanegcn::{LaneGcn, LaneGcnConfig};
     use models::train::{lazy_parameters, seeded_init};
     use models::wimp::{Wimp, WimpConfig};
-    fn check<N: Network>(config: &N::Config, name: &str) -> usize {
+    // Counting draws nothing; only `seeded_init` draws, inside its lock (a
+    // draw outside it would race the other tests' seeded runs).
+    fn check<N: Network>(config: &N::Config, name: &str) {
         let device = training_device();
-        let touched = N::init(config, SHAPE, &device);
-        touched.touch(&device);
-        let left_by_touch = lazy_parameters(&touched);
+        let fresh = N::init(config, SHAPE, &device);
+        assert!(lazy_parameters(&fresh) > 0, "{name}: burn draws lazily");
         let seeded = seeded_init::<N>(config, SHAPE, 1, &device);
         assert_eq!(
             lazy_parameters(&seeded),
             0,
             "{name}: lazy after seeded_init"
         );
-        left_by_touch
     }
     check::<LstmEd>(&LstmEdConfig::default(), "lstm-ed");
     check::<Hivt>(&HivtConfig::default(), "hivt");
     check::<Wimp>(&WimpConfig::default(), "wimp");
-    let lanegcn = check::<LaneGcn>(&LaneGcnConfig::default(), "lanegcn");
-    assert!(lanegcn > 0, "LaneGCN's touch now draws every weight");
+    check::<LaneGcn>(&LaneGcnConfig::default(), "lanegcn");
 }
 
 /// Checkpoints are pinned: `state.json` records each one's SHA-256, a resume
