@@ -168,14 +168,7 @@ pub fn prepare_entries(
 /// finished only when its seal exists and every file still matches it.
 pub const SEAL_FILE: &str = "frenetshift-outputs.json";
 
-/// A file a seal pins.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Pinned {
-    /// Size, bytes.
-    pub bytes: u64,
-    /// SHA-256 of the content, lowercase hex.
-    pub sha256: String,
-}
+pub use shift::inputs::Pinned;
 
 /// Every regular file under `dirs` (recursively; missing folders hold none),
 /// sorted, except seals and stamps.
@@ -206,11 +199,7 @@ fn relative(path: &Path, root: &Path) -> String {
 }
 
 fn pin(path: &Path) -> Result<Pinned> {
-    let h = common::hash_file(path).map_err(|e| io_error(path, e))?;
-    Ok(Pinned {
-        bytes: h.bytes,
-        sha256: h.sha256,
-    })
+    Pinned::of(path).map_err(|e| io_error(path, e))
 }
 
 /// Seals a finished job: writes [`SEAL_FILE`] into `dir` with every file under

@@ -10,7 +10,8 @@ use serde::{Deserialize, Serialize};
 use crate::Manifest;
 use crate::bench::BenchError;
 
-/// A file as the split read it.
+/// A file's size and content hash: as the split read it (here), or as a
+/// step wrote it (the experiment's job seals).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Pinned {
     /// Size, bytes.
@@ -19,13 +20,21 @@ pub struct Pinned {
     pub sha256: String,
 }
 
-fn hash(path: &str) -> Result<Pinned, String> {
-    common::hash_file(Path::new(path))
-        .map(|h| Pinned {
+impl Pinned {
+    /// The size and SHA-256 of the file at `path` now.
+    ///
+    /// # Errors
+    /// The file cannot be opened or read.
+    pub fn of(path: &Path) -> std::io::Result<Self> {
+        common::hash_file(path).map(|h| Self {
             bytes: h.bytes,
             sha256: h.sha256,
         })
-        .map_err(|e| format!("{path}: cannot be read: {e}"))
+    }
+}
+
+fn hash(path: &str) -> Result<Pinned, String> {
+    Pinned::of(Path::new(path)).map_err(|e| format!("{path}: cannot be read: {e}"))
 }
 
 /// The scenario files of `manifest`, each once, sorted.
