@@ -98,7 +98,7 @@ pub struct HivtConfig {
     /// The decoder's locations are offsets from a constant-velocity rollout of
     /// each agent ([`graph::SceneBatch::velocity`] × steps ahead) instead of
     /// positions (the reference): a CPU-length run starts from that prior
-    /// instead of from zero motion (README, "HiVT"). The CPU default; off in
+    /// instead of from zero motion (docs/models/hivt.md). The CPU default; off in
     /// `hivt-64`. Checkpoints written before this field existed must be
     /// retrained: a stored config without it reads as the CPU default.
     pub predict_offsets: bool,
@@ -106,7 +106,7 @@ pub struct HivtConfig {
     /// observed at the last step with a future; prediction and metrics are
     /// on the focal agent either way). The CPU default: with 4 quick-profile
     /// epochs the neighbours' mostly straight futures dominated the loss and
-    /// the focal agent's turns were not learned (README, "HiVT"); off in
+    /// the focal agent's turns were not learned (docs/models/hivt.md); off in
     /// `hivt-64`.
     pub train_focal_only: bool,
 }
@@ -137,7 +137,7 @@ impl HivtConfig {
 }
 
 impl Default for HivtConfig {
-    /// The CPU-sized config of the demos, chosen by measurement (README, "HiVT"):
+    /// The CPU-sized config of the demos, chosen by measurement (docs/models/hivt.md):
     /// on 1,100 synthetic training scenes, one run alone, 30 m radii with 200
     /// lane vectors trained at 41 samples/s, 20 m at 55 and 100 vectors at 56
     /// (each with 8 agents). On the quick profile, lanes within 50 m instead of
@@ -208,7 +208,7 @@ impl ModelConfig for HivtConfig {
         // 5e-4 at batch 32 is for 64 epochs (~400k steps); the CPU budget is a few
         // thousand steps, where a larger rate learns several times faster
         // (validation FDE 3.4 m with 3e-3 against 17 m with 5e-4 after the same 3
-        // epochs on 1,100 synthetic scenes). Batch 8 at 2e-3 (README, "HiVT"):
+        // epochs on 1,100 synthetic scenes). Batch 8 at 2e-3 (docs/models/hivt.md):
         // twice the steps at no cost per sample (a quick-profile epoch takes 35 s
         // alone at batch 8 as at 16, 37 s against 45 s beside a second pair),
         // and on the quick profile (Frenét+, 6 epochs) it reached a seen minFDE

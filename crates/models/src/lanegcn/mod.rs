@@ -140,7 +140,7 @@ impl LaneGcnConfig {
 }
 
 impl Default for LaneGcnConfig {
-    /// The CPU-sized config of the demos (README, "LaneGCN"): 48 channels,
+    /// The CPU-sized config of the demos (docs/models/lanegcn.md): 48 channels,
     /// ActorNet 16/32/48, dilations 1/2/4, 2 fusion iterations, 1 Att block per
     /// stage, 16 actors, 150 lane nodes.
     fn default() -> Self {

@@ -123,7 +123,7 @@ pub struct WimpConfig {
     /// `waypoint_step` steps at the step the encoder's waypoint starts from;
     /// the focal agent's last observed ones for the decoder's points and
     /// waypoints) instead of absolutely (the reference): a CPU-length run
-    /// learns them in a few epochs (README, "WIMP").
+    /// learns them in a few epochs (docs/models/wimp.md).
     pub predict_offsets: bool,
     /// EWTA: epochs per decrement of `k` (the reference's `k_value_threshold`,
     /// 10); 0 spreads `k` from `mixtures` down to 1 evenly over the run.
@@ -188,7 +188,7 @@ impl WimpConfig {
 }
 
 impl Default for WimpConfig {
-    /// The CPU-sized config of the demos (README, "WIMP"): hidden 64, 1-layer
+    /// The CPU-sized config of the demos (docs/models/wimp.md): hidden 64, 1-layer
     /// LSTMs, 8 social agents, 80 centerline points, dropout 0.1, `k` spread
     /// over the run, inputs in 10 m, offsets from constant velocity, the
     /// encoder's centerlines up to 20 m ahead.
@@ -508,7 +508,7 @@ impl<'a> WimpBatch<'a> {
     /// displacements over the `span` steps into `t` (those with both ends
     /// observed; zero without any). A median, not a mean: one step can jump
     /// (tracking noise, or a lane frame whose path passes the same place
-    /// twice, as in a roundabout: README, "WIMP").
+    /// twice, as in a roundabout: docs/models/wimp.md).
     fn velocity(&self, row: usize, t: usize, span: usize) -> [f32; 2] {
         let s = self.scenes[self.scene_of[row]];
         let base = self.agent_of[row] * s.obs;
