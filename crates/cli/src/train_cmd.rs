@@ -176,40 +176,14 @@ pub fn run_evaluate(args: &EvaluateArgs) -> Result<()> {
     let bench = Benchmark::open(&args.bench)?;
     let scored = evaluate_file(&bench, args.split.into(), &args.predictions, &args.out)?;
     if !scored.normalised.is_empty() {
+        let what = args.predictions.display().to_string();
         eprintln!(
-            "{}",
-            normalised_warning(&args.predictions, &scored.normalised)
+            "warning: {}",
+            crate::printable(&eval::split::normalised_summary(&what, &scored.normalised))
         );
     }
     outln!("{}", summary_lines(&scored.metrics).join("\n"));
     Ok(())
-}
-
-/// Scenarios named in full by the warning about normalised probabilities.
-const NORMALISED_LISTED: usize = 20;
-
-/// The warning `evaluate` prints when probabilities were normalised: the
-/// file, how many scenarios, and the first [`NORMALISED_LISTED`] of them with
-/// their sums.
-fn normalised_warning(file: &std::path::Path, normalised: &[eval::split::Normalised]) -> String {
-    let mut lines = vec![format!(
-        "warning: {}: the probabilities of {} scenario(s) do not sum to 1 (within 1e-6) and were normalised:",
-        file.display(),
-        normalised.len()
-    )];
-    lines.extend(
-        normalised
-            .iter()
-            .take(NORMALISED_LISTED)
-            .map(|n| format!("  {n}")),
-    );
-    if normalised.len() > NORMALISED_LISTED {
-        lines.push(format!(
-            "  … and {} more",
-            normalised.len() - NORMALISED_LISTED
-        ));
-    }
-    lines.join("\n")
 }
 
 /// Runs `models`: the registered models, their presets and parameter counts.

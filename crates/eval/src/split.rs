@@ -82,6 +82,31 @@ pub struct Normalised {
     pub sum: f64,
 }
 
+/// Scenarios named in full by [`normalised_summary`].
+const NORMALISED_LISTED: usize = 20;
+
+/// What to tell the user when probabilities were normalised: `what` (the file),
+/// how many scenarios, and the first 20 of them with their sums, one a line.
+pub fn normalised_summary(what: &str, normalised: &[Normalised]) -> String {
+    let mut lines = vec![format!(
+        "{what}: the probabilities of {} scenario(s) do not sum to 1 (within 1e-6) and were normalised:",
+        normalised.len()
+    )];
+    lines.extend(
+        normalised
+            .iter()
+            .take(NORMALISED_LISTED)
+            .map(|n| format!("  {n}")),
+    );
+    if normalised.len() > NORMALISED_LISTED {
+        lines.push(format!(
+            "  … and {} more",
+            normalised.len() - NORMALISED_LISTED
+        ));
+    }
+    lines.join("\n")
+}
+
 impl std::fmt::Display for Normalised {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         if self.sum.is_finite() {

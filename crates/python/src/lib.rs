@@ -1015,18 +1015,27 @@ fn evaluate<'py>(
     } else {
         to_json(py, predictions)?
     };
-    let doc = py.detach(|| -> Result<String, String> {
-        let parsed = eval::split::parse_predictions(&text)
-            .map_err(|e| e.to_string())?
-            .predictions;
-        let (manifest, _) = shift::bench::open_manifest(&bench).map_err(|e| e.to_string())?;
-        shift::inputs::verify(&manifest, &bench.join("manifest.json"))
-            .map_err(|e| e.to_string())?;
-        let (_, metrics) = shift::bench::score_predictions(&manifest, subset, parsed)
-            .map_err(|e| e.to_string())?;
-        Ok(metrics.document().to_string())
-    });
-    from_json(py, &doc.map_err(value_error)?)
+    let doc = py.detach(
+        || -> Result<(String, Vec<eval::split::Normalised>), String> {
+            let parsed = eval::split::parse_predictions(&text).map_err(|e| e.to_string())?;
+            let (manifest, _) = shift::bench::open_manifest(&bench).map_err(|e| e.to_string())?;
+            shift::inputs::verify(&manifest, &bench.join("manifest.json"))
+                .map_err(|e| e.to_string())?;
+            let (_, metrics) =
+                shift::bench::score_predictions(&manifest, subset, parsed.predictions)
+                    .map_err(|e| e.to_string())?;
+            Ok((metrics.document().to_string(), parsed.normalised))
+        },
+    );
+    let (doc, normalised) = doc.map_err(value_error)?;
+    if !normalised.is_empty() {
+        // Normalised probabilities are said, never silent: a UserWarning.
+        let message = eval::split::normalised_summary("predictions", &normalised);
+        let message = std::ffi::CString::new(message.replace('\0', " ")).map_err(value_error)?;
+        let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+        PyErr::warn(py, category.as_any(), &message, 1)?;
+    }
+    from_json(py, &doc)
 }
 
 /// The `frenetshift` Python module.

@@ -302,6 +302,22 @@ def test_bring_your_own_model_scores_as_the_cli(tmp_path):
         text=True,
     )
     assert out.returncode == 1 and test_ids[0] in out.stderr
+    # Strict as the CLI: a misspelt key is an error naming it; probabilities
+    # that do not sum to 1 are normalised with a UserWarning naming the scenario.
+    misspelt = {"k": 6, "scenarios": [dict(scenarios[0], probabilites=[1 / 6] * 6)] + scenarios[1:]}
+    with pytest.raises(ValueError, match="probabilites"):
+        fs.evaluate(str(tmp_path / "bench"), "test", misspelt)
+    summing_to_6 = {"k": 6, "scenarios": [dict(scenarios[0], probabilities=[1.0] * 6)] + scenarios[1:]}
+    with pytest.warns(UserWarning, match=test_ids[0]):
+        scored = fs.evaluate(str(tmp_path / "bench"), "test", summing_to_6)
+    assert scored["k6"]["all"]["count"] == len(test_ids)
+    # Data edited after the split is refused, naming the file.
+    edited = bench["files"][test_ids[0]]
+    edited = edited if os.path.isabs(edited) else str(tmp_path / edited)
+    with open(edited, "a") as f:
+        f.write("\n")
+    with pytest.raises(ValueError, match="when split read it"):
+        fs.evaluate(str(tmp_path / "bench"), "test", predictions)
 
 
 @needs_cli
