@@ -187,7 +187,7 @@ pub fn run_plot_selection(args: &PlotSelectionArgs) -> Result<()> {
         )
     })?;
     let fig = report::plot_selection(scenario, &NormalizerConfig::default(), &args.out, (w, h))?;
-    outln!(
+    let line = format!(
         "{}: scenario {}, {}, selected #{} (S1 + S2 = {:.3}) -> {}",
         args.file.display(),
         scenario.id,
@@ -196,5 +196,6 @@ pub fn run_plot_selection(args: &PlotSelectionArgs) -> Result<()> {
         fig.score,
         args.out.display()
     );
+    outln!("{}", crate::printable(&line));
     Ok(())
 }

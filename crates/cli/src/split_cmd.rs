@@ -57,6 +57,17 @@ pub fn run(args: &SplitArgs) -> Result<()> {
     if args.domains == 0 && args.assign.is_none() {
         return Err(crate::usage("--domains must be at least 1"));
     }
+    if args.domains_by == "geometry" && args.assign.is_none() {
+        for u in &args.unseen {
+            if u.parse::<usize>().is_ok_and(|d| d >= args.domains) {
+                return Err(crate::usage(format!(
+                    "--unseen {u}: not below --domains {} (domains are numbered 0..{})",
+                    args.domains,
+                    args.domains - 1
+                )));
+            }
+        }
+    }
     let start = Instant::now();
     // A map that fails to load leaves out its own city's or location's files
     // only (they fail one by one below); the rest of the split goes on.

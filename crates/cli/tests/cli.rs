@@ -872,6 +872,61 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
         serde_json::from_slice(&std::fs::read(r.join("results.json")).expect("results"))
             .expect("json");
     assert_eq!(&rebuilt["rows"], &results["rows"], "rebuilt to other rows");
+    // A seal deleted, or forged to match edited predictions, is no way round:
+    // the first is refused as a result without its seal, the second because
+    // the predictions no longer score to the pair's row; both rebuild with
+    // `--overwrite`.
+    let seal = r.join("runs/nn-cartesian/frenetshift-outputs.json");
+    std::fs::remove_file(&seal).expect("remove seal");
+    let o = frenetshift(&["demo", "--out", "demo", "--profile", "tiny"], d);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("without its seal"), "{}", stderr(&o));
+    let o = frenetshift(
+        &["demo", "--out", "demo", "--profile", "tiny", "--overwrite"],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(seal.is_file());
+    // +2 m on every mode, as a hand edit would.
+    let mut shifted: serde_json::Value = serde_json::from_str(&kept).expect("json");
+    for scenario in shifted["scenarios"].as_array_mut().expect("scenarios") {
+        for mode in scenario["modes"].as_array_mut().expect("modes") {
+            for point in mode.as_array_mut().expect("points") {
+                point[0] = serde_json::json!(point[0].as_f64().expect("x") + 2.0);
+            }
+        }
+    }
+    std::fs::write(&predictions, shifted.to_string()).expect("edit");
+    let mut pins: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(r.join("runs/nn-frenet/frenetshift-outputs.json")).expect("seal"),
+    )
+    .expect("json");
+    let forged = std::fs::read(&predictions).expect("predictions");
+    pins["predictions/nn-frenet-test/predictions.json"] = serde_json::json!({
+        "bytes": forged.len(),
+        "sha256": common::sha256_hex(&forged),
+    });
+    std::fs::write(
+        r.join("runs/nn-frenet/frenetshift-outputs.json"),
+        pins.to_string(),
+    )
+    .expect("forge seal");
+    let o = frenetshift(&["demo", "--out", "demo", "--profile", "tiny"], d);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("does not score to the unseen row"),
+        "{}",
+        stderr(&o)
+    );
+    let o = frenetshift(
+        &["demo", "--out", "demo", "--profile", "tiny", "--overwrite"],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(&predictions).expect("predictions"),
+        kept
+    );
     // Inputs are pinned: a scenario file edited after the split is refused,
     // naming it.
     let data = d.join("demo/synth/data");

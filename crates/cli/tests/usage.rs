@@ -45,6 +45,11 @@ fn bad_arguments_are_usage_errors_with_status_2() {
         d,
     );
     assert_usage(&o, "--domains must be at least 1");
+    let o = frenetshift(
+        &["split", "--data", "data", "--out", "b", "--domains", "1"],
+        d,
+    );
+    assert_usage(&o, "--unseen 7: not below --domains 1");
     let o = frenetshift(&["scan", "data", "--format", "av1", "--maps", "nowhere"], d);
     assert_usage(&o, "--maps nowhere: not a folder");
 }

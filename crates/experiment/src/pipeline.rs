@@ -174,10 +174,31 @@ fn run_pair(
             .map(|subset| split_dir(&predictions_root, &name, subset)),
     );
     let done = dir.join("result.json");
-    if stamp::verify_seal(&dir, &spec.out, &outputs, spec.overwrite, log)? {
+    if stamp::verify_seal(&dir, &spec.out, &outputs, &done, spec.overwrite, log)? {
         let row = read_json::<TableRow>(&done, "a Table II row")?;
-        log(&format!("{name}: already done (same config)"));
-        return Ok((row, None));
+        // The row and the predictions it was scored from must agree (the
+        // shift gap reads the predictions, the table the row).
+        let test = split_dir(&predictions_root, &name, Subset::Test).join("predictions.json");
+        let scored = evaluate_split(&read_json::<SplitPrediction>(&test, "predictions")?)?.all(K);
+        if scored
+            .as_ref()
+            .is_some_and(|s| same_summary(s, &row.unseen))
+        {
+            log(&format!("{name}: already done (same config)"));
+            return Ok((row, None));
+        }
+        let why = format!(
+            "{}: does not score to the unseen row of {} (edited with its seal?)",
+            test.display(),
+            done.display()
+        );
+        if !spec.overwrite {
+            return Err(ExperimentError::Usage(format!(
+                "{why}; not reused: pass --overwrite to rebuild it"
+            )));
+        }
+        log(&format!("{why}: --overwrite, rebuilding"));
+        stamp::clear(&outputs)?;
     }
     let start = Instant::now();
     train_run(
@@ -347,7 +368,7 @@ fn run_oracle(
     let outputs = [dir.clone()];
     let done = dir.join("oracle_b.json");
     let errors_file = dir.join("oracle_b_errors.json");
-    if stamp::verify_seal(&dir, &spec.out, &outputs, spec.overwrite, log)? {
+    if stamp::verify_seal(&dir, &spec.out, &outputs, &done, spec.overwrite, log)? {
         let stored = read_json::<Summary>(&done, "an oracle result")?;
         let errors = read_json::<ScenarioErrors>(&errors_file, "oracle errors")?;
         log(&format!("{name}: already done (same config)"));
@@ -384,6 +405,15 @@ fn score_oracle(dir: &Path, bench: &Benchmark, name: &str) -> Result<(Summary, S
         .all(K)
         .ok_or_else(|| ExperimentError::Data(format!("{name}: no scenario in fold b")))?;
     Ok((summary, mean_scenario_errors(std::slice::from_ref(&p), K)?))
+}
+
+/// Whether two summaries of the same scenarios agree (to 1e-9, relative).
+fn same_summary(a: &Summary, b: &Summary) -> bool {
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1.0);
+    a.count == b.count
+        && close(a.min_ade, b.min_ade)
+        && close(a.min_fde, b.min_fde)
+        && close(a.mr, b.mr)
 }
 
 /// The training seed of an experiment config (1 when it has none).

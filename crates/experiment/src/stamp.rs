@@ -217,11 +217,13 @@ pub fn seal(dir: &Path, root: &Path, outputs: &[PathBuf]) -> Result<()> {
 
 /// Whether `dir` holds a seal whose every file is as it was sealed.
 ///
-/// `Ok(false)`: no seal (the job has not finished). A seal that does not parse,
-/// or a file missing or changed since it was sealed, is an error naming the
-/// file and what changed, unless `overwrite`: then every file under `outputs`
-/// and the seal are removed (the step's stamps stay), the reason is logged, and
-/// `Ok(false)` says the job runs again.
+/// `Ok(false)`: neither a seal nor the job's `done` file (the job has not
+/// finished; its training resumes). A `done` file without a seal, a seal that
+/// does not parse or names a path outside `outputs`, or a pinned file missing,
+/// not a regular file or changed since, is an error naming the file and what
+/// is wrong, unless `overwrite`: then everything under `outputs` and the seal
+/// are removed (the steps' stamps stay), the reason is logged, and `Ok(false)`
+/// says the job runs again.
 ///
 /// # Errors
 /// A mismatch without `overwrite`; a file-system failure.
@@ -229,36 +231,28 @@ pub fn verify_seal(
     dir: &Path,
     root: &Path,
     outputs: &[PathBuf],
+    done: &Path,
     overwrite: bool,
     log: crate::Log<'_>,
 ) -> Result<bool> {
     let seal_path = dir.join(SEAL_FILE);
-    if !seal_path.is_file() {
-        return Ok(false);
-    }
-    let why = match read_json::<std::collections::BTreeMap<String, Pinned>>(&seal_path, "a seal")
-    {
-        Err(e) => Some(e.to_string()),
-        Ok(files) => files.iter().find_map(|(name, want)| {
-            let path = root.join(name);
-            match pin(&path) {
-                Err(_) => Some(format!(
-                    "{}: missing or unreadable, though {} pins it",
-                    path.display(),
-                    seal_path.display()
-                )),
-                Ok(got) if &got != want => Some(format!(
-                    "{}: changed since the step wrote it ({} bytes, sha256 {} now; {} bytes, sha256 {} pinned in {})",
-                    path.display(),
-                    got.bytes,
-                    &got.sha256[..12],
-                    want.bytes,
-                    &want.sha256[..want.sha256.len().min(12)],
-                    seal_path.display()
-                )),
-                Ok(_) => None,
-            }
-        }),
+    let why = if !seal_path.is_file() {
+        if !done.exists() {
+            // Not finished: training resumes from its own checked checkpoints.
+            return Ok(false);
+        }
+        Some(format!(
+            "{}: a finished job's result without its seal {} (deleted, or the run stopped between the two)",
+            done.display(),
+            seal_path.display()
+        ))
+    } else {
+        match read_json::<std::collections::BTreeMap<String, Pinned>>(&seal_path, "a seal") {
+            Err(e) => Some(e.to_string()),
+            Ok(files) => files
+                .iter()
+                .find_map(|(name, want)| check_pinned(root, outputs, &seal_path, name, want)),
+        }
     };
     let Some(why) = why else {
         return Ok(true);
@@ -269,13 +263,76 @@ pub fn verify_seal(
         )));
     }
     log(&format!("{why}: --overwrite, rebuilding"));
-    for f in files_under(outputs)?
-        .into_iter()
-        .chain(std::iter::once(seal_path))
-    {
-        std::fs::remove_file(&f).map_err(|e| io_error(&f, format!("cannot remove: {e}")))?;
-    }
+    clear(outputs)?;
     Ok(false)
+}
+
+/// Why the file `name` (relative to `root`) of a seal is not as pinned: a path
+/// outside the job's `outputs`, not a regular file, missing, or changed.
+fn check_pinned(
+    root: &Path,
+    outputs: &[PathBuf],
+    seal_path: &Path,
+    name: &str,
+    want: &Pinned,
+) -> Option<String> {
+    let path = root.join(name);
+    let inside = Path::new(name)
+        .components()
+        .all(|c| matches!(c, std::path::Component::Normal(_)))
+        && outputs.iter().any(|o| path.starts_with(o));
+    if !inside {
+        return Some(format!(
+            "{}: names {name}, outside the job's folders",
+            seal_path.display()
+        ));
+    }
+    let why = match std::fs::symlink_metadata(&path) {
+        Err(_) => "missing".to_string(),
+        Ok(m) if !m.is_file() => "not a regular file".to_string(),
+        Ok(_) => match pin(&path) {
+            Err(e) => format!("unreadable: {e}"),
+            Ok(got) if &got == want => return None,
+            Ok(got) => format!(
+                "changed since the step wrote it ({} bytes, sha256 {} now; {} bytes, sha256 {} pinned)",
+                got.bytes,
+                &got.sha256[..12],
+                want.bytes,
+                &want.sha256[..want.sha256.len().min(12)],
+            ),
+        },
+    };
+    Some(format!(
+        "{}: {why}, though {} pins it",
+        path.display(),
+        seal_path.display()
+    ))
+}
+
+/// Removes what a job wrote under `outputs` (files, folders, links) and its
+/// seal, keeping the steps' stamps at the top of each folder.
+///
+/// # Errors
+/// A file-system failure, naming the path.
+pub fn clear(outputs: &[PathBuf]) -> Result<()> {
+    for dir in outputs.iter().filter(|d| d.is_dir()) {
+        for entry in std::fs::read_dir(dir).map_err(|e| io_error(dir, e))? {
+            let entry = entry.map_err(|e| io_error(dir, e))?;
+            let name = entry.file_name();
+            if is_stamp(&name) && name != SEAL_FILE {
+                continue;
+            }
+            let path = entry.path();
+            let kind = entry.file_type().map_err(|e| io_error(&path, e))?;
+            let gone = if kind.is_dir() {
+                std::fs::remove_dir_all(&path)
+            } else {
+                std::fs::remove_file(&path)
+            };
+            gone.map_err(|e| io_error(&path, format!("cannot remove: {e}")))?;
+        }
+    }
+    Ok(())
 }
 
 /// The stamp of a synthetic benchmark made with `config`.

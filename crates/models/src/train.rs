@@ -533,6 +533,9 @@ pub fn train<N: Network>(
         let last = state.read_checkpoint(run, "last.model")?;
         model =
             weights_from_bytes::<N>(&config.model, shape, last, &run.join("last.model"), &device)?;
+        // The best checkpoint too: a finished run asked again trains nothing,
+        // and must not report success over a changed `best.model`.
+        state.read_checkpoint(run, "best.model")?;
         let optim_path = run.join("last.optim");
         let bytes = state.read_checkpoint(run, "last.optim")?;
         optim = optim

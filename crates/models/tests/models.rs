@@ -528,6 +528,20 @@ fn a_changed_checkpoint_is_refused_and_a_committed_pending_one_resumes() {
         err.contains("last.model") && err.contains("changed since training wrote it"),
         "{err}"
     );
+    // A finished run asked again trains nothing, and still checks best.model.
+    let err = train::<LstmEd>(straight.path(), &tiny(2), &train_set, &val_set, false)
+        .map(|_| ())
+        .and_then(|()| {
+            let path = straight.path().join("best.model");
+            let mut bytes = std::fs::read(&path).expect("read");
+            let at = bytes.len() - 16;
+            bytes[at..at + 4].copy_from_slice(&[0x7f, 0x7f, 0x7f, 0x7f]);
+            std::fs::write(&path, bytes).expect("write");
+            train::<LstmEd>(straight.path(), &tiny(2), &train_set, &val_set, false).map(|_| ())
+        })
+        .expect_err("a changed best.model is refused")
+        .to_string();
+    assert!(err.contains("best.model"), "{err}");
     let err = models::train::Trained::<LstmEd>::load(tampered.path())
         .err()
         .expect("load refused")

@@ -106,6 +106,9 @@ pub fn verify(manifest: &Manifest, path: &Path) -> Result<Verified, BenchError> 
         let size = std::fs::metadata(f).map(|m| m.len());
         match size {
             Err(e) => return Some(format!("{f}: cannot be read: {e}")),
+            Ok(_) if !Path::new(f).is_file() => {
+                return Some(format!("{f}: not a regular file"));
+            }
             Ok(n) if n != want.bytes => {
                 return Some(format!("{f}: {n} bytes, {} when split read it", want.bytes));
             }
