@@ -2116,7 +2116,7 @@ fn experiment_over_seeds_reports_std_intervals_and_the_shift_gap() {
     let o = frenetshift(&args, d);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("oracle_b_errors.json: missing or unreadable")
+        stderr(&o).contains("oracle_b_errors.json: missing, though")
             && stderr(&o).contains("--overwrite"),
         "{}",
         stderr(&o)
