@@ -466,12 +466,11 @@ fn a_seeded_network_has_no_weight_left_to_draw() {
     use models::lanegcn::{LaneGcn, LaneGcnConfig};
     use models::train::{lazy_parameters, seeded_init};
     use models::wimp::{Wimp, WimpConfig};
-    // Counting draws nothing; only `seeded_init` draws, inside its lock (a
-    // draw outside it would race the other tests' seeded runs).
+    // Only `seeded_init` may build a network: `N::init` draws some weights at
+    // once (HiVT's and WIMP's `Tensor::random`), and a draw outside the lock
+    // races the other tests' seeded runs.
     fn check<N: Network>(config: &N::Config, name: &str) {
         let device = training_device();
-        let fresh = N::init(config, SHAPE, &device);
-        assert!(lazy_parameters(&fresh) > 0, "{name}: burn draws lazily");
         let seeded = seeded_init::<N>(config, SHAPE, 1, &device);
         assert_eq!(
             lazy_parameters(&seeded),
