@@ -5,19 +5,10 @@
 //! the scenario; huge ones never overflow brier-minFDE.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn frenetshift(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_frenetshift"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run frenetshift")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+mod support;
+use support::{frenetshift, stderr};
 
 /// A small benchmark in `d/bench` and a valid predictions document for its
 /// test split: two modes per scenario (stand still at the last observed

@@ -1,20 +1,10 @@
 //! Usage errors exit with status 2 and say what is wrong; what the input
 //! carries is printed with its control characters escaped.
 
-use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn frenetshift(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_frenetshift"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run frenetshift")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+mod support;
+use support::{frenetshift, stderr};
 
 fn assert_usage(o: &Output, needle: &str) {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(o));

@@ -156,7 +156,7 @@ fn row(
 /// ([`stamp::SEAL_FILE`]) pins every file it wrote, its run folder and its
 /// prediction folders, and a pair is reused only when each is as it was
 /// written (otherwise refused, or rebuilt with `--overwrite`). Returns its row
-/// and, when it ran now, its unseen predictions.
+/// with its unseen predictions and whether it ran now.
 fn run_pair(
     bench: &Benchmark,
     spec: &ExperimentSpec,
@@ -164,7 +164,7 @@ fn run_pair(
     frame: Frame,
     seed: Option<u64>,
     log: Log<'_>,
-) -> Result<(TableRow, Option<SplitPrediction>)> {
+) -> Result<(TableRow, SplitPrediction, bool)> {
     let name = Job::Pair(model, frame, seed).name();
     let (dir, config) = prepare_job(bench, spec, "pair", &name, model, frame, seed)?;
     let predictions_root = spec.out.join("predictions");
@@ -179,13 +179,14 @@ fn run_pair(
         // The row and the predictions it was scored from must agree (the
         // shift gap reads the predictions, the table the row).
         let test = split_dir(&predictions_root, &name, Subset::Test).join("predictions.json");
-        let scored = evaluate_split(&read_json::<SplitPrediction>(&test, "predictions")?)?.all(K);
+        let predictions = read_json::<SplitPrediction>(&test, "predictions")?;
+        let scored = evaluate_split(&predictions)?.all(K);
         if scored
             .as_ref()
             .is_some_and(|s| same_summary(s, &row.unseen))
         {
             log(&format!("{name}: already done (same config)"));
-            return Ok((row, None));
+            return Ok((row, predictions, false));
         }
         let why = format!(
             "{}: does not score to the unseen row of {} (edited with its seal?)",
@@ -227,7 +228,7 @@ fn run_pair(
         row.unseen.min_fde,
         start.elapsed().as_secs_f64()
     ));
-    Ok((row, Some(unseen_predictions)))
+    Ok((row, unseen_predictions, true))
 }
 
 /// Pairs trained at once: one per core, at most [`MAX_PAIR_WORKERS`]. Every
@@ -331,8 +332,8 @@ impl Job<'_> {
 
 /// What a [`Job`] produced.
 enum JobOutcome {
-    /// The pair's row and, when it ran now, its unseen predictions.
-    Pair(Box<TableRow>, Option<SplitPrediction>),
+    /// The pair's row, its unseen predictions, and whether it ran now.
+    Pair(Box<TableRow>, SplitPrediction, bool),
     /// The oracle on fold `b`: its summary and per-scenario errors.
     Oracle(Summary, ScenarioErrors),
 }
@@ -478,7 +479,7 @@ fn run_jobs(
                     }
                     let outcome = match jobs[i] {
                         Job::Pair(m, f, seed) => run_pair(bench, spec, m, f, seed, log)
-                            .map(|(r, p)| JobOutcome::Pair(Box::new(r), p)),
+                            .map(|(r, p, now)| JobOutcome::Pair(Box::new(r), p, now)),
                         Job::Oracle(m, f, seed) => run_oracle(bench, spec, m, f, seed, log)
                             .map(|(s, e)| JobOutcome::Oracle(s, e)),
                     };
@@ -783,13 +784,13 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
     let mut unseen: HashMap<Key, SplitPrediction> = HashMap::new();
     let mut oracle_b: HashMap<Key, Summary> = HashMap::new();
     let mut oracle_errors: HashMap<Key, ScenarioErrors> = HashMap::new();
+    let mut trained_now = 0;
     for (job, outcome) in jobs.iter().zip(run_jobs(&bench, spec, &jobs, log)) {
         match (job, outcome?) {
-            (Job::Pair(m, f, seed), JobOutcome::Pair(r, p)) => {
+            (Job::Pair(m, f, seed), JobOutcome::Pair(r, p, now)) => {
                 seed_rows.insert(key(m, *f, *seed), *r);
-                if let Some(p) = p {
-                    unseen.insert(key(m, *f, *seed), p);
-                }
+                unseen.insert(key(m, *f, *seed), p);
+                trained_now += usize::from(now);
             }
             (Job::Oracle(m, f, seed), JobOutcome::Oracle(summary, errors)) => {
                 oracle_b.insert(key(m, *f, *seed), summary);
@@ -803,20 +804,10 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
             "an experiment job did not finish".into(),
         ));
     }
-    let trained_now = unseen.len();
-    let predictions_file = |model: &str, frame, seed| {
-        split_dir(
-            &spec.out.join("predictions"),
-            &run_name(model, frame, seed),
-            Subset::Test,
-        )
-        .join("predictions.json")
-    };
+    // Every pair's unseen predictions: made now, or read (and checked against
+    // its row) when it was reused.
     let unseen_of = |unseen: &HashMap<Key, SplitPrediction>, model: &str, frame, seed| {
-        unseen
-            .get(&key(model, frame, seed))
-            .cloned()
-            .or_else(|| read_json(&predictions_file(model, frame, seed), "predictions").ok())
+        unseen.get(&key(model, frame, seed)).cloned()
     };
     // The shift gap: the seen-only model and its oracle on the same fold-b
     // scenarios, per seed; then every pair's seeds averaged into its row.
@@ -829,18 +820,8 @@ pub fn run_experiment(spec: &ExperimentSpec, log: Log<'_>) -> Result<ExperimentO
             let Some(mut row) = seed_rows.remove(&key(m, f, seed)) else {
                 continue;
             };
-            if folds {
-                match unseen_of(&unseen, m, f, seed) {
-                    Some(p) => row.unseen_b = evaluate_split(&on_fold_b(&p, &ids))?.all(K),
-                    // A finished pair whose test predictions are gone: its
-                    // oracle has nothing to be compared with.
-                    None if oracle_b.contains_key(&key(m, f, seed)) => log(&format!(
-                        "{}: no shift gap: its test predictions {} cannot be read (--overwrite trains the pair again)",
-                        run_name(m, f, seed),
-                        predictions_file(m, f, seed).display()
-                    )),
-                    None => {}
-                }
+            if folds && let Some(p) = unseen.get(&key(m, f, seed)) {
+                row.unseen_b = evaluate_split(&on_fold_b(p, &ids))?.all(K);
             }
             row.oracle_b = oracle_b.get(&key(m, f, seed)).cloned();
             row.shift_gap_pct = row
