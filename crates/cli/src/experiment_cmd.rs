@@ -6,7 +6,8 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use experiment::pipeline::{ExperimentOutcome, ExperimentSpec, Profile, run_demo, run_experiment};
+use experiment::demo::{DEMO_MODELS, DemoSpec, Profile, run_demo};
+use experiment::pipeline::{ExperimentOutcome, ExperimentSpec, run_experiment};
 
 use crate::prep_cmd::FrameArg;
 use experiment::run::load_train_config;
@@ -174,8 +175,8 @@ pub struct DemoArgs {
     oracle: Vec<String>,
 }
 
-/// Runs `demo`: synthetic benchmark → domain split → Frenét+ / Cartesian /
-/// argo-nt normalization → NN+map and LSTM ED+map → Table II and figures.
+/// Runs `demo`: synthetic benchmark → domain split → every demo model in every
+/// frame → Table II, figures and the report page.
 pub fn run_demo_cmd(args: &DemoArgs) -> Result<()> {
     let start = Instant::now();
     let profile = match args.profile {
@@ -183,20 +184,19 @@ pub fn run_demo_cmd(args: &DemoArgs) -> Result<()> {
         ProfileArg::Quick => Profile::Quick,
         ProfileArg::Full => Profile::Full,
     };
-    let oracle = oracle_models(
-        &args.oracle,
-        &experiment::pipeline::DEMO_MODELS.map(String::from),
-        "the demo's models",
-    )?;
-    let outcome = run_demo(
-        &args.out,
+    let demo = DemoSpec {
+        out: args.out.clone(),
         profile,
-        args.seed,
-        args.overwrite,
-        args.clean,
-        &oracle,
-        &log,
-    )?;
+        seed: args.seed,
+        overwrite: args.overwrite,
+        clean: args.clean,
+        extra_oracles: oracle_models(
+            &args.oracle,
+            &DEMO_MODELS.map(String::from),
+            "the demo's models",
+        )?,
+    };
+    let outcome = run_demo(&demo, &log)?;
     print_outcome(&outcome)?;
     outln!(
         "[4/4] done in {:.0} s; open the report: {}",

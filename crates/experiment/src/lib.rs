@@ -8,12 +8,14 @@
 //! * [`run`]: run directories (`run.json`, the model's config, checkpoints),
 //!   [`run::train_run`], [`run::predict_split`] (predictions in memory, city
 //!   frame) and [`run::evaluate_split`] (metrics per K and domain);
-//! * [`pipeline`]: every model × frame pair → the rows of Table II, results and
-//!   figures, and the demo on the synthetic benchmark.
+//! * [`pipeline`]: every model × frame pair → the rows of Table II, results,
+//!   figures and the report page, in one-way stages;
+//! * [`demo`]: the synthetic benchmark → the domain split → the pipeline.
 //!
 //! Rendering (tables, figures) lives in `report`; models in `models`.
 
 pub mod dataset;
+pub mod demo;
 pub mod diagnose;
 pub mod perf;
 pub mod pipeline;

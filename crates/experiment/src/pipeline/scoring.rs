@@ -1,0 +1,296 @@
+//! Stage 3: the jobs' results → Table II's rows: each seed's shift gap, the
+//! seeds averaged, the gap's paired intervals, Frenét+ against each model's own
+//! frame, and the reference-path diagnostics of the evaluated scenarios.
+
+use std::collections::{HashMap, HashSet};
+
+use eval::{Summary, TableRow};
+use prep::Frame;
+
+use super::jobs::JobResults;
+use super::spec::{Pair, Plan, RunKey, pair_name};
+use crate::diagnose::{Diagnostics, ScenarioErrors, SelectionSplit, mean_scenario_errors};
+use crate::run::{K, SplitMetrics, SplitPrediction, evaluate_split};
+use crate::{Benchmark, ExperimentError, Log, Result};
+
+/// What the scoring stage gives the report.
+pub(crate) struct Scores {
+    /// Table II: one row per pair (seeds averaged), in table order.
+    pub rows: Vec<TableRow>,
+    /// Each pair's rows per seed, by pair name (empty with one seed).
+    pub per_seed: serde_json::Map<String, serde_json::Value>,
+    /// The reference-path diagnostics per domain and road family.
+    pub diagnostics: Diagnostics,
+    /// Every pair's unseen errors split by whether the future stays on the
+    /// Frenét+ path.
+    pub splits: Vec<SelectionSplit>,
+}
+
+/// A pair's Table II row (one seed, no shift gap) from its metrics on the seen
+/// report split, the seen selection split and the unseen split.
+///
+/// # Errors
+/// A split without metrics at K = 6 or K = 1.
+pub(crate) fn table_row(
+    model: &str,
+    frame: Frame,
+    seen: &SplitMetrics,
+    seen_select: &SplitMetrics,
+    unseen: &SplitMetrics,
+) -> Result<TableRow> {
+    let missing = || ExperimentError::Data(format!("{}: no metrics", pair_name(model, frame)));
+    let mut per_domain = seen
+        .by_k
+        .get(&K)
+        .map(eval::Grouped::summaries)
+        .unwrap_or_default();
+    per_domain.extend(
+        unseen
+            .by_k
+            .get(&K)
+            .map(eval::Grouped::summaries)
+            .unwrap_or_default(),
+    );
+    Ok(TableRow {
+        model: model.to_string(),
+        frame: frame.as_str().to_string(),
+        k: K,
+        seen: seen.all(K).ok_or_else(missing)?,
+        seen_select: seen_select.all(K),
+        unseen: unseen.all(K).ok_or_else(missing)?,
+        seen_k1: seen.all(1).ok_or_else(missing)?,
+        unseen_k1: unseen.all(1).ok_or_else(missing)?,
+        per_domain,
+        modes_produced: unseen.modes_produced.clone(),
+        unseen_b: None,
+        oracle_b: None,
+        shift_gap_pct: None,
+        shift_gap_ci: None,
+        diff_ci: None,
+        seeds: Vec::new(),
+        std: None,
+    })
+}
+
+/// The predictions of `p` on the fold-`b` scenarios only.
+pub(crate) fn on_fold_b(p: &SplitPrediction, ids: &HashSet<&str>) -> SplitPrediction {
+    SplitPrediction {
+        scenarios: p
+            .scenarios
+            .iter()
+            .filter(|s| ids.contains(s.id.as_str()))
+            .cloned()
+            .collect(),
+        ..p.clone()
+    }
+}
+
+/// Whether two summaries of the same scenarios agree (to 1e-9, relative).
+pub(crate) fn same_summary(a: &Summary, b: &Summary) -> bool {
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1.0);
+    a.count == b.count
+        && close(a.min_ade, b.min_ade)
+        && close(a.min_fde, b.min_fde)
+        && close(a.mr, b.mr)
+}
+
+/// Scores the plan's results: rows with their shift gaps and intervals, frame
+/// differences and diagnostics.
+///
+/// # Errors
+/// A pair without any run, predictions that cannot be scored, or a
+/// benchmark whose scenarios cannot be diagnosed.
+pub(crate) fn score<'a>(
+    bench: &Benchmark,
+    plan: &Plan<'a>,
+    results: &JobResults<'a>,
+    log: Log<'_>,
+) -> Result<Scores> {
+    let (mut rows, per_seed) = rows_with_gaps(bench, plan, results)?;
+    let errors = scenario_errors(plan, results)?;
+    for (row, pair) in rows.iter_mut().zip(&plan.pairs) {
+        gap_interval(row, *pair, plan, results, &errors, log);
+        row.diff_ci = frame_difference(*pair, &errors, plan.interval_seed)?;
+    }
+    let (diagnostics, diagnoses) = crate::diagnose::diagnose_bench(bench)?;
+    let splits: Vec<SelectionSplit> = plan
+        .pairs
+        .iter()
+        .filter_map(|p| {
+            let e = errors.get(p)?;
+            Some(crate::diagnose::split_by_selection(
+                p.model,
+                p.frame.as_str(),
+                e,
+                &diagnoses,
+            ))
+        })
+        .collect();
+    Ok(Scores {
+        rows,
+        per_seed,
+        diagnostics,
+        splits,
+    })
+}
+
+/// The shift gap: the seen-only model and its oracle on the same fold-`b`
+/// scenarios, per seed; then every pair's seeds averaged into its row. Also
+/// each pair's per-seed rows (with two or more seeds).
+fn rows_with_gaps(
+    bench: &Benchmark,
+    plan: &Plan<'_>,
+    results: &JobResults<'_>,
+) -> Result<(Vec<TableRow>, serde_json::Map<String, serde_json::Value>)> {
+    let ids = bench.manifest.fold_b_ids();
+    let mut rows = Vec::with_capacity(plan.pairs.len());
+    let mut per_seed = serde_json::Map::new();
+    for &pair in &plan.pairs {
+        let mut runs = Vec::with_capacity(plan.seeds.len());
+        for &seed in &plan.seeds {
+            let run = RunKey { pair, seed };
+            let Some(result) = results.pairs.get(&run) else {
+                continue;
+            };
+            let mut row = result.row.clone();
+            if plan.folds {
+                row.unseen_b = evaluate_split(&on_fold_b(&result.unseen, &ids))?.all(K);
+            }
+            row.oracle_b = results.oracles.get(&run).map(|o| o.summary);
+            row.shift_gap_pct = row
+                .unseen_b
+                .as_ref()
+                .zip(row.oracle_b.as_ref())
+                .map(|(a, b)| eval::shift_gap_percent(a, b));
+            runs.push(row);
+        }
+        let named: Vec<u64> = plan.seeds.iter().flatten().copied().collect();
+        let name = pair_name(pair.model, pair.frame);
+        let row = eval::mean_row(&runs, &named)
+            .ok_or_else(|| ExperimentError::Data(format!("{name}: no run")))?;
+        if plan.seeds.len() > 1 {
+            per_seed.insert(name, serde_json::to_value(&runs).unwrap_or_default());
+        }
+        rows.push(row);
+    }
+    Ok((rows, per_seed))
+}
+
+/// Each pair's per-scenario unseen errors, averaged over its seeds.
+fn scenario_errors<'a>(
+    plan: &Plan<'a>,
+    results: &JobResults<'a>,
+) -> Result<HashMap<Pair<'a>, ScenarioErrors>> {
+    let mut errors = HashMap::new();
+    for &pair in &plan.pairs {
+        let runs: Option<Vec<SplitPrediction>> = plan
+            .seeds
+            .iter()
+            .map(|&seed| {
+                let p = results.pairs.get(&RunKey { pair, seed })?;
+                Some(p.unseen.clone())
+            })
+            .collect();
+        if let Some(runs) = runs {
+            errors.insert(pair, mean_scenario_errors(&runs, K)?);
+        }
+    }
+    Ok(errors)
+}
+
+/// The shift gap's intervals: each fold-`b` scenario's seen-only errors against
+/// its oracle's, both averaged over the seeds. Kept only when they give the
+/// row's own gap on as many scenarios (every seed's oracle errors known, the
+/// same fold `b` on both sides); otherwise said, and left out.
+fn gap_interval(
+    row: &mut TableRow,
+    pair: Pair<'_>,
+    plan: &Plan<'_>,
+    results: &JobResults<'_>,
+    errors: &HashMap<Pair<'_>, ScenarioErrors>,
+    log: Log<'_>,
+) {
+    let (Some(gap), Some(count)) = (row.shift_gap_pct, row.oracle_b.map(|o| o.count)) else {
+        return;
+    };
+    let oracle_runs: Vec<ScenarioErrors> = plan
+        .seeds
+        .iter()
+        .filter_map(|&seed| Some(results.oracles.get(&RunKey { pair, seed })?.errors.clone()))
+        .collect();
+    let Some(seen_only) = errors.get(&pair) else {
+        return;
+    };
+    let paired: Vec<((f64, f64), (f64, f64))> = crate::diagnose::mean_errors(&oracle_runs)
+        .into_iter()
+        .filter_map(|(id, o)| Some((*seen_only.get(&id)?, o)))
+        .collect();
+    let ci = |metric: fn((f64, f64)) -> f64, row_gap: f64| {
+        let v: Vec<(f64, f64)> = paired
+            .iter()
+            .map(|&(a, o)| (metric(a), metric(o)))
+            .collect();
+        let ci = eval::bootstrap_gap_ci(&v, eval::BOOTSTRAP_RESAMPLES, plan.interval_seed)?;
+        let agrees = (ci.gap_pct - row_gap).abs() <= 1e-6 * row_gap.abs().max(1.0);
+        agrees.then_some(eval::GapCi {
+            gap_pct: row_gap,
+            ..ci
+        })
+    };
+    let complete = oracle_runs.len() == plan.seeds.len()
+        && paired.len() == count
+        && row.unseen_b.is_some_and(|b| b.count == count);
+    match (complete, ci(|e| e.0, gap.min_ade), ci(|e| e.1, gap.min_fde)) {
+        (true, Some(min_ade), Some(min_fde)) => {
+            row.shift_gap_ci = Some(eval::ShiftGapCi { min_ade, min_fde });
+        }
+        _ => log(&format!(
+            "{}: no interval for its shift gap: {} of {} seeds' oracle errors, {} paired fold-b scenarios of {count}",
+            pair_name(pair.model, pair.frame),
+            oracle_runs.len(),
+            plan.seeds.len(),
+            paired.len()
+        )),
+    }
+}
+
+/// Frenét+ against the model's original frame on the same unseen scenarios:
+/// each scenario's (minADE, minFDE) at K = 6, averaged over its runs; the mean
+/// differences with paired bootstrap 95% intervals. `None` for other frames,
+/// for a model whose own frame is Frenét+, or without both pairs' errors.
+///
+/// # Errors
+/// The model is not registered.
+fn frame_difference(
+    pair: Pair<'_>,
+    errors: &HashMap<Pair<'_>, ScenarioErrors>,
+    seed: u64,
+) -> Result<Option<eval::FrameDiff>> {
+    let original = models::find(pair.model)?.original_frame;
+    if pair.frame != Frame::Frenet || original == Frame::Frenet {
+        return Ok(None);
+    }
+    let against = Pair {
+        frame: original,
+        ..pair
+    };
+    let (Some(ma), Some(mb)) = (errors.get(&pair), errors.get(&against)) else {
+        return Ok(None);
+    };
+    let pairs: Vec<((f64, f64), (f64, f64))> = ma
+        .iter()
+        .filter_map(|(id, x)| Some((*x, *mb.get(id)?)))
+        .collect();
+    let diffs = |f: fn((f64, f64)) -> f64| -> Vec<f64> {
+        pairs.iter().map(|&(x, y)| f(x) - f(y)).collect()
+    };
+    let ci = |d: Vec<f64>| eval::bootstrap_mean_ci(&d, eval::BOOTSTRAP_RESAMPLES, seed);
+    Ok(match (ci(diffs(|m| m.0)), ci(diffs(|m| m.1))) {
+        (Some(min_ade), Some(min_fde)) => Some(eval::FrameDiff {
+            against: original.as_str().to_string(),
+            min_ade,
+            min_fde,
+        }),
+        _ => None,
+    })
+}
