@@ -271,3 +271,20 @@ pub fn run_demo(demo: &DemoSpec, log: Log<'_>) -> Result<ExperimentOutcome> {
     };
     run_experiment(&spec, log)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_profile_config_resolves_for_every_demo_model() {
+        for profile in [Profile::Tiny, Profile::Quick, Profile::Full] {
+            let config = profile.train_config(1);
+            for m in DEMO_MODELS {
+                let c = crate::pipeline::model_config(&config, m).expect("config");
+                (models::find(m).expect("model").resolve)(&c).expect("resolves");
+            }
+            assert_eq!(config["epochs"], profile.size().epochs);
+        }
+    }
+}

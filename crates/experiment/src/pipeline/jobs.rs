@@ -10,7 +10,7 @@ use std::time::Instant;
 use eval::{Summary, TableRow};
 use shift::Subset;
 
-use super::scoring::{on_fold_b, same_summary, table_row};
+use super::rows::{on_fold_b, same_summary, table_row};
 use super::spec::{Job, JobKind, Plan, RunKey};
 use crate::diagnose::{ScenarioErrors, mean_scenario_errors};
 use crate::run::{

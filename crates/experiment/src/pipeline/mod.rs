@@ -4,7 +4,8 @@
 //! 1. [`spec`]: the [`ExperimentSpec`] checked into a plan (pairs, seeds, jobs,
 //!    every config resolved once);
 //! 2. `jobs`: pair and oracle jobs on worker threads, each resumed when its
-//!    seal verifies;
+//!    seal verifies (`rows`: a pair's Table II row and the fold-`b` subset of
+//!    its predictions, shared with scoring);
 //! 3. `scoring`: rows, shift gaps and their intervals, frame differences,
 //!    reference-path diagnostics;
 //! 4. `figures`: the report's figures;
@@ -16,6 +17,7 @@
 mod figures;
 mod jobs;
 mod page;
+mod rows;
 mod scoring;
 pub mod spec;
 

@@ -306,18 +306,6 @@ mod tests {
         let bad = serde_json::json!({"per_model": {"hivt": 4}});
         let err = model_config(&bad, "hivt").expect_err("not an object");
         assert!(err.to_string().contains("per_model.hivt"), "{err}");
-        // The demo's config resolves for every demo model.
-        for profile in [
-            crate::demo::Profile::Tiny,
-            crate::demo::Profile::Quick,
-            crate::demo::Profile::Full,
-        ] {
-            let config = profile.train_config(1);
-            for m in crate::demo::DEMO_MODELS {
-                let c = model_config(&config, m).expect("config");
-                (models::find(m).expect("model").resolve)(&c).expect("resolves");
-            }
-        }
     }
 
     #[test]
