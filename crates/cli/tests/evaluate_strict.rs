@@ -8,19 +8,13 @@ use std::path::Path;
 use std::process::Output;
 
 mod support;
-use support::{frenetshift, stderr};
+use support::{agent_track, frenetshift, small_bench, stderr};
 
 /// A small benchmark in `d/bench` and a valid predictions document for its
 /// test split: two modes per scenario (stand still at the last observed
 /// position, and 1 m east of it), no probabilities.
 fn bench_and_predictions(d: &Path) -> serde_json::Value {
-    let o = frenetshift(
-        &["synth", "--out", "syn", "--scenarios", "160", "--seed", "4"],
-        d,
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let o = frenetshift(&["split", "--data", "syn", "--out", "bench"], d);
-    assert!(o.status.success(), "{}", stderr(&o));
+    small_bench(d);
     let m: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.join("bench/manifest.json")).expect("manifest"))
             .expect("json");
@@ -29,32 +23,14 @@ fn bench_and_predictions(d: &Path) -> serde_json::Value {
         if e["split"] != "test" {
             continue;
         }
-        let last = last_observed(Path::new(e["file"].as_str().expect("file")));
+        // The focal agent's position at the last observed step (20th of 50).
+        let last = agent_track(Path::new(e["file"].as_str().expect("file")))[19];
         let east = [last[0] + 1.0, last[1]];
         scenarios
             .push(serde_json::json!({"id": e["id"], "modes": [vec![last; 30], vec![east; 30]]}));
     }
     assert!(!scenarios.is_empty(), "a test split");
     serde_json::json!({"k": 6, "scenarios": scenarios})
-}
-
-/// The focal agent's position at the last observed step (20th of 50) of an
-/// Argoverse 1 CSV, parsed by hand.
-fn last_observed(file: &Path) -> [f64; 2] {
-    let text = std::fs::read_to_string(file).expect("csv");
-    let mut rows: Vec<(f64, [f64; 2])> = text
-        .lines()
-        .skip(1)
-        .filter_map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            (f.get(2) == Some(&"AGENT")).then(|| {
-                let num = |i: usize| f[i].parse::<f64>().expect("number");
-                (num(0), [num(3), num(4)])
-            })
-        })
-        .collect();
-    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
-    rows[19].1
 }
 
 fn evaluate(d: &Path, file: &str, text: &str, out: &str) -> Output {
