@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Result;
-use clap::{Args, ValueEnum};
+use clap::Args;
 use experiment::demo::{DEMO_MODELS, DemoSpec, Profile, run_demo};
 use experiment::pipeline::{ExperimentOutcome, ExperimentSpec, run_experiment};
 
@@ -137,17 +137,6 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     Ok(())
 }
 
-/// Demo sizes.
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum ProfileArg {
-    /// 400 scenarios, 2 epochs: seconds; for CI and smoke tests (numbers mean little).
-    Tiny,
-    /// 8,000 scenarios, 10 epochs: a few minutes on 2 cores.
-    Quick,
-    /// 40,000 scenarios, 30 epochs.
-    Full,
-}
-
 /// Arguments of `frenetshift demo`.
 #[derive(Debug, Args)]
 pub struct DemoArgs {
@@ -155,8 +144,8 @@ pub struct DemoArgs {
     #[arg(long, default_value = "demo")]
     out: PathBuf,
     /// Size of the run.
-    #[arg(long, value_enum, default_value_t = ProfileArg::Quick)]
-    profile: ProfileArg,
+    #[arg(long, value_enum, default_value_t = Profile::Quick)]
+    profile: Profile,
     /// Seed of the synthetic data, the split and training.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -168,9 +157,9 @@ pub struct DemoArgs {
     #[arg(long)]
     clean: bool,
     /// Models (comma separated, or `all`) that also train an oracle for the shift
-    /// gap, beside the profile's (quick: nn,lstm-ed; `all` adds about 45 min of
-    /// one core to its ~23 min on 2 cores; full: every model). A re-run into the
-    /// same `--out` trains only the oracles that are missing.
+    /// gap, beside the profile's (quick: nn,lstm-ed; full: every model; `all` adds
+    /// about 45 min on 2 cores to the quick profile, docs/performance.md). A re-run
+    /// into the same `--out` trains only the oracles that are missing.
     #[arg(long, value_delimiter = ',')]
     oracle: Vec<String>,
 }
@@ -179,14 +168,9 @@ pub struct DemoArgs {
 /// frame → Table II, figures and the report page.
 pub fn run_demo_cmd(args: &DemoArgs) -> Result<()> {
     let start = Instant::now();
-    let profile = match args.profile {
-        ProfileArg::Tiny => Profile::Tiny,
-        ProfileArg::Quick => Profile::Quick,
-        ProfileArg::Full => Profile::Full,
-    };
     let demo = DemoSpec {
         out: args.out.clone(),
-        profile,
+        profile: args.profile,
         seed: args.seed,
         overwrite: args.overwrite,
         clean: args.clean,

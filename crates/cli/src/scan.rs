@@ -171,58 +171,15 @@ pub fn run(args: &ScanArgs) -> Result<ExitCode> {
             error: e.to_string(),
         }));
     report.failures.sort_by(|a, b| a.file.cmp(&b.file));
+    report.map_files_failed = map_failures.len();
     if args.json {
         outln!("{}", serde_json::to_string(&report)?);
     } else {
-        print_report(&report, map_failures.len())?;
+        out!("{}", crate::printable(&report.to_string()));
     }
     Ok(if report.failures.is_empty() {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
     })
-}
-
-fn print_report(r: &experiment::dataset::ScanReport, map_failures: usize) -> Result<()> {
-    let maps_failed = match map_failures {
-        0 => String::new(),
-        1 => " and 1 map file".to_string(),
-        n => format!(" and {n} map files"),
-    };
-    outln!(
-        "{} ({}): {} files, {} scenarios loaded, {} files{maps_failed} failed, in {:.3} s ({:.0} scenarios/s)",
-        r.dir,
-        r.format,
-        r.files,
-        r.scenarios_ok,
-        r.scenarios_failed,
-        r.seconds,
-        r.scenarios_per_s
-    );
-    outln!("  tracks {}, maps {}, lanes {}", r.tracks, r.maps, r.lanes);
-    if let (Some(m), Some(p)) = (r.lane_fit_median_m, r.lane_fit_p95_m) {
-        outln!(
-            "  lane fit (focal observed positions to the nearest centerline, {} points): median {m:.2} m, p95 {p:.2} m",
-            r.lane_fit_points
-        );
-    }
-    if !r.files_without_scenarios.is_empty() {
-        outln!(
-            "  {} file(s) hold no scenario (no vehicle present at every step of a window):",
-            r.files_without_scenarios.len()
-        );
-        for f in &r.files_without_scenarios {
-            outln!("    {}", crate::printable(f));
-        }
-    }
-    if !r.failures.is_empty() {
-        outln!("  failures:");
-        for f in &r.failures {
-            outln!(
-                "    {}",
-                crate::printable(&experiment::dataset::failure_line(&f.file, &f.error))
-            );
-        }
-    }
-    Ok(())
 }

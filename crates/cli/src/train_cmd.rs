@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use experiment::Benchmark;
 use experiment::run::{
     evaluate_file, evaluate_split, load_train_config, predict_split, summary_lines, train_run,
@@ -53,8 +53,8 @@ pub struct PredictArgs {
     #[arg(long)]
     bench: PathBuf,
     /// Split to predict.
-    #[arg(long, value_enum, default_value_t = SplitArg::Test)]
-    split: SplitArg,
+    #[arg(long, value_enum, default_value_t = Subset::Test)]
+    split: Subset,
     /// Output folder: `predictions.json` and `metrics.json`.
     #[arg(long)]
     out: PathBuf,
@@ -66,27 +66,6 @@ pub struct ModelsArgs {
     /// Print one JSON array.
     #[arg(long)]
     json: bool,
-}
-
-/// Splits on the command line.
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum SplitArg {
-    /// Seen domains, the validation half that selects the model (`val_select`).
-    Val,
-    /// Seen domains, the validation half that reports (never selects).
-    ValReport,
-    /// Unseen domains.
-    Test,
-}
-
-impl From<SplitArg> for Subset {
-    fn from(s: SplitArg) -> Self {
-        match s {
-            SplitArg::Val => Subset::Val,
-            SplitArg::ValReport => Subset::ValReport,
-            SplitArg::Test => Subset::Test,
-        }
-    }
 }
 
 /// Runs `train`.
@@ -140,7 +119,7 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
 /// Runs `predict`: K = 6 city-frame trajectories per scenario, and their metrics.
 pub fn run_predict(args: &PredictArgs) -> Result<()> {
     let bench = Benchmark::open(&args.bench)?;
-    let predictions = predict_split(&args.run, &bench, args.split.into())?;
+    let predictions = predict_split(&args.run, &bench, args.split)?;
     if predictions.split == experiment::run::ORACLE_TEST_SPLIT {
         eprintln!(
             "note: {}: an oracle run (fold a of the unseen domains in its training set): scored on the {} fold-b test scenarios only",
@@ -162,7 +141,7 @@ pub struct EvaluateArgs {
     bench: PathBuf,
     /// Split the predictions are for.
     #[arg(long, value_enum)]
-    split: SplitArg,
+    split: Subset,
     /// `predictions.json` of any model: `{"k": 6, "scenarios": [{"id", "modes": [K][30][2], "probabilities"?}]}`, city frame.
     #[arg(long)]
     predictions: PathBuf,
@@ -174,7 +153,7 @@ pub struct EvaluateArgs {
 /// Runs `evaluate`: scores outside predictions exactly as `experiment` does.
 pub fn run_evaluate(args: &EvaluateArgs) -> Result<()> {
     let bench = Benchmark::open(&args.bench)?;
-    let scored = evaluate_file(&bench, args.split.into(), &args.predictions, &args.out)?;
+    let scored = evaluate_file(&bench, args.split, &args.predictions, &args.out)?;
     if !scored.normalised.is_empty() {
         let what = args.predictions.display().to_string();
         eprintln!(

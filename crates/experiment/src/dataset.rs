@@ -337,6 +337,61 @@ pub struct ScanReport {
     pub seconds: f64,
     /// Scenarios loaded per second of wall time.
     pub scenarios_per_s: f64,
+    /// Map files among `failures` (counted apart in the text report).
+    #[serde(skip)]
+    pub map_files_failed: usize,
+}
+
+/// The text report of `frenetshift scan` (names as read: print it through an
+/// escaping of control characters).
+impl std::fmt::Display for ScanReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let maps_failed = match self.map_files_failed {
+            0 => String::new(),
+            1 => " and 1 map file".to_string(),
+            n => format!(" and {n} map files"),
+        };
+        writeln!(
+            f,
+            "{} ({}): {} files, {} scenarios loaded, {} files{maps_failed} failed, in {:.3} s ({:.0} scenarios/s)",
+            self.dir,
+            self.format,
+            self.files,
+            self.scenarios_ok,
+            self.scenarios_failed,
+            self.seconds,
+            self.scenarios_per_s
+        )?;
+        writeln!(
+            f,
+            "  tracks {}, maps {}, lanes {}",
+            self.tracks, self.maps, self.lanes
+        )?;
+        if let (Some(m), Some(p)) = (self.lane_fit_median_m, self.lane_fit_p95_m) {
+            writeln!(
+                f,
+                "  lane fit (focal observed positions to the nearest centerline, {} points): median {m:.2} m, p95 {p:.2} m",
+                self.lane_fit_points
+            )?;
+        }
+        if !self.files_without_scenarios.is_empty() {
+            writeln!(
+                f,
+                "  {} file(s) hold no scenario (no vehicle present at every step of a window):",
+                self.files_without_scenarios.len()
+            )?;
+            for file in &self.files_without_scenarios {
+                writeln!(f, "    {file}")?;
+            }
+        }
+        if !self.failures.is_empty() {
+            writeln!(f, "  failures:")?;
+            for failure in &self.failures {
+                writeln!(f, "    {}", failure_line(&failure.file, &failure.error))?;
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Reads every scenario of `dir` (in parallel, a progress bar when `progress`),
@@ -457,6 +512,7 @@ pub fn scan(
         lane_fit_points: fit.points,
         seconds,
         scenarios_per_s: scenarios_ok as f64 / seconds.max(1e-9),
+        map_files_failed: 0,
     })
 }
 

@@ -14,10 +14,13 @@ use crate::{Benchmark, ExperimentError, Log, Result, io_error};
 
 /// Demo sizes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Profile {
-    /// 400 scenarios, 2 epochs: seconds; for CI and smoke tests (numbers mean little).
+    /// 400 scenarios, 2 epochs (1 for the slow models): under a minute; for CI
+    /// and smoke tests (numbers mean little).
     Tiny,
-    /// 8,000 scenarios, 10 epochs (fewer for the slow models): the default.
+    /// 8,000 scenarios, 10 epochs (fewer for the slow models): about half an
+    /// hour on 2 cores.
     Quick,
     /// 40,000 scenarios, 30 epochs.
     Full,

@@ -81,15 +81,17 @@ pub fn place_names(records: &[Record]) -> Vec<String> {
 
 /// Which subset a scenario belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum Subset {
     /// Seen domains, training.
+    #[cfg_attr(feature = "clap", value(skip))]
     Train,
-    /// Seen domains, validation for model selection (`val_select`: best checkpoint,
-    /// early stopping).
+    /// Seen domains, the validation half that selects the model (`val_select`:
+    /// best checkpoint, early stopping).
     Val,
-    /// Seen domains, validation for reporting: the seen columns of Table II, never
-    /// used to choose a model.
+    /// Seen domains, the validation half that reports (the seen columns of
+    /// Table II; never selects).
     ValReport,
     /// Unseen domains.
     Test,
