@@ -25,12 +25,14 @@ use scene::Scenario;
 use serde::{Deserialize, Serialize};
 
 use crate::candidates::{CandidateConfig, CandidatePath, candidate_paths};
-use crate::select::{Ranked, rank, rank_in_lane_polygons, rank_oracle};
+use crate::select::{Ranked, rank, rank_in_lane_polygons, rank_oracle, tied};
+
+/// Candidates within this fraction of the best S1 + S2 count as tied (defined
+/// beside the tie filter, [`crate::select::tied`]).
+pub use crate::select::TIE_RELATIVE;
 
 /// The future leaves a path when its last point is farther than this, metres.
 pub const LEAVE_DISTANCE_M: f64 = 3.0;
-/// Candidates within this fraction of the best S1 + S2 count as tied.
-pub const TIE_RELATIVE: f64 = 0.01;
 /// The window the kinematic extrapolation reads its speed and yaw rate from, seconds.
 pub const KINEMATIC_WINDOW_S: f64 = 1.0;
 /// A track's `s` *jumps* when it changes between two consecutive steps by more
@@ -155,10 +157,7 @@ pub fn tie_break(
     let Some(end) = endpoint else {
         return best.index;
     };
-    let tied: Vec<&Ranked> = ranked
-        .iter()
-        .take_while(|r| r.score >= best.score * (1.0 - TIE_RELATIVE))
-        .collect();
+    let tied = tied(ranked);
     if tied.len() < 2 {
         return best.index;
     }
@@ -200,7 +199,7 @@ pub fn diagnose(
     let frenet = rank(&candidates, observed);
     let argo = rank_in_lane_polygons(&candidates, observed);
     let oracle = rank_oracle(&candidates, &track)[0].index;
-    let tied = tie_break(
+    let tie_broken = tie_break(
         &candidates,
         &frenet,
         kinematic_endpoint(observed, step_s, horizon_s),
@@ -212,14 +211,14 @@ pub fn diagnose(
         candidates: candidates.len(),
         frenet_is_oracle: frenet[0].index == oracle,
         argo_is_oracle: argo[0].index == oracle,
-        tie_break_is_oracle: tied == oracle,
+        tie_break_is_oracle: tie_broken == oracle,
         frenet_leaves: leaves(frenet[0].index),
         argo_leaves: leaves(argo[0].index),
-        tie_break_leaves: leaves(tied),
+        tie_break_leaves: leaves(tie_broken),
         route_in_top_k: frenet.iter().take(top_k.max(1)).any(|r| !leaves(r.index)),
         route_in_candidates: offsets.iter().any(|&d| d <= LEAVE_DISTANCE_M),
         tie_exact: second.is_some_and(|s| s == best),
-        tie_within: second.is_some_and(|s| s >= best * (1.0 - TIE_RELATIVE)),
+        tie_within: tied(&frenet).len() >= 2,
         frenet_final_offset_m: offsets[frenet[0].index],
         frenet_track_jumps: track_jumps(&candidates[frenet[0].index].path, &track),
     })

@@ -1,7 +1,8 @@
 //! Frenét+ normalization, plug-and-play between any data source and any model:
-//! candidate reference paths from the lane graph ([`candidates`]), S1 + S2
-//! selection on the observed history only ([`select`]), the Cartesian and Frenét
-//! normalizers with their exact inverse ([`normalize`]), and the sample cache ([`cache`]).
+//! the frames and what defines them ([`frame`]), candidate reference paths from
+//! the lane graph ([`candidates`]), S1 + S2 selection on the observed history
+//! only ([`select`]), the Cartesian and Frenét normalizers with their exact
+//! inverse ([`normalize`]), and the sample cache ([`cache`]).
 //!
 //! ```no_run
 //! use prep::{Frame, NormalizerConfig, normalize};
@@ -17,13 +18,14 @@
 pub mod cache;
 pub mod candidates;
 pub mod diagnose;
+pub mod frame;
 pub mod normalize;
 pub mod select;
 
 pub use candidates::{CandidateConfig, CandidatePath, Candidates, candidate_paths};
+pub use frame::{Frame, Projection, Ranking};
 pub use normalize::{
-    Frame, FrameMap, LaneAttributes, NormalizerConfig, Projection, Ranking, Sample,
-    SampleTransform, normalize,
+    FrameMap, LaneAttributes, NormalizerConfig, Sample, SampleTransform, normalize,
 };
 pub use select::{Ranked, Selection, rank, rank_in_lane_polygons, rank_oracle, select_reference};
 

@@ -17,78 +17,9 @@ use scene::{Scenario, Track};
 use serde::{Deserialize, Serialize};
 
 use crate::PrepError;
-use crate::candidates::{CandidateConfig, motion_heading};
-use crate::select::select_reference;
-
-/// Which frame samples are expressed in.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Frame {
-    /// Agent-centric Cartesian.
-    Cartesian,
-    /// Frenét+ along the selected reference path.
-    Frenet,
-    /// The original Argoverse "+map" frame: (t, n) by plain orthogonal projection
-    /// onto heuristic candidate centerlines ranked by how many observed points fall
-    /// inside the lane polygons (observed steps only).
-    ArgoNt,
-    /// Frenét+ that commits only as far as the observed history decides: when
-    /// the best candidates tie on S1 + S2 (within [`crate::diagnose::TIE_RELATIVE`]),
-    /// the reference path is the lanes they share (then its straight
-    /// extension), not whichever tied path the candidate order puts first. Not
-    /// one of the paper's frames (a variant, see [`Frame::VARIANTS`]).
-    FrenetShared,
-}
-
-/// How a lane-aligned frame ranks its candidate reference paths.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Ranking {
-    /// Frenét+: S1 + S2 on the observed positions ([`crate::select::rank`]).
-    S1S2,
-    /// argoverse-api: observed points inside the lane polygons
-    /// ([`crate::select::rank_in_lane_polygons`]).
-    LanePolygons,
-    /// S1 + S2; on a tie the reference path is the tied paths' shared lanes
-    /// ([`Frame::FrenetShared`]).
-    S1S2Shared,
-}
-
-impl Frame {
-    /// The paper's frames, in table order (the demo trains every model in each).
-    pub const ALL: [Frame; 3] = [Frame::Cartesian, Frame::Frenet, Frame::ArgoNt];
-    /// Frames beyond the paper, run on request (`experiment --frames`).
-    pub const VARIANTS: [Frame; 1] = [Frame::FrenetShared];
-
-    /// Its name in configs and on the command line.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Frame::Cartesian => "cartesian",
-            Frame::Frenet => "frenet",
-            Frame::ArgoNt => "argo-nt",
-            Frame::FrenetShared => "frenet-shared",
-        }
-    }
-
-    /// The frame called `name` ([`Frame::as_str`]).
-    pub fn from_name(name: &str) -> Option<Frame> {
-        Frame::ALL
-            .into_iter()
-            .chain(Frame::VARIANTS)
-            .find(|f| f.as_str() == name)
-    }
-
-    /// The definition of a frame, in one place: how its reference paths are ranked
-    /// and how points are projected onto them; `None` for the agent-centric
-    /// Cartesian frame, which has no reference path.
-    pub fn reference(self) -> Option<(Ranking, Projection)> {
-        match self {
-            Frame::Cartesian => None,
-            Frame::Frenet => Some((Ranking::S1S2, Projection::Interpolated)),
-            Frame::ArgoNt => Some((Ranking::LanePolygons, Projection::Orthogonal)),
-            Frame::FrenetShared => Some((Ranking::S1S2Shared, Projection::Interpolated)),
-        }
-    }
-}
+use crate::candidates::{CandidateConfig, Candidates, motion_heading, polyline};
+use crate::frame::{Frame, Projection, Ranking};
+use crate::select::{Ranked, select_reference, tied};
 
 /// Everything that determines a sample (and so the cache key).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -232,18 +163,6 @@ pub enum SampleTransform {
         #[serde(default)]
         projection: Projection,
     },
-}
-
-/// How points are mapped onto a reference path.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Projection {
-    /// `ReferencePath::to_frenet` / `to_cartesian`: exact both ways.
-    #[default]
-    Interpolated,
-    /// `ReferencePath::orthogonal_projection` / `orthogonal_to_cartesian`: the
-    /// classic nearest-point projection, not invertible in the wedges.
-    Orthogonal,
 }
 
 /// One scenario, normalized: f32 arrays in the sample frame, ready for tensors.
@@ -851,39 +770,37 @@ pub fn normalize(scenario: &Scenario, config: &NormalizerConfig) -> Result<Sampl
 /// Half-length of the straight fallback path, metres.
 const FALLBACK_HALF_LENGTH_M: f64 = 300.0;
 
-/// Chooses the reference path(s) from the observed positions and builds the frame.
 /// The reference path of [`Frame::FrenetShared`] when the best candidates tie
-/// on S1 + S2 (within [`crate::diagnose::TIE_RELATIVE`] of the best score): the
-/// lanes every tied candidate starts with, as a path, if they are fewer than the
-/// best candidate's and make a valid path; `None` otherwise (no tie, nothing
-/// shared, or nothing to drop), and the best candidate is used.
+/// on S1 + S2 ([`tied`], within [`crate::select::TIE_RELATIVE`] of the best
+/// score): the lanes every tied candidate starts with, as a path, if they are
+/// fewer than the best candidate's and make a valid path; `None` otherwise (no
+/// tie, nothing shared, or nothing to drop), and the best candidate is used.
 fn shared_path(
     scenario: &Scenario,
-    candidates: &crate::candidates::Candidates,
-    ranked: &[crate::select::Ranked],
+    candidates: &Candidates,
+    ranked: &[Ranked],
 ) -> Option<(Vec<usize>, ReferencePath)> {
     let map = scenario.map.as_ref()?;
-    let best = ranked.first()?;
-    let tied: Vec<&[usize]> = ranked
+    let lanes_of_tied: Vec<&[usize]> = tied(ranked)
         .iter()
-        .take_while(|r| r.score >= best.score * (1.0 - crate::diagnose::TIE_RELATIVE))
         .map(|r| candidates.paths[r.index].lanes.as_slice())
         .collect();
-    if tied.len() < 2 {
+    if lanes_of_tied.len() < 2 {
         return None;
     }
-    let lead = tied[0];
+    let lead = lanes_of_tied[0];
     let n = (0..lead.len())
-        .take_while(|&i| tied.iter().all(|c| c.get(i) == lead.get(i)))
+        .take_while(|&i| lanes_of_tied.iter().all(|c| c.get(i) == lead.get(i)))
         .count();
     if n == 0 || n == lead.len() {
         return None;
     }
     let lanes = lead[..n].to_vec();
-    let path = ReferencePath::new(&crate::candidates::polyline(map, &lanes)).ok()?;
+    let path = ReferencePath::new(&polyline(map, &lanes)).ok()?;
     Some((lanes, path))
 }
 
+/// Chooses the reference path(s) from the observed positions and builds the frame.
 fn frenet_frame(
     scenario: &Scenario,
     observed: &[Point2],

@@ -18,10 +18,12 @@ use frenet::{Point2, ReferencePath};
 use scene::Scenario;
 
 use crate::candidates::{CandidateConfig, CandidatePath, Candidates, candidate_paths};
-use crate::normalize::Ranking;
+use crate::frame::Ranking;
 
 /// Added to each mean distance before inverting it, metres: caps a score term at 100.
 pub const SCORE_EPS_M: f64 = 0.01;
+/// Candidates within this fraction of the best S1 + S2 count as tied ([`tied`]).
+pub const TIE_RELATIVE: f64 = 0.01;
 
 /// One candidate's scores.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -130,6 +132,21 @@ pub fn rank_in_lane_polygons(candidates: &[CandidatePath], observed: &[Point2]) 
         .collect();
     ranked.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.index.cmp(&b.index)));
     ranked
+}
+
+/// The candidates tied with the best of `ranked` (best first, as [`rank`]
+/// returns it): the best and every candidate after it whose score is at least
+/// `best · (1 − TIE_RELATIVE)` ([`TIE_RELATIVE`]), up to the first that is not.
+/// Empty only when `ranked` is; more than one entry means a tie.
+pub fn tied(ranked: &[Ranked]) -> &[Ranked] {
+    let Some((best, rest)) = ranked.split_first() else {
+        return ranked;
+    };
+    let within = rest
+        .iter()
+        .take_while(|r| r.score >= best.score * (1.0 - TIE_RELATIVE))
+        .count();
+    &ranked[..=within]
 }
 
 /// The candidate reference paths of a scenario and their ranking, best first.

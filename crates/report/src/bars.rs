@@ -6,7 +6,8 @@ use std::path::Path;
 use eval::TableRow;
 use plotters::prelude::*;
 
-use crate::{ReportError, draw_png};
+use crate::ReportError;
+use crate::chart::draw_png;
 
 /// Okabe–Ito colours of the frames, by frame name: Cartesian vermilion,
 /// Frenét+ reddish purple, argo-nt sky blue. Other frames get [`frame_colour`]'s

@@ -386,3 +386,37 @@ fn the_selection_figure_lists_every_candidate_by_score() {
     assert!(fig.labels[1].starts_with("#2  S1 ") && !fig.labels[1].contains("chosen"));
     assert_eq!(png_size(&out), (900, 800));
 }
+
+#[test]
+fn the_selection_figure_chooses_the_path_the_normalizer_uses() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scenario = fork_scenario();
+    let config = prep::NormalizerConfig::default();
+    let fig = report::plot_selection(&scenario, &config, &dir.path().join("sel.png"), (600, 600))
+        .expect("draw");
+    let sample = prep::normalize(&scenario, &config).expect("normalize");
+    let prep::SampleTransform::Frenet { paths, scores, .. } = &sample.transform else {
+        panic!("a Frenét sample: {:?}", sample.transform);
+    };
+    let selection = prep::select_reference(
+        &scenario,
+        &sample_observed(&scenario),
+        prep::Ranking::S1S2,
+        &config.candidates,
+    );
+    let (chosen, best) = selection.best().expect("a candidate");
+    assert_eq!((fig.selected, fig.score), (best.index, best.score));
+    assert_eq!(fig.score, scores[0]);
+    let vertices: Vec<[f64; 2]> = chosen.path.vertices().iter().map(|p| [p.x, p.y]).collect();
+    assert_eq!(
+        paths[0], vertices,
+        "the figure's chosen path is the sample's"
+    );
+}
+
+fn sample_observed(scenario: &scene::Scenario) -> Vec<Point2> {
+    let focal = scenario.focal_track();
+    (0..scenario.obs_steps)
+        .map(|t| focal.position(t).expect("observed"))
+        .collect()
+}

@@ -17,6 +17,7 @@ use frenet::Point2;
 use rayon::prelude::*;
 
 use crate::error::{ErrorKind, Result, SceneError};
+use crate::input::{MAX_FILE_BYTES, read_bytes, read_text, strip_bom};
 use crate::map::{LaneMap, RawLane, TurnDirection};
 use crate::{DatasetKind, ObjectType, Scenario, Track, TrackCategory, TrackState};
 
@@ -148,7 +149,7 @@ impl MapSet {
 /// # Errors
 /// Any of the bad-input cases, naming the file and line.
 pub fn read_scenario(path: &Path, maps: Option<&MapSet>) -> Result<Scenario> {
-    let bytes = crate::error::read_bytes(path, crate::dataset::MAX_FILE_BYTES, "a scenario file")?;
+    let bytes = read_bytes(path, MAX_FILE_BYTES, "a scenario file")?;
     parse_scenario(path, &bytes, maps)
 }
 
@@ -222,7 +223,7 @@ pub fn parse_scenario(path: &Path, bytes: &[u8], maps: Option<&MapSet>) -> Resul
     let text = std::str::from_utf8(bytes).map_err(|e| {
         SceneError::in_file(path, ErrorKind::Invalid(format!("not UTF-8 text: {e}")))
     })?;
-    let text = crate::error::strip_bom(text);
+    let text = strip_bom(text);
     let mut lines = text.lines().enumerate();
     let header = loop {
         match lines.next() {
@@ -472,7 +473,7 @@ pub fn read_map(path: &Path) -> Result<LaneMap> {
             ),
         )
     })?;
-    let text = crate::error::read_text(path)?;
+    let text = read_text(path)?;
     parse_map(path, &text, &city)
 }
 

@@ -17,6 +17,7 @@ use parquet::file::reader::{FileReader, SerializedFileReader};
 
 use crate::error::{ErrorKind, Result, SceneError};
 use crate::geom::midline;
+use crate::input::{MAX_AV2_MAP_BYTES, MAX_FILE_BYTES, read_bytes, read_text_at_most};
 use crate::json::{JResult, Json};
 use crate::map::{LaneMap, LaneType, RawLane};
 use crate::{DatasetKind, ObjectType, Scenario, Track, TrackCategory, TrackState};
@@ -253,11 +254,7 @@ fn text(b: &ByteArray) -> String {
 /// As [`read_scenario`], for the parquet part.
 pub fn read_tracks(path: &Path) -> Result<Scenario> {
     // One read of the whole file (~100 KB) instead of a seek and read per column chunk.
-    let bytes = Bytes::from(crate::error::read_bytes(
-        path,
-        crate::dataset::MAX_FILE_BYTES,
-        "a scenario file",
-    )?);
+    let bytes = Bytes::from(read_bytes(path, MAX_FILE_BYTES, "a scenario file")?);
     if bytes.is_empty() {
         return Err(SceneError::in_file(path, ErrorKind::Empty));
     }
@@ -610,15 +607,11 @@ fn segment(p: &mut Json) -> JResult<LaneSegmentJson> {
 /// missing `centerline` is computed from the two boundaries ([`midline`]).
 ///
 /// # Errors
-/// Not a regular file of at most [`crate::dataset::MAX_AV2_MAP_BYTES`] (a FIFO,
+/// Not a regular file of at most [`MAX_AV2_MAP_BYTES`] (a FIFO,
 /// a device or a link to one is refused before it is opened), unreadable or
 /// malformed JSON (with its line), a bad lane, a duplicate id.
 pub fn read_map(path: &Path, city: &str) -> Result<LaneMap> {
-    let text = crate::error::read_text_at_most(
-        path,
-        crate::dataset::MAX_AV2_MAP_BYTES,
-        "an Argoverse 2 map JSON",
-    )?;
+    let text = read_text_at_most(path, MAX_AV2_MAP_BYTES, "an Argoverse 2 map JSON")?;
     if text.trim().is_empty() {
         return Err(SceneError::in_file(path, ErrorKind::Empty));
     }

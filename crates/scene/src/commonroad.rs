@@ -31,6 +31,7 @@ use roxmltree::Node;
 
 use crate::error::{ErrorKind, Result, SceneError};
 use crate::geom::midline;
+use crate::input::read_text;
 use crate::map::{LaneMap, LaneType, MapFeature, RawLane};
 use crate::{DatasetKind, ObjectType, Scenario, Track, TrackCategory, TrackState};
 
@@ -137,7 +138,7 @@ fn children<'a, 'i>(n: Node<'a, 'i>, name: &'static str) -> impl Iterator<Item =
 /// Malformed XML, a missing or non-numeric field, a non-finite coordinate, a
 /// duplicate id, or a state with an uncertain (non-point) position.
 pub fn read_scene(path: &Path) -> Result<Scene> {
-    let text = crate::error::read_text(path)?;
+    let text = read_text(path)?;
     let doc = crate::xml::parse(path, &text)?;
     let lines = crate::xml::Lines::new(&text);
     let root = doc.root_element();

@@ -42,6 +42,8 @@ use crate::interaction::{self, LocationMaps};
 use crate::lanelet2::GeoOrigin;
 use crate::{DatasetKind, Scenario, av1, av2, commonroad};
 
+pub use crate::input::{MAX_AV2_MAP_BYTES, MAX_FILE_BYTES, check_input_file};
+
 impl std::str::FromStr for DatasetKind {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
@@ -357,28 +359,6 @@ impl ReadOptions {
             )),
         ))
     }
-}
-
-/// Largest scenario or map file read, bytes (2 GiB): memory stays proportional
-/// to real inputs, and a device or a runaway file is refused before reading.
-pub const MAX_FILE_BYTES: u64 = 2 << 30;
-
-/// Largest Argoverse 2 map JSON (`log_map_archive_*.json`) read, bytes
-/// (64 MiB). The maps of the motion-forecasting release are local to one
-/// scenario, 0.1 to 0.2 MB in the public samples; the whole file is parsed in
-/// memory (a few times its size), so a far smaller cap than for scenario files
-/// keeps a wrong or runaway file from taking the machine.
-pub const MAX_AV2_MAP_BYTES: u64 = 64 << 20;
-
-/// Refuses what is not a regular file of at most [`MAX_FILE_BYTES`] (devices such
-/// as `/dev/zero` and links to them, FIFOs, sockets, folders), naming the file.
-/// Every file a reader opens goes through this check (scenario files, the
-/// pedestrian file beside an INTERACTION track file, every map).
-///
-/// # Errors
-/// Missing, not a regular file, or too large.
-pub fn check_input_file(path: &Path) -> Result<()> {
-    crate::error::check_input(path, MAX_FILE_BYTES, "a scenario or map file")
 }
 
 /// Reads one data file into its scenarios (one for Argoverse, zero or more for CommonRoad).

@@ -62,7 +62,7 @@ pub fn seeds(data: &Path) -> Vec<Seed> {
     let mut out = Vec::new();
     let mut add = |target, path: PathBuf| {
         if let Ok(bytes) =
-            crate::error::read_bytes(&path, crate::dataset::MAX_FILE_BYTES, "a seed file")
+            crate::input::read_bytes(&path, crate::input::MAX_FILE_BYTES, "a seed file")
         {
             out.push(Seed {
                 target,
@@ -137,7 +137,7 @@ pub fn generated_interaction_seeds(work: &Path) -> crate::Result<Vec<Seed>> {
     }
     let maps = Arc::new(maps);
     let tracks = stats.track_files.first().cloned().unwrap_or_default();
-    let text = crate::error::read_text(&tracks)?;
+    let text = crate::input::read_text(&tracks)?;
     // Cases 1 and 2: the 80 frames from the first frame of the first track that
     // lasts that long (so both cases have a focal vehicle), numbered from 1
     // again, as INTERPRET does.

@@ -48,6 +48,7 @@ use rayon::prelude::*;
 use crate::av1::{check_coord, parse_f64};
 use crate::commonroad::{MAX_SCENE_STEPS, Scene, WindowOptions, steps_for, windows_in_steps};
 use crate::error::{ErrorKind, Result, SceneError};
+use crate::input::{MAX_FILE_BYTES, check_input_file, open_input, strip_bom};
 use crate::lanelet2::{GeoOrigin, LaneletSummary, read_map};
 use crate::map::LaneMap;
 use crate::{DatasetKind, ObjectType, Scenario, Track, TrackCategory, TrackState};
@@ -96,8 +97,7 @@ impl LocationMaps {
             .par_iter()
             .map(|f| {
                 let location = stem(f);
-                let map = crate::dataset::check_input_file(f)
-                    .and_then(|()| read_map(f, origin, &location));
+                let map = check_input_file(f).and_then(|()| read_map(f, origin, &location));
                 (location, map)
             })
             .collect();
@@ -290,7 +290,7 @@ fn object_type(agent_type: &str) -> Option<ObjectType> {
 }
 
 /// A track CSV read line by line (after the input checks, never more than
-/// [`crate::dataset::MAX_FILE_BYTES`]), without its byte-order mark: memory is
+/// [`MAX_FILE_BYTES`]), without its byte-order mark: memory is
 /// one line, whatever the file's size.
 struct LineReader {
     path: PathBuf,
@@ -302,8 +302,8 @@ struct LineReader {
 
 impl LineReader {
     fn open(path: &Path) -> Result<Self> {
-        let cap = crate::dataset::MAX_FILE_BYTES;
-        let file = crate::error::open_input(path, cap, "a track file")?;
+        let cap = MAX_FILE_BYTES;
+        let file = open_input(path, cap, "a track file")?;
         Ok(Self {
             path: path.to_path_buf(),
             reader: BufReader::new(file.take(cap.saturating_add(1))),
@@ -328,19 +328,18 @@ impl LineReader {
             return Ok(None);
         }
         self.bytes += n as u64;
-        if self.bytes > crate::dataset::MAX_FILE_BYTES {
+        if self.bytes > MAX_FILE_BYTES {
             return Err(SceneError::in_file(
                 &self.path,
                 ErrorKind::Io(format!(
-                    "grew past the limit of {} bytes while being read",
-                    crate::dataset::MAX_FILE_BYTES
+                    "grew past the limit of {MAX_FILE_BYTES} bytes while being read"
                 )),
             ));
         }
         self.line_no = at;
         let mut line = self.buf.as_str();
         if at == 1 {
-            line = crate::error::strip_bom(line);
+            line = strip_bom(line);
         }
         if let Some(l) = line.strip_suffix('\n') {
             line = l.strip_suffix('\r').unwrap_or(l);
@@ -667,7 +666,7 @@ fn recorded_rows(path: &Path) -> Result<Vec<(PathBuf, Rows)>> {
     // Anything at that name is read or refused (a FIFO, a device, a dangling
     // link), never skipped.
     if std::fs::symlink_metadata(&ped).is_ok() {
-        crate::dataset::check_input_file(&ped)?;
+        check_input_file(&ped)?;
         rows.push((ped.clone(), read_rows(&ped, true)?));
     }
     Ok(rows)

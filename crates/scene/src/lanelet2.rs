@@ -46,6 +46,7 @@ use roxmltree::Node;
 
 use crate::error::{ErrorKind, Result, SceneError};
 use crate::geom::midline;
+use crate::input::read_text;
 use crate::map::{LaneMap, LaneType, MapFeature, RawLane, TurnDirection};
 
 /// Offset added to a lanelet's id for the lane driven against its stored
@@ -378,7 +379,7 @@ struct DirectedLane {
 /// do not chain (naming the lanelet and the ways), or with a bound way of fewer
 /// than two points; an origin outside UTM.
 pub fn read_map(path: &Path, origin: GeoOrigin, name: &str) -> Result<LaneletMap> {
-    let text = crate::error::read_text(path)?;
+    let text = read_text(path)?;
     let doc = crate::xml::parse(path, &text)?;
     let lines = crate::xml::Lines::new(&text);
     let root = doc.root_element();

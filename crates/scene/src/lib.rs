@@ -30,6 +30,7 @@ pub mod dataset;
 mod error;
 pub mod fuzz;
 mod geom;
+mod input;
 pub mod interaction;
 pub mod interaction_synth;
 mod json;
