@@ -7,15 +7,15 @@ use anyhow::Result;
 use clap::{Args, Subcommand};
 use experiment::perf;
 
-use crate::prep_cmd::FrameArg;
-use crate::scan::{FormatArg, MapArgs};
+use crate::scan::MapArgs;
+use scene::dataset::Format;
 
 /// What to benchmark.
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
     /// The Cartesian ↔ Frenét transform on Argoverse-like centerlines (one thread).
     Frenet(FrenetBenchArgs),
-    /// Argoverse 1 CSV reading: generated ~90 KB scenario files, read from disk in
+    /// Argoverse 1 CSV reading: generated ~75 KB scenario files, read from disk in
     /// parallel, against plain file reading and single-thread parsing in the same run.
     Av1(Av1BenchArgs),
     /// Argoverse 2 reading: copies of real scenarios (parquet + map JSON) under new
@@ -45,8 +45,8 @@ pub struct TrainBenchArgs {
     #[arg(long, default_value = "hivt")]
     model: String,
     /// Sample frame.
-    #[arg(long, value_enum, default_value_t = FrameArg::Cartesian)]
-    frame: FrameArg,
+    #[arg(long, value_enum, default_value_t = prep::Frame::Cartesian)]
+    frame: prep::Frame,
     /// Training config (JSON: `{"model": {...}, ...}`; absent fields default).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -141,7 +141,7 @@ pub fn run(what: BenchCommand) -> Result<()> {
             let config = experiment::run::load_train_config(args.config.as_deref(), None)?;
             let report = perf::bench_train(
                 &args.model,
-                args.frame.into(),
+                args.frame,
                 &config,
                 args.scenarios,
                 args.batch,
@@ -259,8 +259,8 @@ pub struct PrepBenchArgs {
     #[arg(long, default_value = "../shared/data/argoverse2")]
     data: PathBuf,
     /// Dataset format.
-    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
-    format: FormatArg,
+    #[arg(long, value_enum, default_value_t = Format::Auto)]
+    format: Format,
     #[command(flatten)]
     maps: MapArgs,
     /// Scenarios per timed pass (the loaded ones repeated).

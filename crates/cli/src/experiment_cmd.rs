@@ -9,7 +9,6 @@ use clap::Args;
 use experiment::demo::{DEMO_MODELS, DemoSpec, Profile, run_demo};
 use experiment::pipeline::{ExperimentOutcome, ExperimentSpec, run_experiment};
 
-use crate::prep_cmd::FrameArg;
 use experiment::run::load_train_config;
 use prep::Frame;
 
@@ -29,7 +28,7 @@ pub struct ExperimentArgs {
         value_delimiter = ',',
         default_value = "cartesian,frenet,argo-nt"
     )]
-    frames: Vec<FrameArg>,
+    frames: Vec<Frame>,
     /// Training config (JSON) for the trained models.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -106,7 +105,7 @@ fn oracle_models(oracle: &[String], models: &[String], what: &str) -> Result<Vec
 pub fn run(args: &ExperimentArgs) -> Result<()> {
     no_repeats("--models", &args.models)?;
     no_repeats("--seeds", &args.seeds)?;
-    let frames: Vec<Frame> = args.frames.iter().map(|&f| f.into()).collect();
+    let frames = args.frames.clone();
     no_repeats(
         "--frames",
         &frames.iter().map(|f| f.as_str()).collect::<Vec<_>>(),

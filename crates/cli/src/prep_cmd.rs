@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use prep::cache::{Cache, preprocess};
 use prep::{Frame, NormalizerConfig};
 use scene::DatasetKind;
@@ -13,32 +13,7 @@ use scene::dataset;
 
 use crate::scan::{DatasetArgs, MapArgs};
 
-/// Frames on the command line.
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum FrameArg {
-    /// Agent-centric Cartesian.
-    Cartesian,
-    /// Frenét+ along the selected reference path.
-    Frenet,
-    /// The original Argoverse "+map" (t, n) frame on heuristic centerlines.
-    ArgoNt,
-    /// Frenét+ that, when the best paths tie on S1 + S2, follows only the lanes they share (a variant).
-    FrenetShared,
-}
-
-impl From<FrameArg> for Frame {
-    fn from(f: FrameArg) -> Self {
-        match f {
-            FrameArg::Cartesian => Frame::Cartesian,
-            FrameArg::Frenet => Frame::Frenet,
-            FrameArg::ArgoNt => Frame::ArgoNt,
-            FrameArg::FrenetShared => Frame::FrenetShared,
-        }
-    }
-}
-
-fn load_config(path: Option<&PathBuf>, frame: FrameArg) -> Result<NormalizerConfig> {
-    let frame: prep::Frame = frame.into();
+fn load_config(path: Option<&PathBuf>, frame: Frame) -> Result<NormalizerConfig> {
     let mut config: NormalizerConfig = match path {
         Some(p) => {
             let text =
@@ -79,8 +54,8 @@ pub struct PreprocessArgs {
     #[command(flatten)]
     dataset: DatasetArgs,
     /// Sample frame.
-    #[arg(long, value_enum, default_value_t = FrameArg::Frenet)]
-    frame: FrameArg,
+    #[arg(long, value_enum, default_value_t = Frame::Frenet)]
+    frame: Frame,
     /// Normalizer config (JSON; fields default when absent).
     #[arg(long)]
     config: Option<PathBuf>,

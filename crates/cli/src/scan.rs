@@ -6,42 +6,11 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use scene::commonroad::WindowOptions;
-use scene::dataset::{self, ReadOptions};
+use scene::dataset::{Format, ReadOptions};
 use scene::lanelet2::GeoOrigin;
 use scene::{DatasetKind, SceneError};
-
-/// Dataset formats on the command line.
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum FormatArg {
-    /// Argoverse 1 CSV (+ vector map XML).
-    Av1,
-    /// Argoverse 2 parquet + map JSON.
-    Av2,
-    /// CommonRoad XML.
-    Commonroad,
-    /// INTERACTION track CSVs (recorded or prediction-challenge) + Lanelet2 maps.
-    Interaction,
-    /// Guess from the files in the folder.
-    Auto,
-}
-
-impl FormatArg {
-    /// The dataset format, guessing from the folder's files for `auto`.
-    ///
-    /// # Errors
-    /// `auto` on a folder without recognisable data files.
-    pub fn resolve(self, dir: &Path) -> Result<DatasetKind> {
-        Ok(match self {
-            FormatArg::Av1 => DatasetKind::Av1,
-            FormatArg::Av2 => DatasetKind::Av2,
-            FormatArg::Commonroad => DatasetKind::CommonRoad,
-            FormatArg::Interaction => DatasetKind::Interaction,
-            FormatArg::Auto => dataset::detect(dir)?,
-        })
-    }
-}
 
 /// Where maps are and how scenes are cut, for every command that reads data.
 #[derive(Debug, Args)]
@@ -121,8 +90,8 @@ pub struct DatasetArgs {
     #[arg(long)]
     pub data: PathBuf,
     /// Dataset format.
-    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
-    pub format: FormatArg,
+    #[arg(long, value_enum, default_value_t = Format::Auto)]
+    pub format: Format,
     #[command(flatten)]
     pub maps: MapArgs,
 }
@@ -131,7 +100,7 @@ impl DatasetArgs {
     /// The resolved format and the reader options (maps loaded).
     ///
     /// # Errors
-    /// As [`FormatArg::resolve`] and [`MapArgs::options`].
+    /// As [`Format::resolve`] and [`MapArgs::options`].
     pub fn open(&self) -> Result<(DatasetKind, ReadOptions)> {
         let kind = self.format.resolve(&self.data)?;
         Ok((kind, self.maps.options(&self.data, kind)?))
@@ -144,8 +113,8 @@ pub struct ScanArgs {
     /// Dataset folder.
     dir: PathBuf,
     /// Dataset format.
-    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
-    format: FormatArg,
+    #[arg(long, value_enum, default_value_t = Format::Auto)]
+    format: Format,
     #[command(flatten)]
     maps: MapArgs,
     /// Print one JSON object instead of text.

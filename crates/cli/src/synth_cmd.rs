@@ -8,7 +8,7 @@ use clap::Args;
 use scene::dataset;
 use synth::{Family, SynthConfig};
 
-use crate::scan::FormatArg;
+use scene::dataset::Format;
 
 /// Arguments of `frenetshift synth`.
 #[derive(Debug, Args)]
@@ -144,12 +144,12 @@ pub struct MotionStatsArgs {
     #[arg(required = true)]
     dirs: Vec<PathBuf>,
     /// Dataset format.
-    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
-    format: FormatArg,
+    #[arg(long, value_enum, default_value_t = Format::Auto)]
+    format: Format,
 }
 
 /// Reads every scenario of `dir` (maps only where the format needs them).
-fn read_all(dir: &std::path::Path, format: FormatArg) -> Result<Vec<scene::Scenario>> {
+fn read_all(dir: &std::path::Path, format: Format) -> Result<Vec<scene::Scenario>> {
     Ok(dataset::read_all_without_maps(dir, format.resolve(dir)?)?)
 }
 
@@ -183,8 +183,8 @@ pub struct SynthFitArgs {
     /// Folder of real scenarios to fit to.
     dir: PathBuf,
     /// Dataset format.
-    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
-    format: FormatArg,
+    #[arg(long, value_enum, default_value_t = Format::Auto)]
+    format: Format,
     /// Synthetic networks simulated for the fit (about 11 scenes each).
     #[arg(long, default_value_t = 90)]
     networks: usize,

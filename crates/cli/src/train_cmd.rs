@@ -11,7 +11,7 @@ use experiment::run::{
 };
 use shift::Subset;
 
-use crate::prep_cmd::FrameArg;
+use prep::Frame;
 
 /// Arguments of `frenetshift train`.
 #[derive(Debug, Args)]
@@ -23,8 +23,8 @@ pub struct TrainArgs {
     #[arg(long)]
     model: String,
     /// Sample frame.
-    #[arg(long, value_enum, default_value_t = FrameArg::Frenet)]
-    frame: FrameArg,
+    #[arg(long, value_enum, default_value_t = Frame::Frenet)]
+    frame: Frame,
     /// Training config (JSON: `{"model": {...}, "epochs": ..}`; absent fields default).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -81,7 +81,7 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
     let history = train_run(
         &bench,
         &args.model,
-        args.frame.into(),
+        args.frame,
         &config,
         &args.out,
         experiment::run::RunOptions {
@@ -98,7 +98,7 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
         outln!(
             "{} in {}: trained (no epochs) -> {}",
             args.model,
-            prep::Frame::from(args.frame).as_str(),
+            args.frame.as_str(),
             args.out.display()
         );
     }

@@ -1,6 +1,7 @@
 //! The documentation holds together: README.md stays a front door (at most
-//! 150 lines, the two set-up commands), and every relative link in README.md,
-//! ARCHITECTURE.md and docs/ points at a file that exists.
+//! 150 lines, the two set-up commands), every relative link in README.md,
+//! ARCHITECTURE.md, CODE_STYLE.md, TESTING.md and docs/ points at a file that
+//! exists, and docs/cli.md shows each subcommand's help as the binary prints it.
 
 use std::path::{Path, PathBuf};
 
@@ -9,7 +10,14 @@ fn root() -> PathBuf {
 }
 
 fn markdown_files(root: &Path) -> Vec<PathBuf> {
-    let mut out = vec![root.join("README.md"), root.join("ARCHITECTURE.md")];
+    let mut out = [
+        "README.md",
+        "ARCHITECTURE.md",
+        "CODE_STYLE.md",
+        "TESTING.md",
+    ]
+    .map(|f| root.join(f))
+    .to_vec();
     let mut todo = vec![root.join("docs")];
     while let Some(dir) = todo.pop() {
         for entry in std::fs::read_dir(&dir).expect("docs folder") {
@@ -64,4 +72,30 @@ fn the_readme_is_a_front_door() {
     for command in ["cargo run --release -- demo", "cargo test --workspace"] {
         assert!(readme.contains(command), "README.md lacks `{command}`");
     }
+}
+
+#[test]
+fn cli_md_is_the_binary_help() {
+    let page = std::fs::read_to_string(root().join("docs/cli.md")).expect("docs/cli.md");
+    let mut checked = 0;
+    for section in page.split("\n## `").skip(1) {
+        let Some((command, rest)) = section.split_once("`\n\n```text\n") else {
+            continue;
+        };
+        let shown = rest.split("\n```").next().unwrap_or("");
+        let mut args: Vec<&str> = command.split_whitespace().collect();
+        args.push("--help");
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_frenetshift"))
+            .args(&args)
+            .output()
+            .expect("run frenetshift");
+        let help = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(
+            shown.trim_end(),
+            help.trim_end(),
+            "docs/cli.md: `{command}` is not the binary's help; rewrite it with `python3 .ci/cli_md.py`"
+        );
+        checked += 1;
+    }
+    assert!(checked >= 15, "only {checked} help blocks found");
 }

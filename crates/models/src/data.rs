@@ -3,7 +3,7 @@
 
 use prep::Sample;
 
-use crate::ModelError;
+use crate::error::ModelError;
 
 /// Focal histories and futures of a set of samples.
 ///

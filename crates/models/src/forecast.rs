@@ -6,7 +6,7 @@
 use frenet::Point2;
 use prep::{PrepError, Sample};
 
-use crate::ModelError;
+use crate::error::ModelError;
 
 /// One predicted trajectory, in the frame of one of the sample's reference paths.
 #[derive(Clone, Debug, PartialEq)]

@@ -16,9 +16,11 @@ use frenet::Point2;
 use prep::{Sample, SampleTransform};
 use serde::{Deserialize, Serialize};
 
+use crate::config::ModelConfig;
 use crate::data::TrajectorySet;
-use crate::network::{DataShape, ModelConfig, Network, ValidError};
-use crate::{ConfigError, Forecast, Mode, ModelError};
+use crate::error::{ConfigError, ModelError};
+use crate::forecast::{Forecast, Mode};
+use crate::network::{DataShape, Network, TrainStep, ValidScore};
 
 /// Positions are divided by this before entering the network, metres.
 pub const POSITION_SCALE_M: f32 = 10.0;
@@ -158,7 +160,7 @@ impl Network for LstmEd {
         &self,
         data: &TrajectorySet,
         indices: &[usize],
-        _step: crate::network::TrainStep,
+        _step: TrainStep,
         device: &Device,
     ) -> Tensor<1> {
         let x = rows(&data.histories, data.obs, indices, device);
@@ -171,7 +173,7 @@ impl Network for LstmEd {
         data: &TrajectorySet,
         indices: &[usize],
         device: &Device,
-    ) -> Vec<ValidError> {
+    ) -> Vec<ValidScore> {
         let x = rows(&data.histories, data.obs, indices, device);
         let pred = self
             .forward(x)
@@ -192,7 +194,7 @@ impl Network for LstmEd {
                     .zip(g)
                     .map(|(a, b)| f64::from((a - b) * (a - b)))
                     .sum();
-                ValidError {
+                ValidScore {
                     loss: sq / row as f64,
                     ade_m: d.iter().sum::<f64>() / data.pred as f64,
                     fde_m: d[data.pred - 1],

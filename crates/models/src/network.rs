@@ -1,13 +1,15 @@
 //! What a burn model provides to the shared training loop ([`crate::train`]) and
-//! to prediction: the counterpart of burn's `TrainStep` / `ValidStep`.
+//! to prediction: the counterpart of burn's `TrainStep` / `ValidStep`. Its config
+//! is a [`ModelConfig`] ([`crate::config`]).
 
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
 use prep::Sample;
-use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-use crate::{ConfigError, Forecast, ModelError};
+use crate::config::ModelConfig;
+use crate::error::ModelError;
+use crate::forecast::Forecast;
 
 /// The steps of the samples a model is trained on (all samples of a run share them).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -77,27 +79,10 @@ impl DataShape {
     }
 }
 
-/// A model's own config: serde with defaults, checked before use, never clamped.
-pub trait ModelConfig:
-    Clone + std::fmt::Debug + PartialEq + Default + Serialize + DeserializeOwned + Send + Sync + 'static
-{
-    /// Rejects values the model cannot run with; the error names the field and why.
-    ///
-    /// # Errors
-    /// The first bad field.
-    fn check(&self) -> Result<(), ConfigError>;
-
-    /// Named configs (`frenetshift models` lists them): name, what it is for, config.
-    fn presets() -> Vec<(&'static str, &'static str, Self)>;
-
-    /// Sets this model's training defaults (learning rate, schedule, batch size)
-    /// where they differ from the shared ones; a training config's fields override them.
-    fn training_defaults(_train: &mut crate::train::TrainConfig<Self>) {}
-}
-
-/// Per-sample errors of a validation pass in the sample frame.
+/// Per-sample scores of a validation pass in the sample frame (the loss and
+/// the displacement errors).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct ValidError {
+pub struct ValidScore {
     /// The validation loss of the sample (the training loss's definition).
     pub loss: f64,
     /// Average displacement of the best (or only) mode, metres.
@@ -170,8 +155,8 @@ pub trait Network: Module + 'static {
         device: &Device,
     ) -> Tensor<1>;
 
-    /// Validation errors of the items `indices`, in order.
-    fn validate(&self, data: &Self::Data, indices: &[usize], device: &Device) -> Vec<ValidError>;
+    /// Validation scores of the items `indices`, in order.
+    fn validate(&self, data: &Self::Data, indices: &[usize], device: &Device) -> Vec<ValidScore>;
 
     /// Predicts up to `k` modes per sample.
     ///

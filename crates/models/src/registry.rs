@@ -8,24 +8,11 @@ use std::path::Path;
 use prep::Sample;
 use serde::Serialize;
 
-use crate::network::{DataShape, ModelConfig, Network};
-use crate::train::{EpochMetrics, StepTiming, TrainConfig, Trained, seeded_init, training_device};
-use crate::{ConfigError, Forecaster, ModelError};
-
-/// What training a model needs.
-pub struct TrainJob<'a> {
-    /// The run directory (created; holds config, checkpoints, metrics).
-    pub run: &'a Path,
-    /// The training config as JSON (`{"model": {...}, "epochs": 10, ...}`);
-    /// absent fields take their defaults, unknown ones are rejected.
-    pub config: &'a serde_json::Value,
-    /// Training samples (those with a future are used).
-    pub train: &'a [Sample],
-    /// Validation samples (model selection).
-    pub val: &'a [Sample],
-    /// Show a progress bar.
-    pub progress: bool,
-}
+use crate::config::{ModelConfig, TrainJob, parse_config};
+use crate::error::ModelError;
+use crate::forecast::Forecaster;
+use crate::network::{DataShape, Network};
+use crate::train::{EpochMetrics, StepTiming, Trained, seeded_init, training_device};
 
 /// A named config of a model.
 #[derive(Clone, Debug, Serialize)]
@@ -74,10 +61,10 @@ pub fn registry() -> &'static [ModelEntry] {
         ModelEntry {
             name: "nn",
             about: "NN+map: exact nearest neighbours over the training histories in the sample frame",
-            presets: presets_of::<crate::nn::NnConfig>,
-            resolve: resolve::<crate::nn::NnConfig>,
-            train: crate::nn::train,
-            load: crate::nn::load,
+            presets: presets_of::<crate::nearest::NnConfig>,
+            resolve: resolve::<crate::nearest::NnConfig>,
+            train: crate::nearest::train,
+            load: crate::nearest::load,
             time_steps: None,
             original_frame: prep::Frame::ArgoNt,
         },
@@ -139,26 +126,6 @@ pub fn find(name: &str) -> Result<&'static ModelEntry, ModelError> {
                 .collect::<Vec<_>>()
                 .join(", "),
         })
-}
-
-/// Parses a training config of model config `C` (absent fields default) and checks it.
-///
-/// # Errors
-/// Unknown fields, wrong types, or a value the check rejects.
-pub fn parse_config<C: ModelConfig>(
-    value: &serde_json::Value,
-) -> Result<TrainConfig<C>, ModelError> {
-    let config: TrainConfig<C> = serde_path_to_error::deserialize(value.clone()).map_err(|e| {
-        let path = e.path().to_string();
-        let field = if path == "." {
-            "(training config)".to_string()
-        } else {
-            path
-        };
-        ConfigError::new(field, e.into_inner().to_string())
-    })?;
-    config.check()?;
-    Ok(config)
 }
 
 fn resolve<C: ModelConfig>(value: &serde_json::Value) -> Result<serde_json::Value, ModelError> {

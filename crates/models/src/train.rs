@@ -21,124 +21,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use prep::Sample;
 use serde::{Deserialize, Serialize};
 
-use crate::network::{DataShape, ModelConfig, Network, TrainStep};
-use crate::{ConfigError, ModelError, io_error, write_file};
-
-/// Everything that determines a training run: the model's config and the optimisation.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields, bound = "C: ModelConfig")]
-pub struct TrainConfig<C> {
-    /// The model's own config.
-    pub model: C,
-    /// Epochs.
-    pub epochs: usize,
-    /// Samples per batch.
-    pub batch_size: usize,
-    /// Initial learning rate.
-    pub learning_rate: f64,
-    /// Learning rate multiplier per epoch ([`LrSchedule::Exponential`]).
-    pub lr_decay: f64,
-    /// How the learning rate changes over the epochs.
-    pub lr_schedule: LrSchedule,
-    /// Decoupled weight decay (AdamW) when above 0, else Adam.
-    pub weight_decay: f64,
-    /// Gradients are clipped to this global norm.
-    pub grad_clip_norm: f64,
-    /// Seed of weight initialisation and batch order.
-    pub seed: u64,
-}
-
-/// The learning rate of each epoch.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum LrSchedule {
-    /// `learning_rate · lr_decay^epoch`.
-    #[default]
-    Exponential,
-    /// Cosine annealing from `learning_rate` to 0 over `epochs` (PyTorch's
-    /// `CosineAnnealingLR` with `T_max = epochs`, stepped per epoch).
-    Cosine,
-    /// `learning_rate`, then a tenth of it for the last ninth of the epochs
-    /// (from epoch `round(epochs · 8 / 9)`): LaneGCN's 1e-3, then 1e-4 from
-    /// epoch 32 of 36.
-    StepDrop,
-}
-
-impl<C> TrainConfig<C> {
-    /// The learning rate of epoch `epoch` (from 0).
-    pub fn learning_rate_at(&self, epoch: usize) -> f64 {
-        match self.lr_schedule {
-            LrSchedule::Exponential => self.learning_rate * self.lr_decay.powi(epoch as i32),
-            LrSchedule::Cosine => {
-                let x = epoch as f64 / self.epochs.max(1) as f64;
-                0.5 * self.learning_rate * (1.0 + (std::f64::consts::PI * x).cos())
-            }
-            LrSchedule::StepDrop => {
-                let drop_at = (self.epochs as f64 * 8.0 / 9.0).round() as usize;
-                if epoch >= drop_at {
-                    0.1 * self.learning_rate
-                } else {
-                    self.learning_rate
-                }
-            }
-        }
-    }
-}
-
-impl<C: ModelConfig> Default for TrainConfig<C> {
-    /// The shared defaults, then the model's own ([`ModelConfig::training_defaults`]).
-    fn default() -> Self {
-        let mut config = Self {
-            model: C::default(),
-            epochs: 20,
-            batch_size: 64,
-            learning_rate: 1e-3,
-            lr_decay: 0.95,
-            lr_schedule: LrSchedule::Exponential,
-            weight_decay: 0.0,
-            grad_clip_norm: 1.0,
-            seed: 1,
-        };
-        C::training_defaults(&mut config);
-        config
-    }
-}
-
-impl<C: ModelConfig> TrainConfig<C> {
-    /// Rejects values training cannot run with (the model's fields included).
-    ///
-    /// # Errors
-    /// The first bad field, named as in the JSON (`model.hidden`, `batch_size`).
-    pub fn check(&self) -> Result<(), ConfigError> {
-        self.model.check().map_err(|e| e.within("model"))?;
-        // A run that exits 0 leaves a usable model: at least one epoch.
-        ConfigError::positive("epochs", self.epochs)?;
-        ConfigError::positive("batch_size", self.batch_size)?;
-        ConfigError::finite_positive("learning_rate", self.learning_rate)?;
-        if self.learning_rate > 1.0 {
-            return Err(ConfigError::new(
-                "learning_rate",
-                format!(
-                    "{} is above 1: Adam/AdamW steps that large diverge",
-                    self.learning_rate
-                ),
-            ));
-        }
-        if !(self.lr_decay.is_finite() && self.lr_decay > 0.0 && self.lr_decay <= 1.0) {
-            return Err(ConfigError::new(
-                "lr_decay",
-                format!("{} must be in (0, 1]", self.lr_decay),
-            ));
-        }
-        if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
-            return Err(ConfigError::new(
-                "weight_decay",
-                format!("{} must be a finite number ≥ 0", self.weight_decay),
-            ));
-        }
-        ConfigError::finite_positive("grad_clip_norm", self.grad_clip_norm)
-    }
-}
+use crate::config::{TrainConfig, parse_config};
+use crate::error::{ConfigError, ModelError, io_error, write_file};
+use crate::forecast::{Forecast, Forecaster};
+use crate::network::{DataShape, Network, TrainStep, ValidScore};
 
 /// One finished epoch.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -463,8 +349,8 @@ impl<N: Network> Trained<N> {
     }
 }
 
-impl<N: Network> crate::Forecaster for Trained<N> {
-    fn predict(&self, samples: &[&Sample], k: usize) -> Result<Vec<crate::Forecast>, ModelError> {
+impl<N: Network> Forecaster for Trained<N> {
+    fn predict(&self, samples: &[&Sample], k: usize) -> Result<Vec<Forecast>, ModelError> {
         self.network.forecast(samples, k, &self.device)
     }
 }
@@ -597,7 +483,7 @@ pub fn train<N: Network>(
             .chunks(VALID_CHUNK)
             .flat_map(|chunk| model.validate(&val_data, chunk, &device))
             .collect();
-        let mean = |f: fn(&crate::network::ValidError) -> f64| {
+        let mean = |f: fn(&ValidScore) -> f64| {
             errors.iter().map(f).sum::<f64>() / errors.len().max(1) as f64
         };
         let (val_ade, val_fde, val_loss) = (mean(|e| e.ade_m), mean(|e| e.fde_m), mean(|e| e.loss));
@@ -692,7 +578,7 @@ pub fn time_steps<N: Network>(
     batch_size: usize,
     steps: usize,
 ) -> Result<StepTiming, ModelError> {
-    let config = crate::registry::parse_config::<N::Config>(config)?;
+    let config = parse_config::<N::Config>(config)?;
     ConfigError::positive("batch_size", batch_size)?;
     let shape = DataShape::of(samples)?;
     let device = training_device();

@@ -2,9 +2,10 @@
 //! invariance, gradients reaching every weight, overfitting one batch, and
 //! deterministic training with dropout.
 
+use models::config::TrainConfig;
 use models::hivt::{Hivt, HivtConfig, SceneBatch};
 use models::network::{DataShape, Network};
-use models::train::{TrainConfig, seeded_init, training_device};
+use models::train::{seeded_init, training_device};
 use prep::{LaneAttributes, Sample};
 
 mod support;
@@ -417,8 +418,8 @@ fn the_velocity_prior_is_a_constant_velocity_rollout_added_to_the_locations() {
     let b = model.scene(&[&s]);
     let mut faster = b.clone();
     faster.velocity[0] += 1.5; // the focal agent, 1.5 m per step more along its heading
-    let drop = &mut models::hivt::layers::Dropper::off();
-    let host = |b: &SceneBatch, drop: &mut models::hivt::layers::Dropper| -> Vec<f32> {
+    let drop = &mut models::tensor::Dropper::off();
+    let host = |b: &SceneBatch, drop: &mut models::tensor::Dropper| -> Vec<f32> {
         let out = model.forward(b, Some(&[0]), &device, drop);
         out.loc.into_data().try_to_vec::<f32>().expect("f32")
     };
@@ -445,12 +446,7 @@ fn the_velocity_prior_is_a_constant_velocity_rollout_added_to_the_locations() {
     );
     let run = |b: &SceneBatch| {
         plain
-            .forward(
-                b,
-                Some(&[0]),
-                &device,
-                &mut models::hivt::layers::Dropper::off(),
-            )
+            .forward(b, Some(&[0]), &device, &mut models::tensor::Dropper::off())
             .loc
             .into_data()
             .try_to_vec::<f32>()

@@ -4,11 +4,12 @@
 //! deterministic training.
 
 use models::batch::Edges;
+use models::config::{LrSchedule, TrainConfig};
 use models::lanegcn::graph::dilate;
 use models::lanegcn::layers::interpolation_matrix;
 use models::lanegcn::{LaneGcn, LaneGcnConfig, SceneGraph};
 use models::network::{DataShape, Network};
-use models::train::{LrSchedule, TrainConfig, seeded_init, training_device};
+use models::train::{seeded_init, training_device};
 use prep::{LaneAttributes, Sample};
 
 mod support;

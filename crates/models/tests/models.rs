@@ -1,11 +1,12 @@
 //! Overfitting one batch, checkpoint round trips, resume, determinism, exact
 //! nearest neighbours, config checks and the registry. Tiny configurations only.
 
+use models::config::TrainConfig;
 use models::data::TrajectorySet;
 use models::lstm_ed::{LstmEd, LstmEdConfig};
+use models::nearest::NearestNeighbours;
 use models::network::{DataShape, Network};
-use models::nn::NearestNeighbours;
-use models::train::{TrainConfig, load_model, save_model, train, training_device};
+use models::train::{load_model, save_model, train, training_device};
 use prep::Sample;
 
 mod support;
@@ -274,7 +275,7 @@ fn nearest_neighbours_spread_their_modes_over_the_reference_paths() {
     let paths: Vec<usize> = four.modes.iter().map(|m| m.path).collect();
     assert_eq!(paths, vec![0, 1, 2, 0]);
     // The single-path rule keeps all K along path 0.
-    let single = NearestNeighbours::new(set).with_config(&models::nn::NnConfig {
+    let single = NearestNeighbours::new(set).with_config(&models::nearest::NnConfig {
         spread_over_paths: false,
     });
     let f = Forecaster::predict(&single, &[&sample], 6)

@@ -3,8 +3,9 @@
 //! frame and its inverse, gradients reaching every weight, overfitting one
 //! batch, padding invariance and deterministic training.
 
+use models::config::TrainConfig;
 use models::network::{DataShape, Network};
-use models::train::{TrainConfig, seeded_init, training_device};
+use models::train::{seeded_init, training_device};
 use models::wimp::centerline::{closest, heuristic_centerline, lane_polylines, windows};
 use models::wimp::{Wimp, WimpConfig, WimpScene};
 use prep::{LaneAttributes, Sample};

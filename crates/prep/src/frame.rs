@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 /// Which frame samples are expressed in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Frame {
     /// Agent-centric Cartesian.
@@ -15,12 +16,22 @@ pub enum Frame {
     /// The original Argoverse "+map" frame: (t, n) by plain orthogonal projection
     /// onto heuristic candidate centerlines ranked by how many observed points fall
     /// inside the lane polygons (observed steps only).
+    #[cfg_attr(
+        feature = "clap",
+        value(help = "The original Argoverse \"+map\" (t, n) frame on heuristic centerlines")
+    )]
     ArgoNt,
     /// Frenét+ that commits only as far as the observed history decides: when
     /// the best candidates tie on S1 + S2 (within [`crate::select::TIE_RELATIVE`]),
     /// the reference path is the lanes they share (then its straight
     /// extension), not whichever tied path the candidate order puts first. Not
     /// one of the paper's frames (a variant, see [`Frame::VARIANTS`]).
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "Frenét+ that, when the best paths tie on S1 + S2, follows only the lanes they share (a variant)"
+        )
+    )]
     FrenetShared,
 }
 

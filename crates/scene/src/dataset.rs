@@ -167,6 +167,39 @@ pub fn list_files(dir: &Path, kind: DatasetKind) -> Result<Vec<PathBuf>> {
     })
 }
 
+/// A dataset format as a user names it: one of the [`DatasetKind`]s, or
+/// `auto` to detect it from a folder's files ([`detect`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum Format {
+    /// Argoverse 1 CSV (+ vector map XML).
+    Av1,
+    /// Argoverse 2 parquet + map JSON.
+    Av2,
+    /// CommonRoad XML.
+    Commonroad,
+    /// INTERACTION track CSVs (recorded or prediction-challenge) + Lanelet2 maps.
+    Interaction,
+    /// Guess from the files in the folder.
+    Auto,
+}
+
+impl Format {
+    /// The dataset format of `dir`: the one named, or the detected one for `auto`.
+    ///
+    /// # Errors
+    /// `auto` on a folder [`detect`] cannot decide.
+    pub fn resolve(self, dir: &Path) -> Result<DatasetKind> {
+        Ok(match self {
+            Format::Av1 => DatasetKind::Av1,
+            Format::Av2 => DatasetKind::Av2,
+            Format::Commonroad => DatasetKind::CommonRoad,
+            Format::Interaction => DatasetKind::Interaction,
+            Format::Auto => detect(dir)?,
+        })
+    }
+}
+
 /// Guesses a folder's format from the files in it. A folder that holds data of
 /// two formats (say Argoverse 1 CSVs in `data/` beside an INTERACTION
 /// `recorded_trackfiles/`) is refused rather than read as one of them.

@@ -34,7 +34,7 @@ pub fn bench_nn(train: usize, queries: usize) -> NnBenchReport {
     for _ in 0..train * obs * 2 {
         set.histories.push(rng.uniform(-30.0, 30.0) as f32);
     }
-    let nn = models::nn::NearestNeighbours::new(set);
+    let nn = models::nearest::NearestNeighbours::new(set);
     let queries: Vec<Vec<f32>> = (0..queries.max(1))
         .map(|_| {
             (0..obs * 2)

@@ -153,9 +153,6 @@ pub(crate) struct RunConfig {
     pub resolved: serde_json::Value,
 }
 
-// TODO(issue 38): models::DEFAULT_SEED once the config module lands.
-const DEFAULT_SEED: u64 = 1;
-
 /// A checked [`ExperimentSpec`]: its pairs in table order, its seeds, each
 /// (model, seed)'s resolved config, and its jobs.
 pub(crate) struct Plan<'a> {
@@ -221,7 +218,7 @@ impl<'a> Plan<'a> {
             .config
             .get("seed")
             .and_then(serde_json::Value::as_u64)
-            .unwrap_or(DEFAULT_SEED);
+            .unwrap_or(models::DEFAULT_SEED);
         Ok(Plan {
             spec,
             pairs,

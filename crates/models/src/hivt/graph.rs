@@ -20,7 +20,7 @@
 
 use prep::Sample;
 
-use super::HivtConfig;
+use super::config::HivtConfig;
 
 /// Agents of a sample that HiVT uses: the focal agent (index 0), then each
 /// neighbour observed at some historical step, in sample order, at most `cap`.
@@ -184,7 +184,7 @@ pub struct SceneBatch {
     /// `[N, 2]` each agent's velocity in its own frame, metres per step: the
     /// per-coordinate median of its last (up to [`VELOCITY_STEPS`]) displacements
     /// between consecutive observed steps; 0 with fewer than two observations
-    /// (the constant-velocity prior of [`super::HivtConfig::predict_offsets`]).
+    /// (the constant-velocity prior of [`HivtConfig::predict_offsets`]).
     pub velocity: Vec<f32>,
     /// `[N]` `(cos θ, sin θ)` of each agent's heading in the sample frame.
     pub heading: Vec<(f64, f64)>,

@@ -4,91 +4,17 @@
 //!
 //! Graph attention is per edge: a query from the destination node, keys and
 //! values from the edge's source features, a softmax over each destination's
-//! incoming edges (the segment softmax, stabilised by the per-destination max),
-//! the weighted values summed into the destination with `select_assign(.., Add)`,
-//! and HiVT's gated update `m + σ(W_ih m + W_hh c) ⊙ (W_self c − m)`.
+//! incoming edges ([`crate::tensor::segment_softmax`], stabilised by the
+//! per-destination max), the weighted values summed into the destination with
+//! `select_assign(.., Add)`, and HiVT's gated update
+//! `m + σ(W_ih m + W_hh c) ⊙ (W_self c − m)`.
 
 use burn::module::{Module, Param};
 use burn::nn::attention::{MhaInput, MultiHeadAttention, MultiHeadAttentionConfig};
-use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
-use burn::tensor::{
-    Bool, Device, Distribution, IndexingUpdateOp, Int, Tensor, TensorData, activation,
-};
-use common::SplitMix64;
+use burn::nn::{LayerNorm, Linear};
+use burn::tensor::{Bool, Device, Distribution, IndexingUpdateOp, Int, Tensor, activation};
 
-/// Dropout from our own seeded generator, so a training run is deterministic
-/// even when other runs share burn's global generator; `None` at inference.
-pub struct Dropper {
-    rng: Option<SplitMix64>,
-    p: f64,
-}
-
-impl Dropper {
-    /// Training dropout with probability `p`, seeded.
-    pub fn train(p: f64, seed: u64) -> Self {
-        Self {
-            rng: (p > 0.0).then(|| SplitMix64::new(seed)),
-            p,
-        }
-    }
-
-    /// No dropout.
-    pub fn off() -> Self {
-        Self { rng: None, p: 0.0 }
-    }
-
-    /// Zeroes each element with probability `p` and scales the rest by `1 / (1 − p)`.
-    pub fn apply<const D: usize>(&mut self, x: Tensor<D>) -> Tensor<D> {
-        let Some(rng) = self.rng.as_mut() else {
-            return x;
-        };
-        let shape = x.dims();
-        let n: usize = shape.iter().product();
-        let keep = 1.0 - self.p;
-        let scale = (1.0 / keep) as f32;
-        let mask: Vec<f32> = (0..n)
-            .map(|_| if rng.unit() < keep { scale } else { 0.0 })
-            .collect();
-        let device = x.device();
-        x * Tensor::<D>::from_data(TensorData::new(mask, shape), &device)
-    }
-}
-
-/// An f32 tensor from host data.
-pub fn floats<const D: usize>(values: Vec<f32>, shape: [usize; D], device: &Device) -> Tensor<D> {
-    Tensor::from_data(TensorData::new(values, shape), device)
-}
-
-/// A tensor's values on the host (row-major).
-pub fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().unwrap_or_default()
-}
-
-/// An index tensor from host data.
-pub fn ints(values: &[u32], device: &Device) -> Tensor<1, Int> {
-    let v: Vec<i64> = values.iter().map(|&x| i64::from(x)).collect();
-    let n = v.len();
-    Tensor::from_data(TensorData::new(v, [n]), device)
-}
-
-/// A boolean tensor from host data.
-pub fn bools<const D: usize>(
-    values: Vec<bool>,
-    shape: [usize; D],
-    device: &Device,
-) -> Tensor<D, Bool> {
-    Tensor::from_data(TensorData::new(values, shape), device)
-}
-
-/// A linear layer `i → o` (burn's default initialisation).
-pub fn linear(i: usize, o: usize, device: &Device) -> Linear {
-    LinearConfig::new(i, o).init(device)
-}
-
-/// A LayerNorm over `d` features.
-pub fn norm(d: usize, device: &Device) -> LayerNorm {
-    LayerNormConfig::new(d).init(device)
-}
+use crate::tensor::{Dropper, linear, norm, segment_softmax};
 
 /// A learned token, drawn from N(0, 0.02²) as in HiVT.
 pub fn token<const D: usize>(shape: [usize; D], device: &Device) -> Param<Tensor<D>> {
@@ -248,27 +174,6 @@ pub struct EdgeKeys {
     k: Linear,
     v: Linear,
     norm: LayerNorm,
-}
-
-/// Softmax of `scores` (`[E, H]`) over the edges of each destination in `dst`,
-/// among `nodes` destinations.
-pub fn segment_softmax(scores: Tensor<2>, dst: Tensor<1, Int>, nodes: usize) -> Tensor<2> {
-    let [_, heads] = scores.dims();
-    let device = scores.device();
-    let max = Tensor::<2>::full([nodes, heads], -1e30, &device).select_assign(
-        0,
-        dst.clone(),
-        scores.clone().detach(),
-        IndexingUpdateOp::Max,
-    );
-    let e = (scores - max.select(0, dst.clone())).exp();
-    let sum = Tensor::<2>::zeros([nodes, heads], &device).select_assign(
-        0,
-        dst.clone(),
-        e.clone(),
-        IndexingUpdateOp::Add,
-    );
-    e / (sum.select(0, dst) + 1e-16)
 }
 
 impl GraphAttention {

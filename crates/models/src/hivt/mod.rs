@@ -32,6 +32,7 @@
 //! actor edges go only to agents observed at the last step; linear layers keep
 //! burn's default (PyTorch-style Kaiming-uniform) initialisation.
 
+pub mod config;
 pub mod graph;
 pub mod layers;
 
@@ -41,16 +42,14 @@ use burn::nn::{LayerNorm, Linear};
 use burn::tensor::{Device, Tensor, activation};
 use common::SplitMix64;
 use prep::Sample;
-use serde::{Deserialize, Serialize};
 
-use crate::forecast::softmax;
-use crate::network::{DataShape, ModelConfig, Network, ValidError};
-use crate::{ConfigError, Forecast, Mode, ModelError};
+use crate::error::ModelError;
+use crate::forecast::{Forecast, Mode, softmax};
+use crate::network::{DataShape, Network, TrainStep, ValidScore};
+use crate::tensor::{Dropper, bools, floats, ints, linear, norm, to_host};
+pub use config::HivtConfig;
 pub use graph::SceneBatch;
-use layers::{
-    Dropper, GraphAttention, Keys, MultiEmbedding, SingleEmbedding, TemporalLayer, linear, norm,
-    to_host,
-};
+use layers::{GraphAttention, Keys, MultiEmbedding, SingleEmbedding, TemporalLayer};
 
 /// The decoder's Laplace locations and scales are in units of this, metres: the
 /// loss is HiVT's in those units (the same optimum, a constant apart), and the
@@ -59,167 +58,6 @@ pub const OUTPUT_SCALE_M: f32 = 10.0;
 
 /// Samples per forward pass at validation and prediction.
 const PREDICT_CHUNK: usize = 64;
-
-/// Sizes of the network and of its scene graph.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct HivtConfig {
-    /// Embedding width `D`.
-    pub hidden: usize,
-    /// Attention heads (must divide `hidden`).
-    pub heads: usize,
-    /// Temporal transformer layers.
-    pub temporal_layers: usize,
-    /// Global interactor layers.
-    pub global_layers: usize,
-    /// Predicted modes `K`.
-    pub modes: usize,
-    /// Agent–agent edges are kept within this distance, metres.
-    pub local_radius_m: f32,
-    /// Lane → actor edges are kept where the lane vector starts within this
-    /// distance of the actor, metres (HiVT uses its local radius for both).
-    pub lane_radius_m: f32,
-    /// Agents per scene (focal included), nearest first.
-    pub max_agents: usize,
-    /// Lane vectors per scene, nearest lanes first.
-    pub max_lane_vectors: usize,
-    /// Dropout probability.
-    pub dropout: f64,
-    /// At prediction, spread the K modes over the sample's top reference paths
-    /// (lane frames): the scene re-expressed along each of P = min(paths, K)
-    /// paths ([`prep::Sample::reframed`]); the K − P + 1 most probable modes
-    /// along the selected path and the most probable one along each other path,
-    /// each path's probabilities renormalized over its kept modes and scaled by
-    /// its share of the K. (NN+map's ⌊K/P⌋ per path measured worse for HiVT.)
-    /// Training is unchanged. `false` (the default, the paper's row): all K
-    /// along the selected path.
-    #[serde(skip_serializing_if = "is_false")]
-    pub spread_over_paths: bool,
-    /// The decoder's locations are offsets from a constant-velocity rollout of
-    /// each agent ([`graph::SceneBatch::velocity`] × steps ahead) instead of
-    /// positions (the reference): a CPU-length run starts from that prior
-    /// instead of from zero motion (docs/models/hivt.md). The CPU default; off in
-    /// `hivt-64`. Checkpoints written before this field existed must be
-    /// retrained: a stored config without it reads as the CPU default.
-    pub predict_offsets: bool,
-    /// Train on the focal agent only (the reference trains on every agent
-    /// observed at the last step with a future; prediction and metrics are
-    /// on the focal agent either way). The CPU default: with 4 quick-profile
-    /// epochs the neighbours' mostly straight futures dominated the loss and
-    /// the focal agent's turns were not learned (docs/models/hivt.md); off in
-    /// `hivt-64`.
-    pub train_focal_only: bool,
-}
-
-fn is_false(b: &bool) -> bool {
-    !*b
-}
-
-impl HivtConfig {
-    /// HiVT-64, the reference `hparams.yaml` (653k parameters).
-    pub fn hivt64() -> Self {
-        Self {
-            hidden: 64,
-            heads: 8,
-            temporal_layers: 4,
-            global_layers: 3,
-            modes: 6,
-            local_radius_m: 50.0,
-            lane_radius_m: 50.0,
-            max_agents: 128,
-            max_lane_vectors: 100_000,
-            dropout: 0.1,
-            spread_over_paths: false,
-            predict_offsets: false,
-            train_focal_only: false,
-        }
-    }
-}
-
-impl Default for HivtConfig {
-    /// The CPU-sized config of the demos, chosen by measurement (docs/models/hivt.md):
-    /// on 1,100 synthetic training scenes, one run alone, 30 m radii with 200
-    /// lane vectors trained at 41 samples/s, 20 m at 55 and 100 vectors at 56
-    /// (each with 8 agents). On the quick profile, lanes within 50 m instead of
-    /// 20 m gave no better validation FDE after 2 epochs (3.50 against 3.45 m
-    /// Cartesian, 1.48 against 1.41 m Frenét+) and trained at 41 against 45
-    /// samples/s.
-    fn default() -> Self {
-        Self {
-            hidden: 32,
-            heads: 4,
-            temporal_layers: 2,
-            global_layers: 1,
-            modes: 6,
-            local_radius_m: 20.0,
-            lane_radius_m: 20.0,
-            max_agents: 16,
-            max_lane_vectors: 100,
-            dropout: 0.0,
-            spread_over_paths: false,
-            predict_offsets: true,
-            train_focal_only: true,
-        }
-    }
-}
-
-impl ModelConfig for HivtConfig {
-    fn check(&self) -> Result<(), ConfigError> {
-        ConfigError::positive("hidden", self.hidden)?;
-        ConfigError::positive("heads", self.heads)?;
-        if !self.hidden.is_multiple_of(self.heads) {
-            return Err(ConfigError::new(
-                "heads",
-                format!("{} heads do not divide hidden {}", self.heads, self.hidden),
-            ));
-        }
-        ConfigError::positive("temporal_layers", self.temporal_layers)?;
-        ConfigError::positive("global_layers", self.global_layers)?;
-        ConfigError::positive("modes", self.modes)?;
-        ConfigError::finite_positive("local_radius_m", f64::from(self.local_radius_m))?;
-        ConfigError::finite_positive("lane_radius_m", f64::from(self.lane_radius_m))?;
-        ConfigError::positive("max_agents", self.max_agents)?;
-        if !(self.dropout.is_finite() && (0.0..1.0).contains(&self.dropout)) {
-            return Err(ConfigError::new(
-                "dropout",
-                format!("{} must be in [0, 1)", self.dropout),
-            ));
-        }
-        Ok(())
-    }
-
-    fn presets() -> Vec<(&'static str, &'static str, Self)> {
-        vec![
-            (
-                "cpu",
-                "CPU-sized (the default): hidden 32, 4 heads, 2 temporal + 1 global layers, agents and lanes within 20 m, 16 agents, 100 lane vectors, no dropout",
-                Self::default(),
-            ),
-            (
-                "hivt-64",
-                "the paper's HiVT-64: hidden 64, 8 heads, 4 temporal + 3 global layers, 50 m, dropout 0.1 (train it as the paper: learning_rate 5e-4, batch_size 32, 64 epochs)",
-                Self::hivt64(),
-            ),
-        ]
-    }
-
-    fn training_defaults(train: &mut crate::train::TrainConfig<Self>) {
-        // HiVT's optimiser: AdamW, weight decay 1e-4, cosine schedule. The paper's
-        // 5e-4 at batch 32 is for 64 epochs (~400k steps); the CPU budget is a few
-        // thousand steps, where a larger rate learns several times faster
-        // (validation FDE 3.4 m with 3e-3 against 17 m with 5e-4 after the same 3
-        // epochs on 1,100 synthetic scenes). Batch 8 at 2e-3 (docs/models/hivt.md):
-        // twice the steps at no cost per sample (a quick-profile epoch takes 35 s
-        // alone at batch 8 as at 16, 37 s against 45 s beside a second pair),
-        // and on the quick profile (Frenét+, 6 epochs) it reached a seen minFDE
-        // of 1.681 m, against 1.737 m at 16 / 3e-3, 1.702 m at 16 / 1.5e-3,
-        // 1.792 m at 8 / 3e-3 and 1.735 m at 8 / 1.5e-3.
-        train.learning_rate = 2e-3;
-        train.weight_decay = 1e-4;
-        train.lr_schedule = crate::train::LrSchedule::Cosine;
-        train.batch_size = 8;
-    }
-}
 
 /// The network.
 #[derive(Module, Debug)]
@@ -307,7 +145,7 @@ impl Hivt {
     fn local(&self, b: &SceneBatch, device: &Device, drop: &mut Dropper) -> Tensor<2> {
         let (n, t, d) = (b.nodes, b.obs, self.hidden);
         let nt = n * t;
-        let x = layers::floats(b.displacement.clone(), [nt, 2], device);
+        let x = floats(b.displacement.clone(), [nt, 2], device);
         let embedded = self.center.forward(x);
         let bos = self
             .bos
@@ -315,24 +153,24 @@ impl Hivt {
             .unsqueeze::<3>()
             .expand([n, t, d])
             .reshape([nt, d]);
-        let bos_mask = layers::bools(b.bos.clone(), [nt, 1], device).expand([nt, d]);
+        let bos_mask = bools(b.bos.clone(), [nt, 1], device).expand([nt, d]);
         let c = embedded.mask_where(bos_mask, bos);
         let aa_edges = b.aa_dst.len();
         let keys = (aa_edges > 0).then(|| {
             let nbr = self.neighbour.forward(
                 vec![
-                    layers::floats(b.aa_source.clone(), [aa_edges, 2], device),
-                    layers::floats(b.aa_relative.clone(), [aa_edges, 2], device),
+                    floats(b.aa_source.clone(), [aa_edges, 2], device),
+                    floats(b.aa_relative.clone(), [aa_edges, 2], device),
                 ],
                 None,
             );
-            (Keys::Edges(nbr), layers::ints(&b.aa_dst, device))
+            (Keys::Edges(nbr), ints(&b.aa_dst, device))
         });
         let c = self.aa.forward(c, keys, drop);
 
         // Temporal transformer over each agent's steps, cls token last.
         let x = c.reshape([n, t, d]);
-        let pad = layers::bools(b.padding.clone(), [n, t, 1], device).expand([n, t, d]);
+        let pad = bools(b.padding.clone(), [n, t, 1], device).expand([n, t, d]);
         let x = x.mask_where(pad, self.padding.val().unsqueeze::<3>().expand([n, t, d]));
         let cls = self.cls.val().unsqueeze::<3>().expand([n, 1, d]);
         let mut x = Tensor::cat(vec![x, cls], 1) + self.position.val().unsqueeze::<3>();
@@ -352,20 +190,17 @@ impl Hivt {
             let categorical = self
                 .intersection
                 .val()
-                .select(0, layers::ints(&b.al_intersection, device))
-                + self.turn.val().select(0, layers::ints(&b.al_turn, device))
-                + self
-                    .control
-                    .val()
-                    .select(0, layers::ints(&b.al_control, device));
+                .select(0, ints(&b.al_intersection, device))
+                + self.turn.val().select(0, ints(&b.al_turn, device))
+                + self.control.val().select(0, ints(&b.al_control, device));
             let e = self.lane.forward(
                 vec![
-                    layers::floats(b.al_vector.clone(), [lanes, 2], device),
-                    layers::floats(b.al_relative.clone(), [lanes, 2], device),
+                    floats(b.al_vector.clone(), [lanes, 2], device),
+                    floats(b.al_relative.clone(), [lanes, 2], device),
                 ],
                 Some(categorical),
             );
-            (Keys::Edges(e), layers::ints(&b.al_dst, device))
+            (Keys::Edges(e), ints(&b.al_dst, device))
         });
         self.al.forward(x, keys, drop)
     }
@@ -383,16 +218,13 @@ impl Hivt {
         let edges = (g > 0).then(|| {
             self.relative.forward(
                 vec![
-                    layers::floats(b.gl_relative.clone(), [g, 2], device),
-                    layers::floats(b.gl_heading.clone(), [g, 2], device),
+                    floats(b.gl_relative.clone(), [g, 2], device),
+                    floats(b.gl_heading.clone(), [g, 2], device),
                 ],
                 None,
             )
         });
-        let (src, dst) = (
-            layers::ints(&b.gl_src, device),
-            layers::ints(&b.gl_dst, device),
-        );
+        let (src, dst) = (ints(&b.gl_src, device), ints(&b.gl_dst, device));
         let mut x = local;
         for layer in &self.global {
             let keys = edges.clone().map(|e| {
@@ -466,7 +298,7 @@ impl Hivt {
         let global = self.global(local.clone(), b, device, drop);
         let mut out = match only {
             Some(rows) => {
-                let idx = layers::ints(rows, device);
+                let idx = ints(rows, device);
                 self.decode(local.select(0, idx.clone()), global.select(0, idx))
             }
             None => self.decode(local, global),
@@ -489,7 +321,7 @@ impl Hivt {
                 })
                 .collect();
             let [n, k, _, _] = out.loc.dims();
-            out.loc = out.loc + layers::floats(rollout, [n, 1, p, 2], device).expand([n, k, p, 2]);
+            out.loc = out.loc + floats(rollout, [n, 1, p, 2], device).expand([n, k, p, 2]);
         }
         out
     }
@@ -498,14 +330,14 @@ impl Hivt {
     pub fn batch_loss(&self, b: &SceneBatch, device: &Device, drop: &mut Dropper) -> Tensor<1> {
         let out = self.forward(b, None, device, drop);
         let (n, k, p) = (b.nodes, self.modes, self.pred_steps);
-        let y = layers::floats(b.target.clone(), [n, p, 2], device);
+        let y = floats(b.target.clone(), [n, p, 2], device);
         let mask_values: Vec<f32> = b
             .target_mask
             .iter()
             .map(|&m| f32::from(u8::from(m)))
             .collect();
         let count: f32 = mask_values.iter().sum();
-        let mask = layers::floats(mask_values, [n, p], device);
+        let mask = floats(mask_values, [n, p], device);
         // Summed L2 per mode, on detached locations (argmin and soft targets only).
         let l2 = ((out.loc.clone().detach() - y.clone().unsqueeze_dim::<4>(1))
             .powi_scalar(2)
@@ -529,7 +361,7 @@ impl Hivt {
                 (i * k + m) as u32
             })
             .collect();
-        let best = layers::ints(&best, device);
+        let best = ints(&best, device);
         let loc = out.loc.reshape([n * k, p, 2]).select(0, best.clone());
         let scale = out.scale.reshape([n * k, p, 2]).select(0, best);
         let nll =
@@ -539,9 +371,9 @@ impl Hivt {
         if nodes.is_empty() {
             return reg;
         }
-        let sel = layers::ints(&nodes, device);
+        let sel = ints(&nodes, device);
         let m = nodes.len();
-        let steps = layers::floats(steps, [m, 1], device);
+        let steps = floats(steps, [m, 1], device);
         let target = activation::softmax(-(l2.select(0, sel.clone()) / steps), 1);
         let cls = -(target * activation::log_softmax(out.pi.select(0, sel), 1))
             .sum_dim(1)
@@ -663,7 +495,7 @@ impl Network for Hivt {
         &self,
         data: &Vec<Sample>,
         indices: &[usize],
-        _step: crate::network::TrainStep,
+        _step: TrainStep,
         device: &Device,
     ) -> Tensor<1> {
         let samples: Vec<&Sample> = indices.iter().map(|&i| &data[i]).collect();
@@ -677,7 +509,7 @@ impl Network for Hivt {
         self.batch_loss(&b, device, &mut drop)
     }
 
-    fn validate(&self, data: &Vec<Sample>, indices: &[usize], device: &Device) -> Vec<ValidError> {
+    fn validate(&self, data: &Vec<Sample>, indices: &[usize], device: &Device) -> Vec<ValidScore> {
         let samples: Vec<&Sample> = indices.iter().map(|&i| &data[i]).collect();
         let mut out = Vec::with_capacity(samples.len());
         let (plain, plain_device) = (self.valid(), device.clone().inner());
@@ -711,7 +543,7 @@ impl Network for Hivt {
                 let logp: Vec<f64> = softmax(pi).iter().map(|v| v.max(1e-300).ln()).collect();
                 let soft: Vec<f32> = l2.iter().map(|v| (-v / steps as f64) as f32).collect();
                 let cls: f64 = softmax(&soft).iter().zip(&logp).map(|(q, l)| -q * l).sum();
-                out.push(ValidError {
+                out.push(ValidScore {
                     loss: nll / (2 * steps) as f64 + cls,
                     ade_m: l2[best] / steps as f64,
                     fde_m: dist(best, last),

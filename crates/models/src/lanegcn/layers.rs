@@ -7,7 +7,7 @@ use burn::nn::conv::{Conv1d, Conv1dConfig};
 use burn::nn::{GroupNorm, GroupNormConfig, LayerNorm, Linear, LinearConfig, PaddingConfig1d};
 use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData, activation};
 
-use crate::hivt::layers::norm;
+use crate::tensor::norm;
 
 /// A linear layer without bias (LaneGCN's `nn.Linear(.., bias=False)`).
 fn bare(i: usize, o: usize, device: &Device) -> Linear {

@@ -56,10 +56,12 @@ use prep::Sample;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::forecast::softmax;
-use crate::hivt::layers::{floats, ints, to_host};
-use crate::network::{DataShape, ModelConfig, Network, ValidError};
-use crate::{ConfigError, Forecast, Mode, ModelError};
+use crate::batch::Edges;
+use crate::config::{LrSchedule, ModelConfig, TrainConfig};
+use crate::error::{ConfigError, ModelError};
+use crate::forecast::{Forecast, Mode, softmax};
+use crate::network::{DataShape, Network, TrainStep, ValidScore};
+use crate::tensor::{floats, ints, to_host};
 pub use graph::{GraphBatch, GraphConfig, SceneGraph};
 use layers::{ActorNet, Att, AttDest, AttPairs, Fuse, LaneEdges, Lin, LinearRes};
 
@@ -201,13 +203,12 @@ impl ModelConfig for LaneGcnConfig {
         ]
     }
 
-    fn training_defaults(train: &mut crate::train::TrainConfig<Self>) {
+    fn training_defaults(train: &mut TrainConfig<Self>) {
         // LaneGCN's optimiser: Adam, a tenth of the rate at the end, batch 32.
         // The reference's 1e-3 is for ~57k steps at batch 128; at the quick
-        // profile's ~1k steps 3e-3 learns faster (measured, Frenét+, 6 epochs,
-        // val_select minFDE: 1e-3 1.854 m, 2e-3 1.575 m, 3e-3 1.567 m).
+        // profile's ~1k steps 3e-3 learns faster than 1e-3 (docs/models/lanegcn.md).
         train.learning_rate = 3e-3;
-        train.lr_schedule = crate::train::LrSchedule::StepDrop;
+        train.lr_schedule = LrSchedule::StepDrop;
         train.batch_size = 32;
     }
 }
@@ -294,12 +295,7 @@ impl LaneGcn {
         }
     }
 
-    fn pairs(
-        e: &crate::batch::Edges,
-        dst_ctrs: &[f32],
-        src_ctrs: &[f32],
-        device: &Device,
-    ) -> Option<AttPairs> {
+    fn pairs(e: &Edges, dst_ctrs: &[f32], src_ctrs: &[f32], device: &Device) -> Option<AttPairs> {
         if e.is_empty() {
             return None;
         }
@@ -576,7 +572,7 @@ impl Network for LaneGcn {
         &self,
         data: &Vec<SceneGraph>,
         indices: &[usize],
-        _step: crate::network::TrainStep,
+        _step: TrainStep,
         device: &Device,
     ) -> Tensor<1> {
         let graphs: Vec<&SceneGraph> = indices.iter().map(|&i| &data[i]).collect();
@@ -588,7 +584,7 @@ impl Network for LaneGcn {
         data: &Vec<SceneGraph>,
         indices: &[usize],
         device: &Device,
-    ) -> Vec<ValidError> {
+    ) -> Vec<ValidScore> {
         let graphs: Vec<&SceneGraph> = indices.iter().map(|&i| &data[i]).collect();
         let (k, p) = (self.modes, self.pred_steps);
         let (plain, plain_device) = (self.valid(), device.clone().inner());
@@ -609,7 +605,7 @@ impl Network for LaneGcn {
                     .sum::<f64>()
                     / steps as f64;
                 let fde = f64::from(dist(best, last));
-                out.push(ValidError {
+                out.push(ValidScore {
                     loss: ade,
                     ade_m: ade,
                     fde_m: fde,

@@ -7,7 +7,13 @@ use burn::nn::conv::{Conv1d, Conv1dConfig};
 use burn::nn::{Linear, PaddingConfig1d};
 use burn::tensor::{Bool, Device, Distribution, IndexingUpdateOp, Int, Tensor, activation};
 
-use crate::hivt::layers::{Dropper, linear, segment_softmax};
+use crate::tensor::{Dropper, linear, segment_softmax};
+
+/// The windows of WIMP's point convolutions, and of the decoder's input
+/// windows over its last 1, 3 and 5 points.
+pub const KERNELS: [usize; 3] = [1, 3, 5];
+/// The largest kernel: observed steps needed at least.
+pub const MAX_KERNEL: usize = 5;
 
 /// One LSTM layer with PyTorch's parameters (`W_ih`, `W_hh`, both biases; gates
 /// i, f, g, o), stepped once per call.
@@ -195,7 +201,7 @@ impl PointConvs {
     /// Over `input` channels to `d` features.
     pub fn new(input: usize, d: usize, device: &Device) -> Self {
         Self {
-            convs: [1, 3, 5]
+            convs: KERNELS
                 .into_iter()
                 .map(|k| {
                     let pad = (k - 1) / 2;

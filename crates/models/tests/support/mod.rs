@@ -84,7 +84,7 @@ pub fn overfit<N: models::Network>(
 /// that both give the same per-epoch metrics and that they are finite, and
 /// returns them as `(train_loss, val_ade_m, val_fde_m)` per epoch.
 pub fn trains_deterministically<N: models::Network>(
-    config: &models::train::TrainConfig<N::Config>,
+    config: &models::config::TrainConfig<N::Config>,
     train_set: &[Sample],
     val_set: &[Sample],
 ) -> Vec<(f64, f64, f64)> {

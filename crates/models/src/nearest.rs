@@ -1,7 +1,8 @@
 //! NN+map: exact nearest neighbours over the training histories (sum of squared
 //! distances over the observed steps, in the sample frame); the prediction is the
 //! futures of the nearest training samples (ties: lower index), applied in the
-//! query's own frame. "Training" builds and saves the index (`nn.index`).
+//! query's own frame. "Training" builds and saves the index (`nn.index`). The
+//! registry names it `nn` (the module is `nearest`, apart from `burn::nn`).
 //!
 //! **Modes over reference paths** (as argoverse-forecasting's NN+map spreads its
 //! K predictions over the candidate centerlines): in a lane frame with `P` kept
@@ -19,11 +20,11 @@ use prep::{Sample, SampleTransform};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::config::{ModelConfig, TrainConfig, TrainJob, parse_config};
 use crate::data::TrajectorySet;
-use crate::network::ModelConfig;
-use crate::registry::{TrainJob, parse_config};
+use crate::error::{ConfigError, ModelError, io_error, write_file};
+use crate::forecast::{Forecast, Forecaster, Mode};
 use crate::train::EpochMetrics;
-use crate::{ConfigError, Forecast, Forecaster, Mode, ModelError, io_error, write_file};
 
 /// NN+map's config (the training fields of its config are ignored).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -251,7 +252,7 @@ pub fn load(run: &Path) -> Result<Box<dyn Forecaster>, ModelError> {
     let config_path = run.join("config.json");
     let config: NnConfig = match std::fs::read_to_string(&config_path) {
         Ok(text) => {
-            serde_json::from_str::<crate::train::TrainConfig<NnConfig>>(&text)
+            serde_json::from_str::<TrainConfig<NnConfig>>(&text)
                 .map_err(|e| io_error(&config_path, format!("not an NN+map config: {e}")))?
                 .model
         }
