@@ -151,14 +151,7 @@ pub fn run(what: BenchCommand) -> Result<()> {
             print_report(&report, args.json)
         }
         BenchCommand::Nn(args) => {
-            let r = perf::bench_nn(args.train, args.queries);
-            outln!(
-                "NN+map exact search over {} training samples: {:.2} ms per query ({:.0} queries/s, {} threads)",
-                r.train,
-                1000.0 * r.seconds_per_query,
-                1.0 / r.seconds_per_query,
-                r.threads
-            );
+            out!("{}", perf::bench_nn(args.train, args.queries));
             Ok(())
         }
     }

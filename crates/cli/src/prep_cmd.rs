@@ -13,41 +13,6 @@ use scene::dataset;
 
 use crate::scan::{DatasetArgs, MapArgs};
 
-fn load_config(path: Option<&PathBuf>, frame: Frame) -> Result<NormalizerConfig> {
-    let mut config: NormalizerConfig = match path {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            let value: serde_json::Value = serde_json::from_str(&text)
-                .with_context(|| format!("{}: not JSON", p.display()))?;
-            // `--frame` gives the frame: a file naming another one would be
-            // overridden without a word.
-            if let Some(named) = value.get("frame").and_then(serde_json::Value::as_str)
-                && named != frame.as_str()
-            {
-                return Err(crate::usage(format!(
-                    "{}: its \"frame\" is {named}, --frame is {}: give the frame with --frame only",
-                    p.display(),
-                    frame.as_str()
-                )));
-            }
-            serde_json::from_value(value)
-                .with_context(|| format!("{}: not a normalizer config", p.display()))?
-        }
-        None => NormalizerConfig::default(),
-    };
-    config.frame = frame;
-    // Checked once here, not once per scenario.
-    if let Err(e) = config.check() {
-        let file = path.map_or_else(
-            || "the normalizer config".into(),
-            |p| p.display().to_string(),
-        );
-        return Err(crate::usage(format!("{file}: {e}")));
-    }
-    Ok(config)
-}
-
 /// Arguments of `frenetshift preprocess`.
 #[derive(Debug, Args)]
 pub struct PreprocessArgs {
@@ -66,7 +31,7 @@ pub struct PreprocessArgs {
 
 /// Runs `preprocess`: exit 0 when every scenario was stored, 1 when any failed.
 pub fn run_preprocess(args: &PreprocessArgs) -> Result<ExitCode> {
-    let config = load_config(args.config.as_ref(), args.frame)?;
+    let config = experiment::run::load_normalizer_config(args.config.as_deref(), args.frame)?;
     let (kind, read) = args.dataset.open()?;
     let cache = Cache::open_read(&args.out, &config, &prep::cache::read_key(kind, &read))?;
     let files = dataset::list_files(&args.dataset.data, kind)?;
@@ -88,7 +53,10 @@ pub fn run_preprocess(args: &PreprocessArgs) -> Result<ExitCode> {
         );
     }
     for (file, why) in &report.failures {
-        outln!("  {}: {why}", file.display());
+        outln!(
+            "  {}",
+            crate::printable(&format!("{}: {why}", file.display()))
+        );
     }
     Ok(if report.failures.is_empty() {
         ExitCode::SUCCESS

@@ -112,28 +112,7 @@ pub fn run_synth(args: &SynthArgs) -> Result<()> {
         secs,
         report.scenarios as f64 / secs
     );
-    for (name, c) in &report.families {
-        outln!(
-            "  {name:<13} {:>4} networks {:>6} scenarios",
-            c.networks,
-            c.scenarios
-        );
-    }
-    let others: Vec<String> = report
-        .others
-        .iter()
-        .map(|(k, n)| format!("{n} {k}"))
-        .collect();
-    outln!(
-        "  OTHERS tracks: {} ({}); {}",
-        report.others.values().sum::<usize>(),
-        others.join(", "),
-        if report.clean {
-            "clean (--clean)"
-        } else {
-            "realism layer on (synth.json lists its parameters)"
-        }
-    );
+    out!("{report}");
     Ok(())
 }
 

@@ -103,15 +103,7 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
         );
     }
     for m in &history {
-        outln!(
-            "epoch {:>3}: train loss {:.4}, val ADE {:.3} m, FDE {:.3} m, lr {:.2e}, {:.0} samples/s",
-            m.epoch,
-            m.train_loss,
-            m.val_ade_m,
-            m.val_fde_m,
-            m.learning_rate,
-            m.samples_per_s
-        );
+        outln!("{m}");
     }
     Ok(())
 }
@@ -179,16 +171,7 @@ pub fn run_models(args: &ModelsArgs) -> Result<()> {
         return Ok(());
     }
     for m in models::registry() {
-        outln!("{}: {}", m.name, m.about);
-        for p in (m.presets)() {
-            outln!(
-                "  preset {:<12} {:>10} parameters  {}  {}",
-                p.name,
-                p.parameters,
-                p.about,
-                p.config
-            );
-        }
+        out!("{m}");
     }
     Ok(())
 }

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use shift::Subset;
 
 use crate::stamp::{self, Stamp};
-use crate::{Benchmark, ExperimentError, Result, create_dir, read_json, write_json};
+use crate::{Benchmark, ExperimentError, Result, create_dir, io_error, read_json, write_json};
 
 /// Modes predicted per scenario (the paper's K = 6).
 pub const K: usize = 6;
@@ -73,6 +73,45 @@ pub fn load_train_config(path: Option<&Path>, epochs: Option<usize>) -> Result<s
         object.insert("epochs".into(), e.into());
     }
     Ok(value)
+}
+
+/// The normalizer config of `path` (JSON, absent fields default; none: the
+/// default) in `frame`, checked once. A file naming another frame than `frame`
+/// is refused rather than overridden without a word.
+///
+/// # Errors
+/// The file cannot be read (data), is not a normalizer config, names another
+/// frame, or fails its check (usage).
+pub fn load_normalizer_config(path: Option<&Path>, frame: Frame) -> Result<NormalizerConfig> {
+    let mut config: NormalizerConfig = match path {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| io_error(p, e))?;
+            let value: serde_json::Value = serde_json::from_str(&text)
+                .map_err(|e| ExperimentError::Data(format!("{}: not JSON: {e}", p.display())))?;
+            if let Some(named) = value.get("frame").and_then(serde_json::Value::as_str)
+                && named != frame.as_str()
+            {
+                return Err(ExperimentError::Usage(format!(
+                    "{}: its \"frame\" is {named}, --frame is {}: give the frame with --frame only",
+                    p.display(),
+                    frame.as_str()
+                )));
+            }
+            serde_json::from_value(value).map_err(|e| {
+                ExperimentError::Data(format!("{}: not a normalizer config: {e}", p.display()))
+            })?
+        }
+        None => NormalizerConfig::default(),
+    };
+    config.frame = frame;
+    if let Err(e) = config.check() {
+        let file = path.map_or_else(
+            || "the normalizer config".into(),
+            |p| p.display().to_string(),
+        );
+        return Err(ExperimentError::Usage(format!("{file}: {e}")));
+    }
+    Ok(config)
 }
 
 /// What a run directory holds besides its stamp (removed by an overwrite).

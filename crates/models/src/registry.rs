@@ -51,6 +51,22 @@ pub struct ModelEntry {
     pub original_frame: prep::Frame,
 }
 
+/// The model's line (`name: about`), then one line per preset with its
+/// parameter count and config.
+impl std::fmt::Display for ModelEntry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "{}: {}", self.name, self.about)?;
+        for p in (self.presets)() {
+            writeln!(
+                f,
+                "  preset {:<12} {:>10} parameters  {}  {}",
+                p.name, p.parameters, p.about, p.config
+            )?;
+        }
+        Ok(())
+    }
+}
+
 /// [`crate::train::time_steps`] of one network.
 pub type TimeSteps =
     fn(&serde_json::Value, &[Sample], usize, usize) -> Result<StepTiming, ModelError>;

@@ -47,6 +47,22 @@ pub struct EpochMetrics {
     pub samples_per_s: f64,
 }
 
+/// One line: the epoch's losses, validation errors, rate and speed.
+impl std::fmt::Display for EpochMetrics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "epoch {:>3}: train loss {:.4}, val ADE {:.3} m, FDE {:.3} m, lr {:.2e}, {:.0} samples/s",
+            self.epoch,
+            self.train_loss,
+            self.val_ade_m,
+            self.val_fde_m,
+            self.learning_rate,
+            self.samples_per_s
+        )
+    }
+}
+
 /// The finished epochs a run directory's `metrics.jsonl` records, in file
 /// order (empty when it has none: a run not trained yet, or NN+map's index).
 /// Lines that do not parse (a write cut short) are left out.

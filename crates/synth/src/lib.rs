@@ -224,6 +224,36 @@ pub struct SynthReport {
     pub others: BTreeMap<&'static str, usize>,
 }
 
+/// Per family, the networks and scenarios written, then the `OTHERS` tracks
+/// by kind and whether the realism layer was on: one line each.
+impl std::fmt::Display for SynthReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (name, c) in &self.families {
+            writeln!(
+                f,
+                "  {name:<13} {:>4} networks {:>6} scenarios",
+                c.networks, c.scenarios
+            )?;
+        }
+        let others: Vec<String> = self
+            .others
+            .iter()
+            .map(|(k, n)| format!("{n} {k}"))
+            .collect();
+        writeln!(
+            f,
+            "  OTHERS tracks: {} ({}); {}",
+            self.others.values().sum::<usize>(),
+            others.join(", "),
+            if self.clean {
+                "clean (--clean)"
+            } else {
+                "realism layer on (synth.json lists its parameters)"
+            }
+        )
+    }
+}
+
 /// Per-family counts.
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
 pub struct FamilyCount {

@@ -19,6 +19,20 @@ pub struct NnBenchReport {
     pub threads: usize,
 }
 
+/// The report as `frenetshift bench nn` prints it.
+impl std::fmt::Display for NnBenchReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "NN+map exact search over {} training samples: {:.2} ms per query ({:.0} queries/s, {} threads)",
+            self.train,
+            1000.0 * self.seconds_per_query,
+            1.0 / self.seconds_per_query,
+            self.threads
+        )
+    }
+}
+
 /// Times NN+map's exact search: `queries` random queries against `train` random
 /// training histories (20 observed steps), returning seconds per query.
 pub fn bench_nn(train: usize, queries: usize) -> NnBenchReport {
