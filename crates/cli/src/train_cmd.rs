@@ -150,7 +150,10 @@ pub fn run_evaluate(args: &EvaluateArgs) -> Result<()> {
         let what = args.predictions.display().to_string();
         eprintln!(
             "warning: {}",
-            crate::printable(&eval::split::normalised_summary(&what, &scored.normalised))
+            crate::printable(&experiment::run::normalised_summary(
+                &what,
+                &scored.normalised
+            ))
         );
     }
     outln!("{}", summary_lines(&scored.metrics).join("\n"));

@@ -250,7 +250,9 @@ pub fn train_run(
     Ok((entry.train)(&job)?)
 }
 
-pub use eval::split::{ScenarioPrediction, SplitMetrics, SplitPrediction, evaluate_split};
+pub use eval::split::{
+    ScenarioPrediction, SplitMetrics, SplitPrediction, evaluate_split, normalised_summary,
+};
 
 fn xy(points: &[Point2]) -> Vec<[f64; 2]> {
     points.iter().map(|p| [p.x, p.y]).collect()
