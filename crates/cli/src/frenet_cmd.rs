@@ -42,7 +42,7 @@ pub fn run(args: &FrenetArgs) -> Result<()> {
     if args.inverse {
         let sd = read_columns(&args.points, "s", "d")?;
         let points = path
-            .to_cartesian_trajectory(&sd)
+            .to_city_trajectory(&sd)
             .with_context(|| format!("{points_file}: cannot transform"))?;
         text.push_str("x,y\n");
         for p in points {

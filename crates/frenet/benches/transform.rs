@@ -40,7 +40,7 @@ fn transform(c: &mut Criterion) {
             for (t, sd) in w.trajectories.iter().zip(&frenet) {
                 back.clear();
                 w.paths[t.path]
-                    .to_cartesian_into(sd, &mut back)
+                    .to_city_into(sd, &mut back)
                     .expect("inverse");
                 black_box(&back);
             }

@@ -69,7 +69,7 @@
 //! // Points in the wedge outside the corner invert exactly too.
 //! let corner = Point2::new(-3.0, 22.0);
 //! let f = path.to_frenet(corner)?;
-//! let back = path.to_cartesian(f.s, f.d)?;
+//! let back = path.to_city(f.s, f.d)?;
 //! assert!(back.distance(corner) < 1e-12);
 //! # Ok::<(), frenet::FrenetError>(())
 //! ```

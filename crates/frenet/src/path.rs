@@ -424,7 +424,7 @@ impl ReferencePath {
     ///
     /// # Errors
     /// [`FrenetError::BadInput`] if `s` or `d` is not finite or out of range.
-    pub fn to_cartesian(&self, s: f64, d: f64) -> Result<Point2, FrenetError> {
+    pub fn to_city(&self, s: f64, d: f64) -> Result<Point2, FrenetError> {
         check_input(0, s, d)?;
         Ok(self.point_at(self.segment_at(s), s, d))
     }
@@ -433,17 +433,17 @@ impl ReferencePath {
     ///
     /// # Errors
     /// [`FrenetError::BadInput`] naming the first bad pair's index.
-    pub fn to_cartesian_trajectory(&self, sd: &[(f64, f64)]) -> Result<Vec<Point2>, FrenetError> {
+    pub fn to_city_trajectory(&self, sd: &[(f64, f64)]) -> Result<Vec<Point2>, FrenetError> {
         let mut out = Vec::with_capacity(sd.len());
-        self.to_cartesian_into(sd, &mut out)?;
+        self.to_city_into(sd, &mut out)?;
         Ok(out)
     }
 
-    /// Like [`Self::to_cartesian_trajectory`], appending to `out`.
+    /// Like [`Self::to_city_trajectory`], appending to `out`.
     ///
     /// # Errors
     /// [`FrenetError::BadInput`] naming the first bad pair's index.
-    pub fn to_cartesian_into(
+    pub fn to_city_into(
         &self,
         sd: &[(f64, f64)],
         out: &mut Vec<Point2>,
@@ -486,7 +486,7 @@ impl ReferencePath {
     ///
     /// # Errors
     /// [`FrenetError::BadInput`] if `s` or `d` is not finite or out of range.
-    pub fn orthogonal_to_cartesian(&self, s: f64, d: f64) -> Result<Point2, FrenetError> {
+    pub fn orthogonal_to_city(&self, s: f64, d: f64) -> Result<Point2, FrenetError> {
         check_input(0, s, d)?;
         let s = s.clamp(0.0, self.length_m);
         let g = &self.segments[self.segment_at(s)];
@@ -857,7 +857,7 @@ impl FrenetSweep<'_> {
     ///
     /// # Errors
     /// [`FrenetError::BadInput`] if `s` or `d` is not finite or out of range.
-    pub fn to_cartesian(&mut self, s: f64, d: f64) -> Result<Point2, FrenetError> {
+    pub fn to_city(&mut self, s: f64, d: f64) -> Result<Point2, FrenetError> {
         check_input(0, s, d)?;
         Ok(self.step_inverse(s, d))
     }

@@ -143,7 +143,7 @@ pub fn generate(total_points: usize, seed: u64) -> Result<Workload, FrenetError>
         let mut sweep = path.sweep();
         let mut points = Vec::with_capacity(TRAJECTORY_STEPS);
         for _ in 0..TRAJECTORY_STEPS {
-            points.push(sweep.to_cartesian(s, d)?);
+            points.push(sweep.to_city(s, d)?);
             speed = (speed + accel * STEP_S).max(0.0);
             s += speed * STEP_S;
             d = (d + drift * STEP_S).clamp(-d_max, d_max);

@@ -25,7 +25,7 @@ fn fwd(path: &ReferencePath, q: Point2) -> FrenetPoint {
 
 fn roundtrip_error(path: &ReferencePath, q: Point2) -> f64 {
     let f = fwd(path, q);
-    path.to_cartesian(f.s, f.d).expect("finite").distance(q)
+    path.to_city(f.s, f.d).expect("finite").distance(q)
 }
 
 fn close(a: f64, b: f64, tol: f64) -> bool {
@@ -39,7 +39,7 @@ fn vertical_segment_upwards() {
     assert_eq!((f.s, f.d, f.status), (10.0, 2.0, Status::Interior));
     let f = fwd(&up, p(4.5, 5.0)); // east = right
     assert_eq!((f.s, f.d), (15.0, -1.5));
-    assert_eq!(up.to_cartesian(15.0, -1.5).expect("finite"), p(4.5, 5.0));
+    assert_eq!(up.to_city(15.0, -1.5).expect("finite"), p(4.5, 5.0));
     assert!(close(
         up.tangent_angle_at(3.0),
         std::f64::consts::FRAC_PI_2,
@@ -98,7 +98,7 @@ fn construction_errors() {
         Err(FrenetError::BadInput { index: 0, .. })
     ));
     assert!(matches!(
-        straight.to_cartesian(0.0, f64::NEG_INFINITY),
+        straight.to_city(0.0, f64::NEG_INFINITY),
         Err(FrenetError::BadInput { .. })
     ));
     let err = straight
@@ -186,7 +186,7 @@ fn before_start_and_after_end_extend_the_end_segments() {
     assert!(close(f.s, 24.0, 1e-12) && close(f.d, -1.0, 1e-12), "{f:?}");
     assert!(roundtrip_error(&path, q) < 1e-12);
     // The inverse extends too.
-    assert_eq!(path.to_cartesian(-5.0, 0.0).expect("finite"), p(-15.0, 0.0));
+    assert_eq!(path.to_city(-5.0, 0.0).expect("finite"), p(-15.0, 0.0));
 }
 
 /// Quarter circle of radius 10 around the origin, from (10, 0) counter-clockwise
@@ -282,13 +282,13 @@ fn city_scale_offset_keeps_precision() {
     for k in 0..200 {
         let s = -5.0 + k as f64 * 0.49;
         for d in [-3.7, -1.0, 0.0, 0.4, 3.9] {
-            let q = curve.to_cartesian(s, d).expect("finite");
+            let q = curve.to_city(s, d).expect("finite");
             let f = fwd(&curve, q);
             assert!(
                 close(f.s, s, 1e-9) && close(f.d, d, 1e-9),
                 "({s}, {d}) -> {f:?}"
             );
-            worst = worst.max(curve.to_cartesian(f.s, f.d).expect("finite").distance(q));
+            worst = worst.max(curve.to_city(f.s, f.d).expect("finite").distance(q));
         }
     }
     assert!(worst < 1e-9, "round trip error {worst} m at city scale");

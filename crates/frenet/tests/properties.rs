@@ -62,7 +62,7 @@ proptest! {
             let f = path.to_frenet(q).expect("finite");
             prop_assert!(f.s.is_finite() && f.d.is_finite());
             if f.status != Status::Ambiguous {
-                let back = path.to_cartesian(f.s, f.d).expect("finite");
+                let back = path.to_city(f.s, f.d).expect("finite");
                 prop_assert!(back.distance(q) < 1e-7, "{q:?} -> {f:?} -> {back:?}");
             }
         }
@@ -78,7 +78,7 @@ proptest! {
         for _ in 0..64 {
             let s = rng.uniform(-10.0, path.length_m() + 10.0);
             let d = rng.uniform(-d_max, d_max);
-            let q = path.to_cartesian(s, d).expect("finite");
+            let q = path.to_city(s, d).expect("finite");
             let f = path.to_frenet(q).expect("finite");
             prop_assert!((f.s - s).abs() < 1e-8 && (f.d - d).abs() < 1e-8, "({s}, {d}) -> {f:?}");
             prop_assert_ne!(f.status, Status::Ambiguous);
@@ -103,7 +103,7 @@ proptest! {
         let d_max = (0.5 * radius).min(4.0);
         for _ in 0..64 {
             let q = path
-                .to_cartesian(rng.uniform(0.0, path.length_m()), rng.uniform(-d_max, d_max))
+                .to_city(rng.uniform(0.0, path.length_m()), rng.uniform(-d_max, d_max))
                 .expect("finite");
             let a = path.to_frenet(q).expect("finite");
             let b = moved_path.to_frenet(moved(q)).expect("finite");
@@ -140,11 +140,11 @@ fn workload_sweep_matches_brute_force_and_roundtrips() {
         let path = &w.paths[t.path];
         let f = path.to_frenet_trajectory(&t.points).expect("finite");
         let sd: Vec<(f64, f64)> = f.iter().map(|p| (p.s, p.d)).collect();
-        let back = path.to_cartesian_trajectory(&sd).expect("finite");
+        let back = path.to_city_trajectory(&sd).expect("finite");
         for ((q, fp), b) in t.points.iter().zip(&f).zip(&back) {
             assert_eq!(*fp, path.to_frenet_brute_force(*q).expect("finite"));
             assert_ne!(fp.status, Status::Ambiguous, "{q:?}");
-            assert_eq!(*b, path.to_cartesian(fp.s, fp.d).expect("finite"));
+            assert_eq!(*b, path.to_city(fp.s, fp.d).expect("finite"));
             worst = worst.max(b.distance(*q));
         }
     }

@@ -95,7 +95,7 @@ pub fn track_jumps(path: &ReferencePath, track: &[Point2]) -> bool {
 /// (`f64::INFINITY` when it cannot be projected).
 fn offset_m(path: &ReferencePath, p: Point2) -> f64 {
     path.to_frenet(p)
-        .and_then(|f| path.to_cartesian(f.s, 0.0))
+        .and_then(|f| path.to_city(f.s, 0.0))
         .map_or(f64::INFINITY, |foot| foot.distance(p))
 }
 

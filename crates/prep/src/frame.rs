@@ -89,10 +89,10 @@ impl Frame {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Projection {
-    /// `ReferencePath::to_frenet` / `to_cartesian`: exact both ways.
+    /// `ReferencePath::to_frenet` / `to_city`: exact both ways.
     #[default]
     Interpolated,
-    /// `ReferencePath::orthogonal_projection` / `orthogonal_to_cartesian`: the
+    /// `ReferencePath::orthogonal_projection` / `orthogonal_to_city`: the
     /// classic nearest-point projection, not invertible in the wedges.
     Orthogonal,
 }

@@ -146,7 +146,7 @@ pub enum SampleTransform {
         /// The frame's x axis, radians in the city frame.
         heading_rad: f64,
     },
-    /// `city = path.to_cartesian(s + s_offset, d)` along `paths[0]`.
+    /// `city = path.to_city(s + s_offset, d)` along `paths[0]`.
     Frenet {
         /// Reference polylines (city frame), best first; the sample is along `paths[0]`.
         paths: Vec<Vec<[f64; 2]>>,
@@ -300,8 +300,8 @@ impl FrameMap {
                 path,
                 s_offset,
                 projection: Projection::Orthogonal,
-            } => path.orthogonal_to_cartesian(q[0] + s_offset, q[1])?,
-            FrameMap::Frenet { path, s_offset, .. } => path.to_cartesian(q[0] + s_offset, q[1])?,
+            } => path.orthogonal_to_city(q[0] + s_offset, q[1])?,
+            FrameMap::Frenet { path, s_offset, .. } => path.to_city(q[0] + s_offset, q[1])?,
         })
     }
 

@@ -2,7 +2,7 @@
 //! S1 + S2 on the **observed** positions and rank them.
 //!
 //! For candidate `j` and observed points `x_1..x_T` with projections `p_j(x_t)`
-//! (the foot of the Frenét normal, `to_cartesian(s, 0)`):
+//! (the foot of the Frenét normal, `to_city(s, 0)`):
 //!
 //! * `S1 = 1 / (mean_t |x_t − p_j(x_t)| + ε)`: closeness;
 //! * translate the candidate by `x_T − p_j(x_T)` so that it passes through the
@@ -48,7 +48,7 @@ fn mean_projection_distance(path: &ReferencePath, points: &[Point2], shift: (f64
         // Points are finite (readers validate them); a failure counts as far away.
         let d = sweep
             .to_frenet(y)
-            .and_then(|f| path.to_cartesian(f.s, 0.0))
+            .and_then(|f| path.to_city(f.s, 0.0))
             .map_or(f64::MAX / 4.0, |foot| foot.distance(y));
         sum += d;
     }
@@ -63,7 +63,7 @@ pub fn score(path: &ReferencePath, points: &[Point2]) -> (f64, f64) {
     let s1 = 1.0 / (mean_projection_distance(path, points, (0.0, 0.0)) + SCORE_EPS_M);
     let foot = path
         .to_frenet(last)
-        .and_then(|f| path.to_cartesian(f.s, 0.0))
+        .and_then(|f| path.to_city(f.s, 0.0))
         .unwrap_or(last);
     let shift = (last.x - foot.x, last.y - foot.y);
     let s2 = 1.0 / (mean_projection_distance(path, points, shift) + SCORE_EPS_M);

@@ -98,7 +98,7 @@ impl PyReferencePath {
                     let mut sweep = self.inner.sweep();
                     let mut out = Vec::with_capacity(2 * c.len());
                     for &(s, d) in c {
-                        let p = sweep.to_cartesian(s, d)?;
+                        let p = sweep.to_city(s, d)?;
                         out.extend([p.x, p.y]);
                     }
                     Ok(out)
@@ -107,7 +107,7 @@ impl PyReferencePath {
                 if sd.len() < PARALLEL_FROM_POINTS || threads < 2 {
                     // On an error, the single walk names the first bad pair.
                     return run(&sd).or_else(|e| {
-                        self.inner.to_cartesian_trajectory(&sd)?;
+                        self.inner.to_city_trajectory(&sd)?;
                         Err(e)
                     });
                 }
@@ -119,7 +119,7 @@ impl PyReferencePath {
                         Ok(v) => all.extend(v),
                         // The single walk names the first bad pair.
                         Err(e) => {
-                            self.inner.to_cartesian_trajectory(&sd)?;
+                            self.inner.to_city_trajectory(&sd)?;
                             return Err(e);
                         }
                     }

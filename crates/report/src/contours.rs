@@ -86,7 +86,7 @@ pub fn plot_error_contours(
         path: out.display().to_string(),
         message: e.to_string(),
     };
-    let g = path.to_cartesian(s_m, 0.0).map_err(err)?;
+    let g = path.to_city(s_m, 0.0).map_err(err)?;
     let n = 80usize;
     let cell = 2.0 * half_m / n as f64;
     let mut grid = Vec::with_capacity(n * n);
@@ -191,7 +191,7 @@ pub fn plot_error_contours(
 /// The radius of curvature of `path` near arc length `s_m`, metres (from three
 /// points 1 m apart; infinite on a straight).
 fn path_radius_m(path: &frenet::ReferencePath, s_m: f64) -> f64 {
-    let at = |s: f64| path.to_cartesian(s.clamp(0.0, path.length_m()), 0.0).ok();
+    let at = |s: f64| path.to_city(s.clamp(0.0, path.length_m()), 0.0).ok();
     let (Some(a), Some(b), Some(c)) = (at(s_m - 1.0), at(s_m), at(s_m + 1.0)) else {
         return f64::INFINITY;
     };

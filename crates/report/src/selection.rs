@@ -214,7 +214,7 @@ pub fn plot_selection(
         let mut sweep = selected.sweep();
         for &p in &observed {
             if let Ok(f) = sweep.to_frenet(p)
-                && let Ok(foot) = selected.to_cartesian(f.s, 0.0)
+                && let Ok(foot) = selected.to_city(f.s, 0.0)
             {
                 chart
                     .draw_series(LineSeries::new(

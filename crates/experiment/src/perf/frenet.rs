@@ -84,7 +84,7 @@ pub fn bench_frenet(points: usize, seed: u64, repeats: usize) -> Result<FrenetBe
     let inverse_s = fastest(repeats, || {
         for ((t, sd), out) in w.trajectories.iter().zip(&sd).zip(back.iter_mut()) {
             out.clear();
-            let _ = w.paths[t.path].to_cartesian_into(sd, out);
+            let _ = w.paths[t.path].to_city_into(sd, out);
         }
     });
 
