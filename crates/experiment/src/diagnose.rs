@@ -112,8 +112,34 @@ pub fn diagnose_bench(
     Ok((out, found))
 }
 
-/// Each scenario's (minADE, minFDE) at K = 6 in metres, by scenario id.
-pub type ScenarioErrors = BTreeMap<String, (f64, f64)>;
+/// One scenario's errors at K = 6. Stored as the pair `[minADE, minFDE]`
+/// (`oracle_b_errors.json`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(from = "(f64, f64)", into = "(f64, f64)")]
+pub struct ScenarioError {
+    /// minADE, metres.
+    pub min_ade_m: f64,
+    /// minFDE, metres.
+    pub min_fde_m: f64,
+}
+
+impl From<(f64, f64)> for ScenarioError {
+    fn from((min_ade_m, min_fde_m): (f64, f64)) -> Self {
+        Self {
+            min_ade_m,
+            min_fde_m,
+        }
+    }
+}
+
+impl From<ScenarioError> for (f64, f64) {
+    fn from(e: ScenarioError) -> Self {
+        (e.min_ade_m, e.min_fde_m)
+    }
+}
+
+/// Each scenario's errors at K = 6, by scenario id.
+pub type ScenarioErrors = BTreeMap<String, ScenarioError>;
 
 /// Mean errors of one group of scenarios.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -141,7 +167,7 @@ pub struct SelectionSplit {
     pub leaves: GroupErrors,
 }
 
-/// Splits per-scenario errors (id → (minADE, minFDE)) by the Frenét+ selection.
+/// Splits per-scenario errors by the Frenét+ selection.
 pub fn split_by_selection(
     model: &str,
     frame: &str,
@@ -149,7 +175,7 @@ pub fn split_by_selection(
     diagnoses: &HashMap<String, Option<PathDiagnosis>>,
 ) -> SelectionSplit {
     let (mut stays, mut leaves) = (GroupErrors::default(), GroupErrors::default());
-    for (id, &(ade, fde)) in errors {
+    for (id, e) in errors {
         let Some(Some(d)) = diagnoses.get(id) else {
             continue;
         };
@@ -159,8 +185,8 @@ pub fn split_by_selection(
             &mut stays
         };
         g.count += 1;
-        g.min_ade += ade;
-        g.min_fde += fde;
+        g.min_ade += e.min_ade_m;
+        g.min_fde += e.min_fde_m;
     }
     for g in [&mut stays, &mut leaves] {
         if g.count > 0 {
@@ -176,8 +202,8 @@ pub fn split_by_selection(
     }
 }
 
-/// Each scenario's (minADE, minFDE) at K = 6, averaged over the runs (seeds)
-/// that predicted it.
+/// Each scenario's errors at K = 6, averaged over the runs (seeds) that
+/// predicted it.
 ///
 /// # Errors
 /// A prediction the metrics reject.
@@ -187,27 +213,27 @@ pub fn mean_scenario_errors(runs: &[SplitPrediction], k: usize) -> Result<Scenar
         .map(|p| {
             Ok(eval::split::scenario_metrics(p, k)?
                 .into_iter()
-                .map(|(id, m)| (id, (m.min_ade, m.min_fde)))
+                .map(|(id, m)| (id, (m.min_ade, m.min_fde).into()))
                 .collect())
         })
         .collect::<Result<Vec<ScenarioErrors>>>()?;
     Ok(mean_errors(&per_run))
 }
 
-/// Each scenario's (minADE, minFDE) in metres averaged over the runs (seeds)
-/// that have it, by scenario id.
+/// Each scenario's errors averaged over the runs (seeds) that have it, by
+/// scenario id.
 pub fn mean_errors(runs: &[ScenarioErrors]) -> ScenarioErrors {
     let mut sum: BTreeMap<&str, (f64, f64, usize)> = BTreeMap::new();
     for run in runs {
-        for (id, &(ade, fde)) in run {
-            let e = sum.entry(id.as_str()).or_insert((0.0, 0.0, 0));
-            e.0 += ade;
-            e.1 += fde;
-            e.2 += 1;
+        for (id, e) in run {
+            let sum = sum.entry(id.as_str()).or_insert((0.0, 0.0, 0));
+            sum.0 += e.min_ade_m;
+            sum.1 += e.min_fde_m;
+            sum.2 += 1;
         }
     }
     sum.into_iter()
-        .map(|(id, (a, f, n))| (id.to_string(), (a / n as f64, f / n as f64)))
+        .map(|(id, (a, f, n))| (id.to_string(), (a / n as f64, f / n as f64).into()))
         .collect()
 }
 

@@ -10,7 +10,9 @@ use prep::Frame;
 use super::jobs::JobResults;
 use super::rows::on_fold_b;
 use super::spec::{Pair, Plan, RunKey, pair_name};
-use crate::diagnose::{Diagnostics, ScenarioErrors, SelectionSplit, mean_scenario_errors};
+use crate::diagnose::{
+    Diagnostics, ScenarioError, ScenarioErrors, SelectionSplit, mean_scenario_errors,
+};
 use crate::run::{K, SplitPrediction, evaluate_split};
 use crate::{Benchmark, ExperimentError, Log, Result};
 
@@ -154,15 +156,12 @@ fn gap_interval(
     let Some(seen_only) = errors.get(&pair) else {
         return;
     };
-    let paired: Vec<((f64, f64), (f64, f64))> = crate::diagnose::mean_errors(&oracle_runs)
+    let paired: Vec<(ScenarioError, ScenarioError)> = crate::diagnose::mean_errors(&oracle_runs)
         .into_iter()
         .filter_map(|(id, o)| Some((*seen_only.get(&id)?, o)))
         .collect();
-    let ci = |metric: fn((f64, f64)) -> f64, row_gap: f64| {
-        let v: Vec<(f64, f64)> = paired
-            .iter()
-            .map(|&(a, o)| (metric(a), metric(o)))
-            .collect();
+    let ci = |metric: fn(&ScenarioError) -> f64, row_gap: f64| {
+        let v: Vec<(f64, f64)> = paired.iter().map(|(a, o)| (metric(a), metric(o))).collect();
         let ci = eval::bootstrap_gap_ci(&v, eval::BOOTSTRAP_RESAMPLES, plan.interval_seed)?;
         let agrees = (ci.gap_pct - row_gap).abs() <= 1e-6 * row_gap.abs().max(1.0);
         agrees.then_some(eval::GapCi {
@@ -173,7 +172,11 @@ fn gap_interval(
     let complete = oracle_runs.len() == plan.seeds.len()
         && paired.len() == count
         && row.unseen_b.is_some_and(|b| b.count == count);
-    match (complete, ci(|e| e.0, gap.min_ade), ci(|e| e.1, gap.min_fde)) {
+    let (ade, fde) = (
+        |e: &ScenarioError| e.min_ade_m,
+        |e: &ScenarioError| e.min_fde_m,
+    );
+    match (complete, ci(ade, gap.min_ade), ci(fde, gap.min_fde)) {
         (true, Some(min_ade), Some(min_fde)) => {
             row.shift_gap_ci = Some(eval::ShiftGapCi { min_ade, min_fde });
         }
@@ -210,20 +213,22 @@ fn frame_difference(
     let (Some(ma), Some(mb)) = (errors.get(&pair), errors.get(&against)) else {
         return Ok(None);
     };
-    let pairs: Vec<((f64, f64), (f64, f64))> = ma
+    let pairs: Vec<(ScenarioError, ScenarioError)> = ma
         .iter()
         .filter_map(|(id, x)| Some((*x, *mb.get(id)?)))
         .collect();
-    let diffs = |f: fn((f64, f64)) -> f64| -> Vec<f64> {
-        pairs.iter().map(|&(x, y)| f(x) - f(y)).collect()
+    let diffs = |f: fn(&ScenarioError) -> f64| -> Vec<f64> {
+        pairs.iter().map(|(x, y)| f(x) - f(y)).collect()
     };
     let ci = |d: Vec<f64>| eval::bootstrap_mean_ci(&d, eval::BOOTSTRAP_RESAMPLES, seed);
-    Ok(match (ci(diffs(|m| m.0)), ci(diffs(|m| m.1))) {
-        (Some(min_ade), Some(min_fde)) => Some(eval::FrameDiff {
-            against: original.as_str().to_string(),
-            min_ade,
-            min_fde,
-        }),
-        _ => None,
-    })
+    Ok(
+        match (ci(diffs(|m| m.min_ade_m)), ci(diffs(|m| m.min_fde_m))) {
+            (Some(min_ade), Some(min_fde)) => Some(eval::FrameDiff {
+                against: original.as_str().to_string(),
+                min_ade,
+                min_fde,
+            }),
+            _ => None,
+        },
+    )
 }
