@@ -25,7 +25,7 @@
 //!   that appears again later is an error at that line; the ids seen are kept
 //!   as ranges, one range for increasing ids). The scenarios returned are the
 //!   larger part: a case of V vehicles and T tracks gives V scenarios of T
-//!   tracks × 40 steps (a 55 MB file of 10-vehicle cases: 0.48 GB peak).
+//!   tracks × 40 steps (the measured peak is in docs/performance.md).
 //! - **Lanelet2 and Argoverse 1 map XML**: O(file) (the document tree), once
 //!   per map for the whole dataset.
 

@@ -1,8 +1,9 @@
 //! A small pull parser for JSON read against a known schema (the Argoverse 2
 //! map): keys and strings borrow from the text, numbers go straight into the
 //! caller's vectors, and whatever the reader does not ask for is skipped without
-//! being built. About three times faster than deriving `Deserialize` for the
-//! same structs, which is most of an Argoverse 2 scenario's read time.
+//! being built. Faster than deriving `Deserialize` for the same structs, and
+//! map parsing is most of an Argoverse 2 scenario's read time (measured in
+//! docs/performance.md).
 
 use std::borrow::Cow;
 
