@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use shift::Subset;
 
 use crate::stamp::{self, Stamp};
-use crate::{Benchmark, ExperimentError, Result, create_dir, io_error, read_json, write_json};
+use crate::{Benchmark, ExperimentError, Result, create_dir, read_json, write_json};
 
 /// Modes predicted per scenario (the paper's K = 6).
 pub const K: usize = 6;
@@ -85,7 +85,8 @@ pub fn load_train_config(path: Option<&Path>, epochs: Option<usize>) -> Result<s
 pub fn load_normalizer_config(path: Option<&Path>, frame: Frame) -> Result<NormalizerConfig> {
     let mut config: NormalizerConfig = match path {
         Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| io_error(p, e))?;
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| ExperimentError::Data(format!("reading {}: {e}", p.display())))?;
             let value: serde_json::Value = serde_json::from_str(&text)
                 .map_err(|e| ExperimentError::Data(format!("{}: not JSON: {e}", p.display())))?;
             if let Some(named) = value.get("frame").and_then(serde_json::Value::as_str)

@@ -190,6 +190,10 @@ impl<'a> Plan<'a> {
         let mut configs = HashMap::new();
         for model in &spec.models {
             let entry = models::find(model)?;
+            // The config as given is checked too: a bad value that every
+            // seed happens to replace (`"seed": -1` with `--seeds 1,2`) is
+            // still the caller's mistake.
+            (entry.resolve)(&model_config(&spec.config, model)?)?;
             for &seed in &seeds {
                 let mut given = model_config(&spec.config, model)?;
                 if let (Some(s), Some(o)) = (seed, given.as_object_mut()) {
@@ -333,6 +337,14 @@ mod tests {
         assert_eq!(without_folds.jobs.len(), 8);
         let said = said.lock().expect("lock");
         assert!(said[0].contains("no oracle runs"), "{said:?}");
+        let bad_seed = ExperimentSpec {
+            config: serde_json::json!({"epochs": 1, "seed": -1}),
+            ..spec.clone()
+        };
+        assert!(
+            Plan::new(&bad_seed).is_err(),
+            "the config as given is checked"
+        );
         let unknown = ExperimentSpec {
             models: vec!["nope".into()],
             ..spec.clone()
