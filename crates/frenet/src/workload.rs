@@ -159,3 +159,88 @@ pub fn generate(total_points: usize, seed: u64) -> Result<Workload, FrenetError>
         trajectories: out,
     })
 }
+
+/// Vertices of [`winding_centerline`].
+pub const WINDING_VERTICES: usize = 400;
+/// Vertex spacing of [`winding_centerline`], metres.
+pub const WINDING_SPACING_M: f64 = 0.15;
+
+/// A dense winding centerline, the hard case for the sweep's chunks: 400
+/// vertices 0.15 m apart whose heading swings ±80° every few metres (dozens of
+/// chunks), with one straight vertical stretch, placed within ±5 km of the city
+/// origin. The heading changes by at most 12° per vertex (no cusp).
+pub fn winding_centerline(rng: &mut SplitMix64) -> Vec<Point2> {
+    let mut heading = rng.uniform(0.0, std::f64::consts::TAU);
+    let period = rng.uniform(20.0, 30.0);
+    let phase = rng.uniform(0.0, std::f64::consts::TAU);
+    let mut p = Point2::new(rng.uniform(-5000.0, 5000.0), rng.uniform(-5000.0, 5000.0));
+    let mut points = Vec::with_capacity(WINDING_VERTICES);
+    points.push(p);
+    let straight = WINDING_VERTICES / 2..WINDING_VERTICES / 2 + 40;
+    let mut previous = 0.0;
+    for k in 1..WINDING_VERTICES {
+        let target = if straight.contains(&k) {
+            std::f64::consts::FRAC_PI_2
+        } else {
+            80f64.to_radians() * ((k as f64 / period) * std::f64::consts::TAU + phase).sin()
+        };
+        let turn = (target - previous).clamp(-12f64.to_radians(), 12f64.to_radians());
+        heading += turn;
+        previous += turn;
+        p = Point2::new(
+            p.x + WINDING_SPACING_M * heading.cos(),
+            p.y + WINDING_SPACING_M * heading.sin(),
+        );
+        points.push(p);
+    }
+    points
+}
+
+/// `count` points scattered uniformly over `path`'s bounding box grown by
+/// `margin_m` on every side, in random order.
+pub fn scattered_points(
+    path: &ReferencePath,
+    count: usize,
+    margin_m: f64,
+    rng: &mut SplitMix64,
+) -> Vec<Point2> {
+    let v = path.vertices();
+    let (mut min, mut max) = (v[0], v[0]);
+    for q in v {
+        min = Point2::new(min.x.min(q.x), min.y.min(q.y));
+        max = Point2::new(max.x.max(q.x), max.y.max(q.y));
+    }
+    (0..count)
+        .map(|_| {
+            Point2::new(
+                rng.uniform(min.x - margin_m, max.x + margin_m),
+                rng.uniform(min.y - margin_m, max.y + margin_m),
+            )
+        })
+        .collect()
+}
+
+/// `count` trajectories of [`TRAJECTORY_STEPS`] points at a constant offset
+/// `d_m` from `path`, each starting at a random `s` and moving along it at
+/// 2–15 m/s.
+///
+/// # Errors
+/// Only if `d_m` is not finite.
+pub fn offset_trajectories(
+    path: &ReferencePath,
+    count: usize,
+    d_m: f64,
+    rng: &mut SplitMix64,
+) -> Result<Vec<Vec<Point2>>, FrenetError> {
+    (0..count)
+        .map(|_| {
+            let speed = rng.uniform(2.0, 15.0);
+            let span = speed * STEP_S * TRAJECTORY_STEPS as f64;
+            let s0 = rng.uniform(0.0, (path.length_m() - span).max(0.0));
+            let mut sweep = path.sweep();
+            (0..TRAJECTORY_STEPS)
+                .map(|k| sweep.to_city(s0 + speed * STEP_S * k as f64, d_m))
+                .collect()
+        })
+        .collect()
+}

@@ -221,3 +221,49 @@ fn grids_around_folded_shapes_match_brute_force() {
         }
     }
 }
+
+/// Dense winding centerlines (dozens of chunks: the segment grid is on):
+/// scattered points in random order, and trajectories 1 m off the path through
+/// the sweep, all equal the brute force exactly, and so does the search that
+/// scans the chunks without the grid.
+#[test]
+fn the_segment_grid_equals_the_brute_force_on_winding_paths() {
+    let mut rng = SplitMix64::new(29);
+    for _ in 0..6 {
+        let path = ReferencePath::new(&workload::winding_centerline(&mut rng)).expect("valid");
+        assert!(path.has_segment_grid(), "a winding path searches by grid");
+        for q in workload::scattered_points(&path, 3000, 5.0, &mut rng) {
+            let brute = path.to_frenet_brute_force(q).expect("finite");
+            assert_eq!(path.to_frenet(q).expect("finite"), brute, "at {q:?}");
+            assert_eq!(
+                path.to_frenet_scanning_chunks(q).expect("finite"),
+                brute,
+                "at {q:?}"
+            );
+        }
+        for d in [-1.0, 1.0, 3.0] {
+            for t in workload::offset_trajectories(&path, 40, d, &mut rng).expect("trajectories") {
+                let swept = path.to_frenet_trajectory(&t).expect("finite");
+                for (q, f) in t.iter().zip(&swept) {
+                    assert_eq!(
+                        *f,
+                        path.to_frenet_brute_force(*q).expect("finite"),
+                        "at {q:?}"
+                    );
+                }
+            }
+        }
+    }
+    // Far from the path the query box covers the whole grid: still exact.
+    let path = ReferencePath::new(&workload::winding_centerline(&mut rng)).expect("valid");
+    for q in workload::scattered_points(&path, 500, 300.0, &mut rng) {
+        assert_eq!(
+            path.to_frenet(q).expect("finite"),
+            path.to_frenet_brute_force(q).expect("finite"),
+            "at {q:?}"
+        );
+    }
+    // Smooth Argoverse-like centerlines keep the chunk scan (few chunks).
+    let w = workload::generate(3000, 5).expect("workload");
+    assert!(w.paths.iter().all(|p| !p.has_segment_grid()));
+}
