@@ -32,11 +32,6 @@ const WALK_STEPS: usize = 8;
 /// Largest spread of tangent angles within one chunk (radians): every tangent is
 /// within 45° of the chunk axis, so vertex projections on it strictly increase.
 const CHUNK_SPREAD_RAD: f64 = FRAC_PI_2;
-/// Paths with more chunks than this get a [`SegmentGrid`] (built on first use):
-/// below it, scanning the chunks costs less than visiting grid cells.
-const GRID_MIN_CHUNKS: usize = 8;
-/// Grid cells per segment, at most (the grid never outgrows the path).
-const GRID_CELLS_PER_SEGMENT: usize = 4;
 
 /// One polyline segment with everything the transforms need (64 bytes).
 #[derive(Clone, Copy, Debug)]
@@ -141,126 +136,6 @@ impl Chunk {
     }
 }
 
-/// A uniform grid over the segments' bounding boxes: each cell lists the
-/// segments whose box overlaps it. It answers "every segment that could lie
-/// within `reach` of a point" by visiting the cells of the query box, so the cost
-/// per point follows the segments near it, not the chunks of the whole path
-/// (a dense winding path has hundreds). Any superset of the segments within reach
-/// gives the brute force's result (see [`Top3`]), so the grid changes speed only.
-#[derive(Clone, Debug)]
-struct SegmentGrid {
-    min_x: f64,
-    min_y: f64,
-    /// One over the cell side (metres).
-    inv_cell: f64,
-    nx: usize,
-    ny: usize,
-    /// Cell `c`'s segments are `items[starts[c]..starts[c + 1]]`, in index order.
-    starts: Vec<u32>,
-    items: Vec<u32>,
-}
-
-impl SegmentGrid {
-    fn new(vertices: &[Point2], length_m: f64) -> Self {
-        let n = vertices.len() - 1;
-        let (mut min_x, mut min_y) = (f64::INFINITY, f64::INFINITY);
-        let (mut max_x, mut max_y) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for v in vertices {
-            min_x = min_x.min(v.x);
-            min_y = min_y.min(v.y);
-            max_x = max_x.max(v.x);
-            max_y = max_y.max(v.y);
-        }
-        let (w, h) = ((max_x - min_x).max(1e-3), (max_y - min_y).max(1e-3));
-        // About one segment per cell, never smaller than a mean segment, and
-        // at most GRID_CELLS_PER_SEGMENT cells per segment.
-        let mean_segment = length_m / n as f64;
-        let mut cell_m = (w * h / n as f64).sqrt().max(mean_segment);
-        let max_cells = (GRID_CELLS_PER_SEGMENT * n).max(16) as f64;
-        while (w / cell_m + 1.0).ceil() * (h / cell_m + 1.0).ceil() > max_cells {
-            cell_m *= 1.5;
-        }
-        let nx = ((w / cell_m).floor() as usize + 1).max(1);
-        let ny = ((h / cell_m).floor() as usize + 1).max(1);
-        let mut grid = Self {
-            min_x,
-            min_y,
-            inv_cell: 1.0 / cell_m,
-            nx,
-            ny,
-            starts: vec![0; nx * ny + 1],
-            items: Vec::new(),
-        };
-        let ranges: Vec<[usize; 4]> = (0..n)
-            .map(|j| grid.cells_of_box(segment_box(vertices, j)))
-            .collect();
-        for &[x0, x1, y0, y1] in &ranges {
-            for cy in y0..=y1 {
-                for cx in x0..=x1 {
-                    grid.starts[cy * nx + cx + 1] += 1;
-                }
-            }
-        }
-        for c in 0..nx * ny {
-            grid.starts[c + 1] += grid.starts[c];
-        }
-        let mut fill: Vec<u32> = grid.starts[..nx * ny].to_vec();
-        grid.items = vec![0; grid.starts[nx * ny] as usize];
-        for (j, &[x0, x1, y0, y1]) in ranges.iter().enumerate() {
-            for cy in y0..=y1 {
-                for cx in x0..=x1 {
-                    let slot = &mut fill[cy * nx + cx];
-                    grid.items[*slot as usize] = j as u32;
-                    *slot += 1;
-                }
-            }
-        }
-        grid
-    }
-
-    /// The cell column (or row) of a coordinate, clamped to the grid.
-    #[inline(always)]
-    fn cell(&self, v: f64, min: f64, count: usize) -> usize {
-        let c = ((v - min) * self.inv_cell).floor();
-        if c <= 0.0 {
-            0
-        } else {
-            (c as usize).min(count - 1)
-        }
-    }
-
-    /// `[x0, x1, y0, y1]`: the cells a box `[min_x, max_x, min_y, max_y]` overlaps.
-    #[inline(always)]
-    fn cells_of_box(&self, b: [f64; 4]) -> [usize; 4] {
-        [
-            self.cell(b[0], self.min_x, self.nx),
-            self.cell(b[1], self.min_x, self.nx),
-            self.cell(b[2], self.min_y, self.ny),
-            self.cell(b[3], self.min_y, self.ny),
-        ]
-    }
-
-    /// Cells in the query box of `p` ± `reach`.
-    #[inline(always)]
-    fn query_cells(&self, p: Point2, reach: f64) -> ([usize; 4], usize) {
-        let q = self.cells_of_box([p.x - reach, p.x + reach, p.y - reach, p.y + reach]);
-        (q, (q[1] - q[0] + 1) * (q[3] - q[2] + 1))
-    }
-
-    #[inline(always)]
-    fn segments_in(&self, cx: usize, cy: usize) -> &[u32] {
-        let c = cy * self.nx + cx;
-        &self.items[self.starts[c] as usize..self.starts[c + 1] as usize]
-    }
-}
-
-/// `[min_x, max_x, min_y, max_y]` of segment `j`.
-#[inline(always)]
-fn segment_box(vertices: &[Point2], j: usize) -> [f64; 4] {
-    let (a, b) = (vertices[j], vertices[j + 1]);
-    [a.x.min(b.x), a.x.max(b.x), a.y.min(b.y), a.y.max(b.y)]
-}
-
 /// One candidate representation of a point.
 #[derive(Clone, Copy, Debug)]
 struct Candidate {
@@ -343,9 +218,6 @@ pub struct ReferencePath {
     /// Largest normal scale over all segments: a point with offset `d` from a
     /// segment lies within `|d| * normal_scale_max` of it.
     normal_scale_max: f64,
-    /// The segment grid of a path with many chunks, built on first use (`None`:
-    /// the chunks are few enough).
-    grid: std::sync::OnceLock<Option<SegmentGrid>>,
 }
 
 #[inline(always)]
@@ -463,7 +335,6 @@ impl ReferencePath {
             chunks,
             length_m,
             normal_scale_max,
-            grid: std::sync::OnceLock::new(),
         })
     }
 
@@ -499,23 +370,6 @@ impl ReferencePath {
     pub fn to_frenet(&self, p: Point2) -> Result<FrenetPoint, FrenetError> {
         check_input(0, p.x, p.y)?;
         Ok(self.locate(p, None).0)
-    }
-
-    /// City → Frenét without the segment grid (chunks scanned as on a path with
-    /// few of them): the baseline `frenetshift bench frenet` measures the grid
-    /// against. Same result as [`Self::to_frenet`].
-    ///
-    /// # Errors
-    /// [`FrenetError::BadInput`] if the point is not finite or out of range.
-    pub fn to_frenet_scanning_chunks(&self, p: Point2) -> Result<FrenetPoint, FrenetError> {
-        check_input(0, p.x, p.y)?;
-        Ok(self.locate_with(p, None, None).0)
-    }
-
-    /// Whether the transforms of this path search through its segment grid
-    /// (paths with many chunks, such as dense winding centerlines).
-    pub fn has_segment_grid(&self) -> bool {
-        self.grid().is_some()
     }
 
     /// City → Frenét by evaluating every segment: the test oracle for the sweep.
@@ -785,21 +639,7 @@ impl ReferencePath {
     /// no unvisited segment can hold a better or equidistant candidate; falls back
     /// to the brute force when the walk finds nothing. Same result as the brute force.
     fn locate(&self, p: Point2, hint: Option<usize>) -> (FrenetPoint, usize) {
-        self.locate_with(p, hint, self.grid())
-    }
-
-    /// [`Self::locate`] through `grid`, or scanning the chunks without one.
-    #[inline(always)]
-    fn locate_with(
-        &self,
-        p: Point2,
-        hint: Option<usize>,
-        grid: Option<&SegmentGrid>,
-    ) -> (FrenetPoint, usize) {
-        let start = hint.unwrap_or_else(|| match grid {
-            Some(g) => self.initial_guess_on(g, p),
-            None => self.initial_guess(p),
-        });
+        let start = hint.unwrap_or_else(|| self.initial_guess(p));
         let mut top = Top3::new();
         let hit = self.walk(p, start, &mut top);
         self.push_extensions(p, &mut top);
@@ -808,98 +648,8 @@ impl ReferencePath {
         };
         let reach =
             (best.abs_d * (1.0 + TIE_REL) + TIE_ABS_M) * self.normal_scale_max + REACH_SAFETY_M;
-        match grid {
-            Some(g) if g.query_cells(p, reach).1 <= self.chunks.len() => {
-                self.verify_on(g, p, hit, reach, &mut top);
-            }
-            _ => self.verify(p, hit, reach, &mut top),
-        }
+        self.verify(p, hit, reach, &mut top);
         self.finish(&top, p)
-    }
-
-    /// The segment grid, when the path has enough chunks to need one.
-    #[inline(always)]
-    fn grid(&self) -> Option<&SegmentGrid> {
-        self.grid
-            .get_or_init(|| {
-                (self.chunks.len() > GRID_MIN_CHUNKS)
-                    .then(|| SegmentGrid::new(&self.vertices, self.length_m))
-            })
-            .as_ref()
-    }
-
-    /// A starting segment from the grid: the segment with the nearest box among
-    /// the nearest cells that hold any (rings of cells around the point's).
-    fn initial_guess_on(&self, g: &SegmentGrid, p: Point2) -> usize {
-        let cx = g.cell(p.x, g.min_x, g.nx) as isize;
-        let cy = g.cell(p.y, g.min_y, g.ny) as isize;
-        let mut best = (f64::INFINITY, 0);
-        let (nx, ny) = (g.nx as isize, g.ny as isize);
-        let visit = |x: isize, y: isize, best: &mut (f64, usize)| {
-            for &j in g.segments_in(x as usize, y as usize) {
-                let b = segment_box(&self.vertices, j as usize);
-                let dx = (b[0] - p.x).max(p.x - b[1]).max(0.0);
-                let dy = (b[2] - p.y).max(p.y - b[3]).max(0.0);
-                let dist = dx * dx + dy * dy;
-                if dist < best.0 {
-                    *best = (dist, j as usize);
-                }
-            }
-        };
-        for ring in 0..nx.max(ny) {
-            for y in (cy - ring).max(0)..=(cy + ring).min(ny - 1) {
-                if ring == 0 || y == cy - ring || y == cy + ring {
-                    for x in (cx - ring).max(0)..=(cx + ring).min(nx - 1) {
-                        visit(x, y, &mut best);
-                    }
-                } else {
-                    // Inner rows of a ring: its two end cells only.
-                    for x in [cx - ring, cx + ring] {
-                        if (0..nx).contains(&x) {
-                            visit(x, y, &mut best);
-                        }
-                    }
-                }
-            }
-            if best.0.is_finite() {
-                return best.1;
-            }
-        }
-        best.1
-    }
-
-    /// [`Self::verify`] through the grid: probes each segment listed in a cell of
-    /// the query box once (in the first such cell of its own box), except `hit`.
-    fn verify_on(
-        &self,
-        g: &SegmentGrid,
-        p: Point2,
-        hit: Option<usize>,
-        reach: f64,
-        top: &mut Top3,
-    ) {
-        let ([x0, x1, y0, y1], _) = g.query_cells(p, reach);
-        let reach_sq = reach * reach;
-        for cy in y0..=y1 {
-            for cx in x0..=x1 {
-                for &j in g.segments_in(cx, cy) {
-                    let j = j as usize;
-                    if hit == Some(j) {
-                        continue;
-                    }
-                    let b = segment_box(&self.vertices, j);
-                    let [sx0, _, sy0, _] = g.cells_of_box(b);
-                    if cx != sx0.max(x0) || cy != sy0.max(y0) {
-                        continue;
-                    }
-                    let dx = (b[0] - p.x).max(p.x - b[1]).max(0.0);
-                    let dy = (b[2] - p.y).max(p.y - b[3]).max(0.0);
-                    if dx * dx + dy * dy <= reach_sq {
-                        self.probe_push(j, p, top);
-                    }
-                }
-            }
-        }
     }
 
     fn walk(&self, p: Point2, start: usize, top: &mut Top3) -> Option<usize> {

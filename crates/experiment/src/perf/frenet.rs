@@ -44,114 +44,6 @@ pub struct FrenetBenchReport {
     pub s_vs_orthogonal_max_m: f64,
     /// Largest |d − d_orthogonal| over interior points, metres.
     pub d_vs_orthogonal_max_m: f64,
-    /// The hard case: dense winding centerlines ([`WindingBench`]).
-    pub winding: WindingBench,
-}
-
-/// The transform on dense winding centerlines (`workload::winding_centerline`:
-/// 400 vertices 0.15 m apart, dozens of chunks), where the search goes through
-/// the segment grid, against scanning the chunks in the same run.
-#[derive(Debug, Default, Serialize)]
-pub struct WindingBench {
-    /// Winding paths.
-    pub paths: usize,
-    /// Segments per path (vertices − 1).
-    pub segments_per_path: usize,
-    /// Scattered points (uniform over each path's box grown by 5 m, random
-    /// order), single-point transform through the grid, points per second.
-    pub scattered_pts_per_s: f64,
-    /// The same points scanning the chunks (no grid), points per second.
-    pub scattered_chunk_scan_pts_per_s: f64,
-    /// Trajectory points 1 m off the path through the sweep, points per second.
-    pub trajectory_pts_per_s: f64,
-    /// Points (scattered and trajectory) whose result differed from the brute
-    /// force (must be 0).
-    pub mismatch_count: usize,
-}
-
-/// Times [`WindingBench`]: `paths` winding paths, `per_path` scattered points
-/// and `per_path` trajectory points on each, fastest of `repeats`.
-fn bench_winding(paths: usize, per_path: usize, seed: u64, repeats: usize) -> Result<WindingBench> {
-    let mut rng = common::SplitMix64::new(seed ^ 0x0005_EED0_F57E);
-    let mut built = Vec::with_capacity(paths);
-    for _ in 0..paths {
-        built.push(frenet::ReferencePath::new(&workload::winding_centerline(
-            &mut rng,
-        ))?);
-    }
-    let scattered: Vec<Vec<Point2>> = built
-        .iter()
-        .map(|p| workload::scattered_points(p, per_path, 5.0, &mut rng))
-        .collect();
-    let trajectories: Vec<Vec<Vec<Point2>>> = built
-        .iter()
-        .map(|p| {
-            workload::offset_trajectories(p, per_path / workload::TRAJECTORY_STEPS, 1.0, &mut rng)
-        })
-        .collect::<std::result::Result<_, _>>()?;
-    let scattered_n: usize = scattered.iter().map(Vec::len).sum();
-    let trajectory_n: usize = trajectories.iter().flatten().map(Vec::len).sum();
-    let mut out: Vec<FrenetPoint> = Vec::with_capacity(scattered_n);
-    let grid_s = fastest(repeats, || {
-        out.clear();
-        for (p, pts) in built.iter().zip(&scattered) {
-            out.extend(pts.iter().filter_map(|&q| p.to_frenet(q).ok()));
-        }
-    });
-    let mut chunks: Vec<FrenetPoint> = Vec::with_capacity(scattered_n);
-    let chunk_s = fastest(repeats, || {
-        chunks.clear();
-        for (p, pts) in built.iter().zip(&scattered) {
-            chunks.extend(
-                pts.iter()
-                    .filter_map(|&q| p.to_frenet_scanning_chunks(q).ok()),
-            );
-        }
-    });
-    let mut swept: Vec<Vec<FrenetPoint>> = trajectories
-        .iter()
-        .flatten()
-        .map(|t| Vec::with_capacity(t.len()))
-        .collect();
-    let trajectory_s = fastest(repeats, || {
-        let mut k = 0;
-        for (p, ts) in built.iter().zip(&trajectories) {
-            for t in ts {
-                swept[k].clear();
-                let _ = p.to_frenet_into(t, &mut swept[k]);
-                k += 1;
-            }
-        }
-    });
-    let mut mismatch_count =
-        usize::from(out.len() != scattered_n) + usize::from(chunks.len() != scattered_n);
-    let mut k = 0;
-    for (p, pts) in built.iter().zip(&scattered) {
-        for &q in pts {
-            let brute = p.to_frenet_brute_force(q).ok();
-            mismatch_count += usize::from(out.get(k).copied() != brute)
-                + usize::from(chunks.get(k).copied() != brute);
-            k += 1;
-        }
-    }
-    let mut k = 0;
-    for (p, ts) in built.iter().zip(&trajectories) {
-        for t in ts {
-            mismatch_count += usize::from(swept[k].len() != t.len());
-            for (q, f) in t.iter().zip(&swept[k]) {
-                mismatch_count += usize::from(p.to_frenet_brute_force(*q).ok() != Some(*f));
-            }
-            k += 1;
-        }
-    }
-    Ok(WindingBench {
-        paths,
-        segments_per_path: workload::WINDING_VERTICES - 1,
-        scattered_pts_per_s: scattered_n as f64 / grid_s,
-        scattered_chunk_scan_pts_per_s: scattered_n as f64 / chunk_s,
-        trajectory_pts_per_s: trajectory_n as f64 / trajectory_s,
-        mismatch_count,
-    })
 }
 
 /// Times the transform on the benchmark workload of `points` trajectory points
@@ -226,7 +118,6 @@ pub fn bench_frenet(points: usize, seed: u64, repeats: usize) -> Result<FrenetBe
         s_vs_orthogonal_mean_m: 0.0,
         s_vs_orthogonal_max_m: 0.0,
         d_vs_orthogonal_max_m: 0.0,
-        winding: WindingBench::default(),
     };
     let (mut err_sum, mut ortho_sum, mut interior) = (0.0, 0.0, 0usize);
     let mut brute_iter = brute.iter();
@@ -264,13 +155,6 @@ pub fn bench_frenet(points: usize, seed: u64, repeats: usize) -> Result<FrenetBe
     }
     report.roundtrip_mean_m = err_sum / n.max(1) as f64;
     report.s_vs_orthogonal_mean_m = ortho_sum / interior.max(1) as f64;
-    // As many points again on winding paths (20 paths, the rest per path).
-    report.winding = bench_winding(
-        20,
-        (points / 20).max(workload::TRAJECTORY_STEPS),
-        seed,
-        repeats,
-    )?;
     Ok(report)
 }
 
@@ -324,28 +208,6 @@ impl std::fmt::Display for FrenetBenchReport {
             "  NaN/inf outputs {}, ambiguous points {}, sweep != brute force {}",
             r.nan_count, r.ambiguous_count, r.sweep_mismatch_count
         )?;
-        let w = &r.winding;
-        writeln!(
-            f,
-            "dense winding paths: {} paths of {} segments (0.15 m apart)",
-            w.paths, w.segments_per_path
-        )?;
-        writeln!(
-            f,
-            "  scattered, segment grid {:>9.2} M pts/s   target >= 5",
-            m(w.scattered_pts_per_s)
-        )?;
-        writeln!(
-            f,
-            "  scattered, chunk scan   {:>9.2} M pts/s   (the search without the grid, same points)",
-            m(w.scattered_chunk_scan_pts_per_s)
-        )?;
-        writeln!(
-            f,
-            "  trajectories 1 m off    {:>9.2} M pts/s   target >= 20",
-            m(w.trajectory_pts_per_s)
-        )?;
-        writeln!(f, "  != brute force {}", w.mismatch_count)?;
         Ok(())
     }
 }
