@@ -207,7 +207,7 @@ pub fn split_by_selection(
 ///
 /// # Errors
 /// A prediction the metrics reject.
-pub fn mean_scenario_errors(runs: &[SplitPrediction], k: usize) -> Result<ScenarioErrors> {
+pub fn mean_scenario_errors(runs: &[&SplitPrediction], k: usize) -> Result<ScenarioErrors> {
     let per_run = runs
         .iter()
         .map(|p| {

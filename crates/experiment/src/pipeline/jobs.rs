@@ -304,7 +304,7 @@ fn run_oracle(
     let summary = evaluate_split(&fold_b)?
         .all(K)
         .ok_or_else(|| ExperimentError::Data(format!("{name}: no scenario in fold b")))?;
-    let errors = mean_scenario_errors(std::slice::from_ref(&fold_b), K)?;
+    let errors = mean_scenario_errors(&[&fold_b], K)?;
     write_json(&errors_file, &errors)?;
     write_json(&done, &summary)?;
     stamp::seal(&dir, &spec.out, &outputs)?;

@@ -118,13 +118,11 @@ fn scenario_errors<'a>(
 ) -> Result<HashMap<Pair<'a>, ScenarioErrors>> {
     let mut errors = HashMap::new();
     for &pair in &plan.pairs {
-        let runs: Option<Vec<SplitPrediction>> = plan
+        // Every seed's run, read in place (no copy of the predictions).
+        let runs: Option<Vec<&SplitPrediction>> = plan
             .seeds
             .iter()
-            .map(|&seed| {
-                let p = results.pairs.get(&RunKey { pair, seed })?;
-                Some(p.unseen.clone())
-            })
+            .map(|&seed| Some(&results.pairs.get(&RunKey { pair, seed })?.unseen))
             .collect();
         if let Some(runs) = runs {
             errors.insert(pair, mean_scenario_errors(&runs, K)?);
