@@ -373,7 +373,14 @@ impl Cache {
     /// The file is missing, truncated, fails its checksum, does not decode, or
     /// holds another scenario's sample (naming both ids).
     pub fn read(&self, id: &str) -> Result<Sample, PrepError> {
-        let path = self.sample_path(id);
+        self.read_at(&self.sample_path(id), id)
+    }
+
+    /// [`Cache::read`] with the sample's file already named
+    /// ([`Cache::sample_path`] of `id`; a reader of many batches names each
+    /// file once).
+    pub fn read_at(&self, path: &Path, id: &str) -> Result<Sample, PrepError> {
+        let path = path.to_path_buf();
         let bytes =
             std::fs::read(&path).map_err(|e| cache_err(&path, format!("cannot read: {e}")))?;
         let Some(split) = bytes.len().checked_sub(4) else {

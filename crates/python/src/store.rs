@@ -48,6 +48,8 @@ pub(crate) struct PySampleStore {
     bench: String,
     split: String,
     ids: Vec<String>,
+    /// Each id's sample file (named once: the name is a SHA-256 of the id).
+    paths: Vec<PathBuf>,
     domains: Vec<i64>,
     frame: &'static str,
     written: usize,
@@ -86,7 +88,9 @@ impl PySampleStore {
                 self.ids.len()
             ))
         })?;
-        self.cache.read(id).map_err(value_error)
+        self.cache
+            .read_at(&self.paths[index], id)
+            .map_err(value_error)
     }
 }
 
@@ -156,12 +160,17 @@ impl PySampleStore {
     }
     /// `batch` as one byte buffer: `(uint8 array, layout, rest)`, the layout a
     /// list of `(name, dtype, shape, offset, nbytes)` (offsets 8-byte aligned),
-    /// `rest` the lists (`scenario_id`, `city`). What a DataLoader worker
-    /// sends as a single shared-memory tensor.
+    /// `rest` the lists (`scenario_id`, `city`). With `alloc`, a callable
+    /// given the byte count that returns a writable contiguous uint8 array of
+    /// at least that many bytes, the batch is written straight into that
+    /// array (a DataLoader worker's reused shared-memory slot); else into a
+    /// new one.
+    #[pyo3(signature = (indices, alloc=None))]
     fn batch_packed<'py>(
         &self,
         py: Python<'py>,
         indices: Vec<usize>,
+        alloc: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyTuple>> {
         let (packed, ids, cities) = py.detach(|| -> PyResult<_> {
             let mut batch = self.collate_indices(&indices, false)?;
@@ -175,11 +184,46 @@ impl PySampleStore {
         let rest = PyDict::new(py);
         rest.set_item("scenario_id", PyList::new(py, &ids)?)?;
         rest.set_item("city", PyList::new(py, &cities)?)?;
-        let n = packed.bytes.len();
-        let buf = array(py, packed.bytes, &[n])?;
+        let buf = match alloc {
+            Some(alloc) => {
+                let out = alloc.call1((packed.total,))?;
+                let arr = out.cast::<numpy::PyArray1<u8>>().map_err(|_| {
+                    value_error(format!(
+                        "alloc({}) must return a 1-D uint8 numpy array",
+                        packed.total
+                    ))
+                })?;
+                let mut rw = arr.try_readwrite().map_err(value_error)?;
+                let slice = rw.as_slice_mut().map_err(|_| {
+                    value_error("alloc must return a contiguous, writable uint8 array")
+                })?;
+                if slice.len() < packed.total {
+                    return Err(value_error(format!(
+                        "alloc({}) returned {} bytes",
+                        packed.total,
+                        slice.len()
+                    )));
+                }
+                py.detach(|| packed.write(slice));
+                drop(rw);
+                out
+            }
+            None => {
+                let mut bytes = vec![0u8; packed.total];
+                packed.write(&mut bytes);
+                let n = bytes.len();
+                array(py, bytes, &[n])?
+            }
+        };
         let layout = PyList::empty(py);
-        for (name, dtype, shape, offset, nbytes) in packed.layout {
-            layout.append((name, dtype, PyTuple::new(py, shape)?, offset, nbytes))?;
+        for a in &packed.arrays {
+            layout.append((
+                a.name.as_str(),
+                a.dtype,
+                PyTuple::new(py, &a.shape)?,
+                a.offset,
+                a.bytes.bytes().len(),
+            ))?;
         }
         PyTuple::new(py, [buf, layout.into_any(), rest.into_any()])
     }
@@ -209,11 +253,13 @@ impl PySampleStore {
         let (dir, bench, split, ids, domains) = state;
         let cache = Cache::open_dir(Path::new(&dir)).map_err(value_error)?;
         let frame = cache.config().map_err(value_error)?.frame.as_str();
+        let paths = ids.iter().map(|id| cache.sample_path(id)).collect();
         Ok(Self {
             cache,
             bench,
             split,
             ids,
+            paths,
             domains,
             frame,
             written: 0,
@@ -285,11 +331,13 @@ pub(crate) fn open_store(
         Ok((cache, report.written))
     });
     let (cache, written) = result.map_err(value_error)?;
+    let ids: Vec<String> = entries.iter().map(|e| e.id.clone()).collect();
     Ok(PySampleStore {
+        paths: ids.iter().map(|id| cache.sample_path(id)).collect(),
         cache,
         bench: bench.display().to_string(),
         split: split.to_string(),
-        ids: entries.iter().map(|e| e.id.clone()).collect(),
+        ids,
         domains: entries.iter().map(|e| e.domain as i64).collect(),
         frame: cfg.frame.as_str(),
         written,
@@ -371,7 +419,7 @@ trait Sink {
 }
 
 /// The numpy dtype name of an element type.
-trait Dtype: numpy::Element + bytemuck::NoUninit {
+trait Dtype: numpy::Element + bytemuck::NoUninit + Send + Sync {
     const NAME: &'static str;
 }
 
@@ -392,22 +440,62 @@ impl Sink for DictSink<'_> {
     }
 }
 
-/// Arrays as one byte buffer (each at an 8-byte aligned offset) and its layout:
-/// what crosses from a DataLoader worker as a single shared-memory tensor.
+/// A typed array's bytes.
+trait Bytes: Send + Sync {
+    fn bytes(&self) -> &[u8];
+}
+
+impl<T: bytemuck::NoUninit + Send + Sync> Bytes for Vec<T> {
+    fn bytes(&self) -> &[u8] {
+        bytemuck::cast_slice(self)
+    }
+}
+
+/// One array of a packed batch: where it goes in the buffer.
+struct PackedArray {
+    name: String,
+    dtype: &'static str,
+    shape: Vec<usize>,
+    /// Byte offset in the buffer (8-byte aligned).
+    offset: usize,
+    bytes: Box<dyn Bytes>,
+}
+
+/// A batch's arrays laid out in one byte buffer (each at an 8-byte aligned
+/// offset), kept as they are until [`PackSink::write`] copies them once into
+/// the buffer: what crosses from a DataLoader worker as one shared-memory block.
 #[derive(Default)]
 struct PackSink {
-    bytes: Vec<u8>,
-    layout: Vec<(String, &'static str, Vec<usize>, usize, usize)>,
+    arrays: Vec<PackedArray>,
+    /// Bytes the buffer needs.
+    total: usize,
+}
+
+impl PackSink {
+    /// Copies every array to its offset in `out` (at least `total` bytes;
+    /// alignment gaps are zeroed).
+    fn write(&self, out: &mut [u8]) {
+        let mut end = 0;
+        for a in &self.arrays {
+            let raw = a.bytes.bytes();
+            out[end..a.offset].fill(0);
+            out[a.offset..a.offset + raw.len()].copy_from_slice(raw);
+            end = a.offset + raw.len();
+        }
+    }
 }
 
 impl Sink for PackSink {
     fn put<T: Dtype>(&mut self, name: &str, values: Vec<T>, shape: &[usize]) -> PyResult<()> {
-        let offset = self.bytes.len().div_ceil(8) * 8;
-        self.bytes.resize(offset, 0);
-        let raw: &[u8] = bytemuck::cast_slice(&values);
-        self.bytes.extend_from_slice(raw);
-        self.layout
-            .push((name.to_string(), T::NAME, shape.to_vec(), offset, raw.len()));
+        let offset = self.total.div_ceil(8) * 8;
+        self.total = offset + std::mem::size_of_val(values.as_slice());
+        self.arrays.push(PackedArray {
+            name: name.to_string(),
+            dtype: T::NAME,
+            shape: shape.to_vec(),
+            offset,
+            bytes: Box::new(values),
+        });
         Ok(())
     }
 }

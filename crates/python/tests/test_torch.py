@@ -81,12 +81,7 @@ def test_dataset_batches_have_the_documented_shapes_and_invert_exactly(bench):
     assert batch["scenario_id"] == ds.ids[:8]
     # From a worker process (one packed buffer across) the batch is the same, dtypes included.
     from_worker = next(iter(DataLoader(ds, batch_size=8, shuffle=False, num_workers=1, collate_fn=collate)))
-    assert set(from_worker) == set(batch)
-    for key, value in batch.items():
-        if isinstance(value, torch.Tensor):
-            assert from_worker[key].dtype == value.dtype and torch.equal(from_worker[key], value), key
-        else:
-            assert from_worker[key] == value, key
+    _equal_batches(from_worker, batch)
     # The per-sample path (a list of Samples through collate) equals the batched one.
     own = collate([ds[i] for i in range(8)])
     for key, value in own.items():
@@ -106,6 +101,56 @@ def test_dataset_batches_have_the_documented_shapes_and_invert_exactly(bench):
     assert ds2.ids == ds.ids and np.array_equal(ds2[5].focal_history, ds[5].focal_history)
     doc = to_predictions(batch, modes, torch.tensor([[0.7, 0.3]] * b))
     assert doc["k"] == 2 and [s["id"] for s in doc["scenarios"]] == batch["scenario_id"]
+
+
+def _equal_batches(got, want):
+    assert set(got) == set(want)
+    for key, value in want.items():
+        if isinstance(value, torch.Tensor):
+            assert got[key].dtype == value.dtype and torch.equal(got[key], value), key
+        else:
+            assert got[key] == value, key
+
+
+def _worker_epochs(ds, collate_fn, epochs, keep):
+    """Batches of a persistent 2-worker loader over `epochs`, in order; with
+    `keep` every batch stays referenced until the end (its slot must not be
+    refilled while it is), else each is copied and dropped (slots reused)."""
+    loader = DataLoader(ds, batch_size=8, shuffle=False, num_workers=2, collate_fn=collate_fn,
+                        persistent_workers=True)
+    out = []
+    for _ in range(epochs):
+        for batch in loader:
+            out.append(batch if keep else {k: v.clone() if isinstance(v, torch.Tensor) else v
+                                           for k, v in batch.items()})
+    return out
+
+
+@pytest.mark.parametrize("keep", [True, False])
+@pytest.mark.parametrize("shm", ["1", "0"])
+def test_worker_batches_stay_intact_whether_kept_or_dropped(bench, monkeypatch, keep, shm):
+    # Worker batches cross through shared-memory slots that each worker
+    # refills; a batch the loop keeps must never be overwritten, a dropped
+    # one frees its slot. FRENETSHIFT_TORCH_SHM=0 is the plain fallback.
+    monkeypatch.setenv("FRENETSHIFT_TORCH_SHM", shm)
+    ds = FrenetShiftDataset(bench, "train")
+    want = [collate(ds.store.batch(list(range(s, min(s + 8, len(ds)))), True)) for s in range(0, len(ds), 8)]
+    got = _worker_epochs(ds, collate, 3, keep)
+    assert len(got) == 3 * len(want)
+    for i, batch in enumerate(got):
+        _equal_batches(batch, want[i % len(want)])
+    # A list of Samples collated in a worker (a Dataset without
+    # `__getitems__`) crosses the same way.
+    class PerSample(torch.utils.data.Dataset):
+        def __len__(self):
+            return len(ds)
+
+        def __getitem__(self, i):
+            return ds[i]
+
+    for i, batch in enumerate(_worker_epochs(PerSample(), collate, 1, keep)):
+        # (Samples do not know their split position: no `domain`, `index`.)
+        _equal_batches(batch, {k: v for k, v in want[i].items() if k not in ("domain", "index")})
 
 
 @needs_cli

@@ -6,7 +6,7 @@ float64, or a nested list); array calls release the GIL. Bad input raises
 """
 
 from os import PathLike
-from typing import Any, Dict, Iterator, List, Optional, Tuple, Union
+from typing import Any, Callable, Dict, Iterator, List, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -226,9 +226,11 @@ class SampleStore:
         """The samples at ``indices`` padded into one batch: numpy arrays (the
         table in ``frenetshift.torch``) plus ``domain`` and ``index``;
         ``parallel`` reads them on every core."""
-    def batch_packed(self, indices: List[int]) -> Tuple[Any, List[Tuple[str, str, Tuple[int, ...], int, int]], Dict[str, Any]]:
+    def batch_packed(self, indices: List[int], alloc: Optional[Callable[[int], Any]] = None) -> Tuple[Any, List[Tuple[str, str, Tuple[int, ...], int, int]], Dict[str, Any]]:
         """``batch`` as one uint8 buffer, its layout ``(name, dtype, shape,
-        offset, nbytes)`` and the lists (``scenario_id``, ``city``)."""
+        offset, nbytes)`` and the lists (``scenario_id``, ``city``). With
+        ``alloc`` (given the byte count, it returns a writable contiguous
+        uint8 array at least that long) the batch is written into that array."""
 
 def open_store(
     bench: _Path,

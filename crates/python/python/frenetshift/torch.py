@@ -56,7 +56,12 @@ and y is ``d`` (left positive). Only this module imports torch.
 
 from __future__ import annotations
 
+import collections
 import math
+import mmap
+import os
+import secrets
+import weakref
 from typing import Any, Dict, Iterator, List, Optional, Sequence, Union
 
 import numpy as np
@@ -79,39 +84,204 @@ Batch = Dict[str, Any]
 
 def _views(buf: torch.Tensor, layout: list, rest: dict) -> Batch:
     """The batch's tensors as views of one byte buffer (``_Packed``'s inverse)."""
+    storage = buf.untyped_storage()
+    base = buf.storage_offset()
     out: Batch = {}
     for key, dtype, shape, offset, nbytes in layout:
-        out[key] = buf[offset:offset + nbytes].view(dtype).view(shape)
+        size = dtype.itemsize
+        out[key] = torch.empty(0, dtype=dtype).set_(storage, (base + offset) // size, shape)
     out.update(rest)
     return out
 
 
 class _Packed(dict):
-    """A batch made in a DataLoader worker: its arrays are copied into one
-    byte buffer, so the batch crosses to the main process as one shared-memory
+    """A batch made in a DataLoader worker whose arrays lie in one byte
+    buffer, so that it crosses to the main process as one shared-memory
     tensor (torch sends every tensor through its own file descriptor, which
     for ~40 small tensors per batch costs more than reading the samples), and
-    becomes a plain dict of views there."""
+    becomes a plain dict of views there. The fallback of ``_Slotted``."""
 
     def __reduce__(self):  # noqa: D105
         return (_views, (self._buf, self._layout, self._rest))
 
 
-def _pack(batch: Batch) -> Batch:
-    arrays = [(k, v) for k, v in batch.items() if isinstance(v, np.ndarray)]
+# Batches from DataLoader workers cross to the main process through slots:
+# shared memory (a Linux memfd) that a worker keeps and refills batch after
+# batch, so neither side pays for new shared memory, page faults and a file
+# descriptor passed over a socket per batch (what torch does for a tensor:
+# half of a worker's time and most of the main process's). The main process
+# maps a slot through /proc/<worker>/fd/<fd>; byte 0 of the slot's header
+# says whether it is lent (1) or free (0): the worker lends it when it writes
+# a batch, the main process frees it when the batch's last tensor is gone. A
+# worker whose slots are all lent (batches kept by the training loop) makes
+# another one. FRENETSHIFT_TORCH_SHM=0, or a system without memfd and
+# /proc, sends batches as ``_Packed`` instead.
+_HEADER = 64  # byte 0: lent; bytes 8..16: the slot's token (int64)
+
+
+_SLOTS_POSSIBLE: Dict[int, bool] = {}
+
+
+def _slots_possible() -> bool:
+    """Whether this process can send batches through slots (asked once per process)."""
+    pid = os.getpid()
+    if pid not in _SLOTS_POSSIBLE:
+        _SLOTS_POSSIBLE[pid] = _probe_slots()
+    return _SLOTS_POSSIBLE[pid]
+
+
+def _probe_slots() -> bool:
+    if os.environ.get("FRENETSHIFT_TORCH_SHM", "1") == "0":
+        return False
+    if not hasattr(os, "memfd_create") or not os.path.isdir(f"/proc/{os.getpid()}/fd"):
+        return False
+    try:  # Yama's scopes 2 and 3 forbid opening another process's fds.
+        with open("/proc/sys/kernel/yama/ptrace_scope") as f:
+            return int(f.read().strip() or "0") <= 1
+    except (OSError, ValueError):
+        return True
+
+
+class _Slot:
+    """One worker-side block of shared memory: header, then ``capacity`` bytes."""
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = capacity
+        self.fd = os.memfd_create("frenetshift-batch", os.MFD_CLOEXEC)
+        os.ftruncate(self.fd, _HEADER + capacity)
+        self.map = mmap.mmap(self.fd, _HEADER + capacity)
+        self.array = np.frombuffer(self.map, dtype=np.uint8)
+        self.token = secrets.randbits(62)
+        self.array[8:16].view(np.int64)[0] = self.token
+
+    def lend(self, nbytes: int) -> np.ndarray:
+        self.array[0] = 1
+        return self.array[_HEADER:_HEADER + nbytes]
+
+
+class _Slots:
+    """This process's slots (one pool per worker process)."""
+
+    _pool: Optional["_Slots"] = None
+
+    def __init__(self) -> None:
+        self.pid = os.getpid()
+        self.slots: List[_Slot] = []
+
+    @classmethod
+    def here(cls) -> "_Slots":
+        if cls._pool is None or cls._pool.pid != os.getpid():
+            cls._pool = cls()
+        return cls._pool
+
+    def take(self, nbytes: int) -> _Slot:
+        """A free slot of at least ``nbytes`` (a new one, with room to spare, if none is)."""
+        for slot in self.slots:
+            if slot.array[0] == 0 and slot.capacity >= nbytes:
+                return slot
+        slot = _Slot(max(-(-(nbytes * 5 // 4) // 4096) * 4096, 4096))
+        self.slots.append(slot)
+        return slot
+
+
+class _Slotted(dict):
+    """A batch written into a worker's slot: a dict of tensors over it there,
+    and (pickled) the slot's address, rebuilt as views in the main process."""
+
+    def __reduce__(self):  # noqa: D105
+        self._sent = True
+        return (_attach, (self._pid, self._slot.fd, self._slot.token, self._layout, self._rest))
+
+    def __del__(self) -> None:
+        if not getattr(self, "_sent", True):
+            self._slot.array[0] = 0  # never sent: nobody else will free it
+
+
+def _slotted(slot: _Slot, nbytes: int, layout: list, rest: dict) -> Batch:
+    storage = torch.from_numpy(slot.array[_HEADER:_HEADER + nbytes])
+    out = _Slotted(_views(storage, layout, rest))
+    out._slot, out._pid, out._layout, out._rest, out._sent = slot, os.getpid(), layout, rest, False
+    return out
+
+
+class _Mapping:
+    """The main process's map of one worker slot."""
+
+    def __init__(self, pid: int, fd: int) -> None:
+        path = f"/proc/{pid}/fd/{fd}"
+        try:
+            with open(path, "r+b") as f:
+                flags = mmap.MAP_SHARED | getattr(mmap, "MAP_POPULATE", 0)
+                self.map = mmap.mmap(f.fileno(), 0, flags=flags)
+        except OSError as e:
+            raise RuntimeError(
+                f"cannot map DataLoader worker {pid}'s batch through {path}: {e}; set "
+                "FRENETSHIFT_TORCH_SHM=0 to send batches through torch's shared memory instead"
+            ) from e
+        self.array = np.frombuffer(self.map, dtype=np.uint8)
+
+    def token(self) -> int:
+        return int(self.array[8:16].view(np.int64)[0])
+
+
+class _Lease:
+    """A slot's batch bytes as an array (``np.asarray(lease)``) that frees
+    the slot for its worker when the batch's last tensor is gone."""
+
+    def __init__(self, mapping: _Mapping, nbytes: int) -> None:
+        self.mapping = mapping
+        self.__array_interface__ = {"shape": (nbytes,), "typestr": "|u1", "version": 3,
+                                    "data": (mapping.array.ctypes.data + _HEADER, False)}
+
+    def __del__(self) -> None:
+        self.mapping.array[0] = 0
+
+
+# Maps of worker slots by (pid, fd): a map lives while a batch of its slot
+# does, and the last _KEEP used stay mapped (a worker refills the same few
+# slots, so they are mapped once; those of exited workers age out).
+_MAPPINGS: "weakref.WeakValueDictionary[tuple, _Mapping]" = weakref.WeakValueDictionary()
+_RECENT: "collections.OrderedDict[tuple, _Mapping]" = collections.OrderedDict()
+_KEEP = 16
+
+
+def _attach(pid: int, fd: int, token: int, layout: list, rest: dict) -> Batch:
+    """``_Slotted``'s inverse in the main process: the batch as views of the slot."""
+    nbytes = max((offset + n for _, _, _, offset, n in layout), default=0)
+    mapping = _MAPPINGS.get((pid, fd))
+    if mapping is None or mapping.token() != token:
+        mapping = _Mapping(pid, fd)
+        if mapping.token() != token or mapping.array.size < _HEADER + nbytes:
+            raise RuntimeError(f"DataLoader worker {pid}'s slot {fd} does not hold the batch sent")
+        _MAPPINGS[(pid, fd)] = mapping
+    _RECENT[(pid, fd)] = mapping
+    _RECENT.move_to_end((pid, fd))
+    if len(_RECENT) > _KEEP:
+        _RECENT.popitem(last=False)
+    return _views(torch.from_numpy(np.asarray(_Lease(mapping, nbytes))), layout, rest)
+
+
+def _layout_of(arrays: list) -> "tuple[list, int]":
     layout, total = [], 0
     for k, v in arrays:
         total = (total + 7) // 8 * 8
         layout.append((k, torch.from_numpy(v[:0].reshape(-1)).dtype, tuple(v.shape), total, v.nbytes))
         total += v.nbytes
-    buf = np.empty(total, dtype=np.uint8)
+    return layout, total
+
+
+def _pack(batch: Batch) -> Batch:
+    """A batch of numpy arrays, in a worker, as one buffer that crosses cheaply."""
+    arrays = [(k, v) for k, v in batch.items() if isinstance(v, np.ndarray)]
+    rest = {k: v for k, v in batch.items() if not isinstance(v, np.ndarray)}
+    layout, total = _layout_of(arrays)
+    slot = _Slots.here().take(total) if _slots_possible() else None
+    buf = slot.lend(total) if slot is not None else np.empty(total, dtype=np.uint8)
     for (k, v), (_, _, _, offset, nbytes) in zip(arrays, layout):
         buf[offset:offset + nbytes] = np.ascontiguousarray(v).reshape(-1).view(np.uint8)
-    rest = {k: v for k, v in batch.items() if not isinstance(v, np.ndarray)}
-    storage = torch.from_numpy(buf)
-    packed = _Packed(_views(storage, layout, rest))
-    packed._buf, packed._layout, packed._rest = storage, layout, rest
-    return packed
+    if slot is not None:
+        return _slotted(slot, total, layout, rest)
+    return _packed(torch.from_numpy(buf), layout, rest)
 
 
 _DTYPES = {"float32": torch.float32, "float64": torch.float64, "int64": torch.int64,
@@ -121,15 +291,40 @@ _DTYPES = {"float32": torch.float32, "float64": torch.float64, "int64": torch.in
 def _from_packed(packed: tuple) -> Batch:
     """``SampleStore.batch_packed``'s buffer, layout and lists as a ``_Packed`` batch."""
     buf, layout, rest = packed
-    storage = torch.from_numpy(buf)
     layout = [(k, _DTYPES[d], tuple(shape), offset, nbytes) for k, d, shape, offset, nbytes in layout]
+    return _packed(torch.from_numpy(buf), layout, rest)
+
+
+def _packed(storage: torch.Tensor, layout: list, rest: dict) -> Batch:
     out = _Packed(_views(storage, layout, rest))
     out._buf, out._layout, out._rest = storage, layout, rest
     return out
 
 
+def _worker_batch(store: Any, indices: List[int]) -> Batch:
+    """The samples at ``indices`` read and padded in a DataLoader worker,
+    written into one of its slots (or one buffer, see ``_Packed``)."""
+    if not _slots_possible():
+        return _from_packed(store.batch_packed(indices))
+    pool = _Slots.here()
+    lent: Dict[str, Any] = {}
+
+    def alloc(nbytes: int) -> np.ndarray:
+        lent["slot"], lent["nbytes"] = pool.take(nbytes), nbytes
+        return lent["slot"].lend(nbytes)
+
+    try:
+        _, layout, rest = store.batch_packed(indices, alloc)
+    except BaseException:
+        if "slot" in lent:
+            lent["slot"].array[0] = 0
+        raise
+    layout = [(k, _DTYPES[d], tuple(shape), offset, n) for k, d, shape, offset, n in layout]
+    return _slotted(lent["slot"], lent["nbytes"], layout, rest)
+
+
 def _to_torch(batch: Batch) -> Batch:
-    if isinstance(batch, _Packed):
+    if isinstance(batch, (_Packed, _Slotted)):
         return batch
     if get_worker_info() is not None:
         return _pack(batch)
@@ -247,7 +442,7 @@ class FrenetShiftDataset(Dataset):
         indices = [self._index(i) for i in indices]
         if get_worker_info() is None:
             return self.store.batch(indices, True)
-        return _from_packed(self.store.batch_packed(indices))
+        return _worker_batch(self.store, indices)
 
 
 def shard_indices(n: int, rank: int, world: int, worker: int, workers: int,
@@ -329,4 +524,4 @@ class FrenetShiftIterableDataset(IterableDataset):
             if get_worker_info() is None:
                 yield _to_torch(self.store.batch(chunk, True))
             else:
-                yield _from_packed(self.store.batch_packed(chunk))
+                yield _worker_batch(self.store, chunk)
