@@ -19,8 +19,9 @@ use crate::normalize::{NormalizerConfig, Sample, normalize};
 /// Version of the cached sample layout: part of every cache key, so a cache
 /// written by an older layout is never decoded as the new one (2: lane topology;
 /// 3: candidate paths cut where they come back to themselves; 4: a CRC-32
-/// trailer instead of FNV-1a 64, 10× faster to check on read).
-pub const SAMPLE_LAYOUT: u32 = 4;
+/// trailer instead of FNV-1a 64, 10× faster to check on read; 5: the
+/// compact form of [`crate::codec`]).
+pub const SAMPLE_LAYOUT: u32 = 5;
 
 /// The cache key of a config: frame name and the hash of the layout version and
 /// the config's canonical JSON.
@@ -349,7 +350,7 @@ impl Cache {
     }
 
     /// Stores a sample atomically at [`Cache::sample_path`] of its scenario id:
-    /// postcard bytes (holding the id, `Sample::scenario_id`, which
+    /// its compact bytes ([`crate::codec`], holding the id, `Sample::scenario_id`, which
     /// [`Cache::read`] checks), then their CRC-32 (IEEE, 4 bytes,
     /// little-endian). Returns the file's length.
     ///
@@ -357,7 +358,7 @@ impl Cache {
     /// Encoding or writing fails.
     pub fn write(&self, sample: &Sample) -> Result<u64, PrepError> {
         let path = self.sample_path(&sample.scenario_id);
-        let mut bytes = postcard::to_stdvec(sample)
+        let mut bytes = crate::codec::encode(sample)
             .map_err(|e| cache_err(&path, format!("cannot encode: {e}")))?;
         let sum = crc32fast::hash(&bytes);
         bytes.extend_from_slice(&sum.to_le_bytes());
@@ -392,7 +393,7 @@ impl Cache {
         if crc32fast::hash(body) != u32::from_le_bytes(stored) {
             return Err(cache_err(&path, "corrupt sample (checksum mismatch)"));
         }
-        let sample: Sample = postcard::from_bytes(body)
+        let sample: Sample = crate::codec::decode(body)
             .map_err(|e| cache_err(&path, format!("cannot decode: {e}")))?;
         if sample.scenario_id != id {
             return Err(cache_err(

@@ -18,6 +18,7 @@
 
 pub mod cache;
 pub mod candidates;
+pub mod codec;
 pub mod collate;
 pub mod diagnose;
 pub mod frame;

@@ -34,11 +34,11 @@ impl PySample {
 
 #[pymethods]
 impl PySample {
-    /// Pickles as the sample's postcard bytes (what the sample cache stores),
-    /// so samples cross DataLoader worker processes exactly.
+    /// Pickles as the sample's compact bytes (`prep::codec`, what the sample
+    /// cache stores), so samples cross DataLoader worker processes exactly.
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
-        let bytes = postcard::to_stdvec(&slf.get().inner).map_err(value_error)?;
+        let bytes = prep::codec::encode(&slf.get().inner).map_err(value_error)?;
         let restore = py.get_type::<PySample>().getattr("_from_bytes")?;
         PyTuple::new(
             py,
@@ -48,10 +48,10 @@ impl PySample {
             ],
         )
     }
-    /// A sample from its postcard bytes (the inverse of pickling it).
+    /// A sample from its compact bytes (the inverse of pickling it).
     #[staticmethod]
     fn _from_bytes(bytes: &[u8]) -> PyResult<Self> {
-        let inner: prep::Sample = postcard::from_bytes(bytes).map_err(value_error)?;
+        let inner = prep::codec::decode(bytes).map_err(value_error)?;
         inner.check().map_err(value_error)?;
         Ok(Self { inner })
     }
