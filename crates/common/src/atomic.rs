@@ -62,6 +62,22 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), AtomicWriteError> {
     })
 }
 
+/// Writes `bytes` to `path` through a temporary file renamed over it, like
+/// [`write_atomic`] but without syncing: a reader, or a run interrupted at any
+/// point, never sees a half-written file, but after a power loss the file may
+/// be missing or empty. For outputs that are regenerated, not restored (the
+/// files of a generated dataset, whose report is written last with
+/// [`write_atomic`]), where two syncs per file cost more than making them.
+///
+/// # Errors
+/// As [`write_atomic`], without the syncing step.
+pub fn write_atomic_unsynced(path: &Path, bytes: &[u8]) -> Result<(), AtomicWriteError> {
+    replace_with(path, false, |tmp| {
+        let mut f = std::fs::File::create(tmp)?;
+        f.write_all(bytes)
+    })
+}
+
 /// Lets `write` produce the file at a temporary path in the same folder (the
 /// temporary name keeps `path`'s extension, for encoders that choose a format by
 /// it), then syncs it, renames it over `path` and syncs the folder. Readers never
@@ -73,6 +89,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), AtomicWriteError> {
 /// `write` fails, or a file-system step does; the error names the step and the file.
 pub fn write_atomic_with(
     path: &Path,
+    write: impl FnOnce(&Path) -> std::io::Result<()>,
+) -> Result<(), AtomicWriteError> {
+    replace_with(path, true, write)
+}
+
+/// The temporary file, its rename over `path`, and with `durable` the syncs.
+fn replace_with(
+    path: &Path,
+    durable: bool,
     write: impl FnOnce(&Path) -> std::io::Result<()>,
 ) -> Result<(), AtomicWriteError> {
     let fail = |action, path: &Path, source| AtomicWriteError {
@@ -117,13 +142,15 @@ pub fn write_atomic_with(
     let result = (|| {
         // Errors name the target: the temporary file is an implementation detail.
         write(&tmp).map_err(|e| fail("writing", path, e))?;
-        std::fs::File::open(&tmp)
-            .and_then(|f| f.sync_all())
-            .map_err(|e| fail("syncing", path, e))?;
+        if durable {
+            std::fs::File::open(&tmp)
+                .and_then(|f| f.sync_all())
+                .map_err(|e| fail("syncing", path, e))?;
+        }
         std::fs::rename(&tmp, path).map_err(|e| fail("renaming into place", path, e))?;
         // The rename is durable once the folder entry is: best effort, since some
         // file systems cannot open a folder for syncing.
-        if let Ok(d) = std::fs::File::open(dir) {
+        if durable && let Ok(d) = std::fs::File::open(dir) {
             let _ = d.sync_all();
         }
         Ok(())
@@ -155,6 +182,13 @@ mod tests {
         write_atomic(&path, b"new").expect("second write");
         assert_eq!(std::fs::read(&path).expect("read"), b"new");
         assert_eq!(entries(dir.path()), vec!["a.json".to_string()]);
+        write_atomic_unsynced(&path, b"newer").expect("unsynced write");
+        assert_eq!(std::fs::read(&path).expect("read"), b"newer");
+        assert_eq!(entries(dir.path()), vec!["a.json".to_string()]);
+        let folder = dir.path().join("sub");
+        std::fs::create_dir(&folder).expect("mkdir");
+        let err = write_atomic_unsynced(&folder, b"x").expect_err("a folder is not replaced");
+        assert!(err.to_string().contains("non-regular"), "{err}");
     }
 
     #[test]

@@ -25,7 +25,7 @@ mod atomic;
 mod hash;
 mod rng;
 
-pub use atomic::{AtomicWriteError, write_atomic, write_atomic_with};
+pub use atomic::{AtomicWriteError, write_atomic, write_atomic_unsynced, write_atomic_with};
 pub use hash::{FileHash, hash_file, sha256_hex};
 pub use rng::SplitMix64;
 

@@ -685,10 +685,20 @@ pub fn network(index: usize, config: &SynthConfig) -> NetworkOutput {
 }
 
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
-    common::write_atomic(path, bytes).map_err(|e| SynthError::Write {
+    common::write_atomic(path, bytes).map_err(write_error)
+}
+
+/// A generated file: renamed into place, not synced (the dataset is made
+/// again, not restored; `synth.json`, written last, is synced).
+fn write_unsynced(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
+    common::write_atomic_unsynced(path, bytes).map_err(write_error)
+}
+
+fn write_error(e: common::AtomicWriteError) -> SynthError {
+    SynthError::Write {
         path: e.path.clone(),
         message: format!("{} failed: {}", e.action, e.source),
-    })
+    }
 }
 
 /// Writes `out/data/<k>.csv`, `out/map_files/*.xml` and `out/synth.json`.
@@ -740,25 +750,25 @@ pub fn write_dataset(
         realism: config.realism.clone(),
         others: OTHER_KINDS.iter().map(|&k| (k, 0)).collect(),
     };
-    let mut next = 0usize;
+    // Networks are made BATCH at a time on every core; a batch's files are
+    // written (in parallel, numbered in network order) while the next batch
+    // is made.
     let limit = config.scenarios * 20 + 100;
-    while report.scenarios < config.scenarios {
-        if next > limit {
-            return Err(SynthError::Config(format!(
-                "only {} scenarios after {next} networks",
-                report.scenarios
-            )));
-        }
-        let batch: Vec<NetworkOutput> = (next..next + BATCH)
+    let make = |from: usize| -> Vec<NetworkOutput> {
+        (from..from + BATCH)
             .into_par_iter()
             .map(|k| network(k, config))
-            .collect();
-        next += BATCH;
-        for net in batch {
+            .collect()
+    };
+    let mut next = BATCH;
+    let mut batch = make(0);
+    loop {
+        let mut files: Vec<(PathBuf, &[u8])> = Vec::new();
+        for net in &batch {
             if report.scenarios >= config.scenarios || net.scenarios.is_empty() {
                 continue;
             }
-            write_atomic(&maps.join(&net.map_file), net.map_xml.as_bytes())?;
+            files.push((maps.join(&net.map_file), net.map_xml.as_bytes()));
             report.networks += 1;
             let count = report.families.entry(net.family.name()).or_default();
             count.networks += 1;
@@ -769,14 +779,45 @@ pub fn write_dataset(
                 for (kind, n) in OTHER_KINDS.iter().zip(others) {
                     *report.others.entry(kind).or_default() += n;
                 }
-                write_atomic(
-                    &data.join(format!("{}.csv", report.scenarios)),
+                files.push((
+                    data.join(format!("{}.csv", report.scenarios)),
                     csv.as_bytes(),
-                )?;
+                ));
                 report.scenarios += 1;
                 count.scenarios += 1;
-                bar.inc(1);
             }
+        }
+        let done = report.scenarios >= config.scenarios;
+        if !done && next > limit {
+            return Err(SynthError::Config(format!(
+                "only {} scenarios after {next} networks",
+                report.scenarios
+            )));
+        }
+        let write = || -> Result<(), SynthError> {
+            files.par_iter().try_for_each(|(path, bytes)| {
+                write_unsynced(path, bytes)?;
+                if path.starts_with(&data) {
+                    bar.inc(1);
+                }
+                Ok(())
+            })
+        };
+        let made = if done {
+            write()?;
+            None
+        } else {
+            let (written, made) = rayon::join(write, || make(next));
+            written?;
+            Some(made)
+        };
+        drop(files);
+        match made {
+            Some(m) => {
+                batch = m;
+                next += BATCH;
+            }
+            None => break,
         }
     }
     bar.finish_and_clear();
