@@ -69,6 +69,12 @@ pub struct TrainBenchArgs {
     /// Seed of the generator and of the models.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Training device: `cpu`; `wgpu` (the GPU wgpu picks), `wgpu-cpu` (a
+    /// software Vulkan driver such as lavapipe) with a build made with
+    /// `--features wgpu`; `cuda` with `--features cuda`. Weights are drawn on
+    /// the CPU and moved, so every device starts from the same ones.
+    #[arg(long, default_value = "cpu")]
+    device: String,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -171,6 +177,7 @@ pub fn run(what: BenchCommand) -> Result<()> {
                 args.batch,
                 args.steps,
                 args.seed,
+                &args.device,
             )?;
             print_report(&report, args.json)
         }

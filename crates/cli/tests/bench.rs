@@ -33,6 +33,15 @@ fn bench_frenet_json_has_the_documented_keys() {
     assert_eq!(v["nan_count"], 0);
     assert_eq!(v["sweep_mismatch_count"], 0);
     assert_eq!(v["points"], 5000);
+    let hard = v["hard"].as_array().expect("hard cases");
+    assert_eq!(hard.len(), 4, "{v}");
+    for h in hard {
+        assert_eq!(h["mismatch_count"], 0, "{h}");
+        assert!(
+            h["forward_pts_per_s"].as_f64().is_some_and(|r| r > 0.0),
+            "{h}"
+        );
+    }
     assert!(v["roundtrip_max_m"].as_f64().expect("number") < 1e-6);
 }
 
@@ -77,4 +86,66 @@ fn bench_train_times_the_graph_models_against_lstm_ed() {
     // A model without training is a usage error.
     let o = frenetshift(&["bench", "train", "--model", "nn"], dir.path());
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    // So is a device this build does not have, or no device at all, named.
+    let o = frenetshift(&["bench", "train", "--device", "tpu"], dir.path());
+    assert_ne!(o.status.code(), Some(0));
+    assert!(
+        stderr(&o).contains("cpu, wgpu, wgpu-cpu, cuda"),
+        "{}",
+        stderr(&o)
+    );
+    #[cfg(not(feature = "cuda"))]
+    {
+        let o = frenetshift(&["bench", "train", "--device", "cuda"], dir.path());
+        assert_ne!(o.status.code(), Some(0));
+        assert!(stderr(&o).contains("--features cuda"), "{}", stderr(&o));
+    }
+}
+
+/// With `--features wgpu`: a tiny HiVT and LaneGCN step on wgpu's CPU adapter
+/// (Mesa's lavapipe in CI) starts from the CPU's weights and gives the CPU's
+/// losses within 1e-3.
+#[cfg(feature = "wgpu")]
+#[test]
+fn a_tiny_step_on_wgpu_gives_the_cpu_losses() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for model in ["hivt", "lanegcn"] {
+        let run = |device: &str| -> serde_json::Value {
+            let o = frenetshift(
+                &[
+                    "bench",
+                    "train",
+                    "--model",
+                    model,
+                    "--frame",
+                    "frenet",
+                    "--scenarios",
+                    "40",
+                    "--steps",
+                    "2",
+                    "--batch",
+                    "4",
+                    "--device",
+                    device,
+                    "--json",
+                ],
+                dir.path(),
+            );
+            assert_eq!(o.status.code(), Some(0), "{device}: {}", stderr(&o));
+            serde_json::from_slice(&o.stdout).expect("json")
+        };
+        let (cpu, gpu) = (run("cpu"), run("wgpu-cpu"));
+        assert_eq!(gpu["device"], "wgpu-cpu");
+        for part in ["timing", "baseline"] {
+            for k in 0..2 {
+                let a = cpu[part]["loss_first_last"][k].as_f64().expect("loss");
+                let b = gpu[part]["loss_first_last"][k].as_f64().expect("loss");
+                eprintln!("{model} {part} loss {k}: cpu {a} wgpu-cpu {b}");
+                assert!(
+                    (a - b).abs() <= 1e-3 * a.abs().max(1.0),
+                    "{model} {part}: cpu {a}, wgpu {b}"
+                );
+            }
+        }
+    }
 }

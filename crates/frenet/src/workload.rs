@@ -159,3 +159,110 @@ pub fn generate(total_points: usize, seed: u64) -> Result<Workload, FrenetError>
         trajectories: out,
     })
 }
+
+/// The hard case of the transform's search: a dense winding centerline, 400
+/// vertices 0.15 m apart (60 m), turning back and forth with radii down to
+/// about 1.3 m, with one vertical stretch (12 m straight up, entered and left
+/// at a right angle), placed far from the origin.
+pub fn dense_winding() -> Vec<Point2> {
+    const SPACING_M: f64 = 0.15;
+    let heading = |s: f64| {
+        let wave = |s: f64| 1.0 * (std::f64::consts::TAU * s / 8.0).sin();
+        if s < 24.0 {
+            wave(s)
+        } else if s < 36.0 {
+            std::f64::consts::FRAC_PI_2
+        } else {
+            wave(s - 36.0)
+        }
+    };
+    let mut p = Point2::new(4_000.0, -2_500.0);
+    let mut points = Vec::with_capacity(400);
+    points.push(p);
+    for k in 1..400 {
+        let h = heading((k as f64 - 0.5) * SPACING_M);
+        p = Point2::new(p.x + SPACING_M * h.cos(), p.y + SPACING_M * h.sin());
+        points.push(p);
+    }
+    points
+}
+
+/// The Python package's benchmark centerline: an S-bend, 200 vertices,
+/// `x = 200 t`, `y = 20 sin(2π t)` for `t` in `[0, 1]`.
+pub fn s_bend() -> Vec<Point2> {
+    (0..200)
+        .map(|k| {
+            let t = k as f64 / 199.0;
+            Point2::new(200.0 * t, 20.0 * (std::f64::consts::TAU * t).sin())
+        })
+        .collect()
+}
+
+/// `count` trajectories of [`TRAJECTORY_STEPS`] points along `path`, each at
+/// a constant offset of ±`offset_m` (sign and start drawn from `seed`) and a
+/// speed of 2–15 m/s, starting anywhere before 70% of the path.
+///
+/// # Errors
+/// Only if the inverse transform fails, which would be a bug.
+pub fn trajectories_along(
+    path: &ReferencePath,
+    count: usize,
+    offset_m: f64,
+    seed: u64,
+) -> Result<Vec<Vec<Point2>>, FrenetError> {
+    let mut rng = SplitMix64::new(seed);
+    (0..count)
+        .map(|_| {
+            let d = if rng.unit() < 0.5 {
+                -offset_m
+            } else {
+                offset_m
+            };
+            let start = rng.uniform(0.0, 0.7 * path.length_m());
+            let speed = rng.uniform(2.0, 15.0);
+            let sd: Vec<(f64, f64)> = (0..TRAJECTORY_STEPS)
+                .map(|k| (start + speed * STEP_S * k as f64, d))
+                .collect();
+            path.to_city_trajectory(&sd)
+        })
+        .collect()
+}
+
+/// `count` scattered points around `path` in random order: half on a grid
+/// over its bounding box grown by 10 m, half samples along it with offsets
+/// within ±3 m (a lane's points), shuffled by `seed`.
+///
+/// # Errors
+/// Only if the inverse transform fails, which would be a bug.
+pub fn scattered(
+    path: &ReferencePath,
+    count: usize,
+    seed: u64,
+) -> Result<Vec<Point2>, FrenetError> {
+    let mut rng = SplitMix64::new(seed);
+    let v = path.vertices();
+    let (mut lo, mut hi) = (v[0], v[0]);
+    for p in v {
+        lo = Point2::new(lo.x.min(p.x), lo.y.min(p.y));
+        hi = Point2::new(hi.x.max(p.x), hi.y.max(p.y));
+    }
+    let grid = count / 2;
+    let side = (grid as f64).sqrt().ceil().max(1.0) as usize;
+    let mut points = Vec::with_capacity(count);
+    for k in 0..grid {
+        let (i, j) = (k % side, k / side);
+        let fx = (i as f64 + 0.5) / side as f64;
+        let fy = (j as f64 + 0.5) / side as f64;
+        points.push(Point2::new(
+            lo.x - 10.0 + fx * (hi.x - lo.x + 20.0),
+            lo.y - 10.0 + fy * (hi.y - lo.y + 20.0),
+        ));
+    }
+    while points.len() < count {
+        let s = rng.uniform(0.0, path.length_m());
+        let d = rng.uniform(-3.0, 3.0);
+        points.push(path.to_city(s, d)?);
+    }
+    rng.shuffle(&mut points);
+    Ok(points)
+}

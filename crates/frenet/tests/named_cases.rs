@@ -377,3 +377,33 @@ fn interpolated_normals_track_the_sampled_circle() {
         "orthogonal {orthogonal} m vs ours {ours} m"
     );
 }
+
+/// The hard workloads of `bench frenet`: on a dense winding path and the
+/// S-bend, trajectories through a sweep and scattered points in random order
+/// give exactly the brute force's result (value and status), point by point.
+#[test]
+fn sweeps_on_dense_winding_paths_and_scattered_points_equal_the_brute_force() {
+    use frenet::workload;
+    for vertices in [workload::dense_winding(), workload::s_bend()] {
+        let path = ReferencePath::new(&vertices).expect("path");
+        let mut points: Vec<Point2> = workload::trajectories_along(&path, 60, 1.0, 3)
+            .expect("trajectories")
+            .into_iter()
+            .flatten()
+            .collect();
+        points.extend(workload::scattered(&path, 6_000, 4).expect("scattered"));
+        let mut sweep = path.sweep();
+        for (k, &q) in points.iter().enumerate() {
+            let got = sweep.to_frenet(q).expect("sweep");
+            let want = path.to_frenet_brute_force(q).expect("brute force");
+            assert_eq!(
+                got,
+                want,
+                "point {k} ({}, {}) on a {}-vertex path",
+                q.x,
+                q.y,
+                vertices.len()
+            );
+        }
+    }
+}

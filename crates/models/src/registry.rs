@@ -68,8 +68,13 @@ impl std::fmt::Display for ModelEntry {
 }
 
 /// [`crate::train::time_steps`] of one network.
-pub type TimeSteps =
-    fn(&serde_json::Value, &[Sample], usize, usize) -> Result<StepTiming, ModelError>;
+pub type TimeSteps = fn(
+    &serde_json::Value,
+    &[Sample],
+    usize,
+    usize,
+    &burn::tensor::Device,
+) -> Result<StepTiming, ModelError>;
 
 /// Every registered model, in table order.
 pub fn registry() -> &'static [ModelEntry] {

@@ -218,6 +218,46 @@ pub fn training_device() -> Device {
     Device::flex().autodiff()
 }
 
+/// The devices [`device_named`] knows, for messages.
+pub const DEVICE_NAMES: &str = "cpu, wgpu, wgpu-cpu, cuda";
+
+/// A training device by name (autodiff on it): `cpu` (burn's flex, what every
+/// run uses), `wgpu` (the GPU wgpu picks: Vulkan, Metal or DX12), `wgpu-cpu`
+/// (wgpu's CPU adapter: a software Vulkan driver such as Mesa's lavapipe),
+/// `cuda` (the first NVIDIA GPU). The GPU devices need `models` built with the
+/// `wgpu` or `cuda` feature.
+///
+/// # Errors
+/// An unknown name, or a backend this build does not have (naming the feature).
+pub fn device_named(name: &str) -> Result<Device, ModelError> {
+    #[allow(unused_variables)]
+    let missing = |feature: &str| {
+        ModelError::Config(ConfigError::new(
+            "device",
+            format!(
+                "`{name}` needs frenetshift built with `--features {feature}` (this build has no {feature} backend)"
+            ),
+        ))
+    };
+    match name {
+        "cpu" => Ok(training_device()),
+        #[cfg(feature = "wgpu")]
+        "wgpu" => Ok(Device::wgpu(burn::tensor::DeviceKind::DefaultDevice).autodiff()),
+        #[cfg(feature = "wgpu")]
+        "wgpu-cpu" => Ok(Device::wgpu(burn::tensor::DeviceKind::Cpu).autodiff()),
+        #[cfg(not(feature = "wgpu"))]
+        "wgpu" | "wgpu-cpu" => Err(missing("wgpu")),
+        #[cfg(feature = "cuda")]
+        "cuda" => Ok(Device::cuda(0).autodiff()),
+        #[cfg(not(feature = "cuda"))]
+        "cuda" => Err(missing("cuda")),
+        other => Err(ModelError::Config(ConfigError::new(
+            "device",
+            format!("unknown device `{other}` (one of {DEVICE_NAMES})"),
+        ))),
+    }
+}
+
 /// The first value of a one-element tensor.
 pub(crate) fn scalar(t: Tensor<1>) -> f64 {
     t.into_data()
@@ -593,11 +633,11 @@ pub fn time_steps<N: Network>(
     samples: &[Sample],
     batch_size: usize,
     steps: usize,
+    device: &Device,
 ) -> Result<StepTiming, ModelError> {
     let config = parse_config::<N::Config>(config)?;
     ConfigError::positive("batch_size", batch_size)?;
     let shape = DataShape::of(samples)?;
-    let device = training_device();
     let prepare_started = Instant::now();
     let data = N::prepare(&config.model, samples, shape)?;
     let prepare_s = prepare_started.elapsed().as_secs_f64();
@@ -605,7 +645,11 @@ pub fn time_steps<N: Network>(
     if items == 0 {
         return Err(ModelError::Data("no training sample".into()));
     }
-    let mut model = seeded_init::<N>(&config.model, shape, config.seed, &device);
+    // Weights are drawn on the CPU and moved: every device starts from the
+    // same ones (each backend has its own generator), so losses compare.
+    let mut model =
+        seeded_init::<N>(&config.model, shape, config.seed, &training_device()).fork(device);
+    let device = device.clone();
     let parameters = model.num_params();
     let mut optim = optimizer(&config);
     let batches: Vec<Vec<usize>> = (0..)

@@ -44,6 +44,86 @@ pub struct FrenetBenchReport {
     pub s_vs_orthogonal_max_m: f64,
     /// Largest |d − d_orthogonal| over interior points, metres.
     pub d_vs_orthogonal_max_m: f64,
+    /// The hard cases: dense and winding paths, scattered points.
+    pub hard: Vec<HardCase>,
+}
+
+/// One hard case of `bench frenet`: a path and points in the order given.
+#[derive(Debug, Serialize)]
+pub struct HardCase {
+    /// What the case is.
+    pub name: String,
+    /// Vertices of the path.
+    pub vertices: usize,
+    /// Points transformed.
+    pub points: usize,
+    /// City → Frenét through a sweep over the points in order, points per
+    /// second, one thread.
+    pub forward_pts_per_s: f64,
+    /// Points (of the first [`HARD_CHECKED`]) whose result differs from the
+    /// brute force (must be 0).
+    pub mismatch_count: usize,
+}
+
+/// Points of each hard case checked against the brute force.
+pub const HARD_CHECKED: usize = 100_000;
+
+/// The hard cases on `points` points each: 50-point trajectories 1 m off
+/// the dense winding path and 0–4 m off the S-bend, and scattered points
+/// around both, in random order.
+fn hard_cases(points: usize, seed: u64, repeats: usize) -> Result<Vec<HardCase>> {
+    let winding = frenet::ReferencePath::new(&workload::dense_winding())?;
+    let bend = frenet::ReferencePath::new(&workload::s_bend())?;
+    let per = points.div_ceil(workload::TRAJECTORY_STEPS);
+    let along = |path: &frenet::ReferencePath, offset: f64| -> Result<Vec<Point2>> {
+        Ok(workload::trajectories_along(path, per, offset, seed)?
+            .into_iter()
+            .flatten()
+            .collect())
+    };
+    let cases = [
+        (
+            "trajectories 1 m off the dense winding path",
+            &winding,
+            along(&winding, 1.0)?,
+        ),
+        ("trajectories 4 m off the S-bend", &bend, along(&bend, 4.0)?),
+        (
+            "scattered points, dense winding path",
+            &winding,
+            workload::scattered(&winding, points, seed)?,
+        ),
+        (
+            "scattered points, S-bend",
+            &bend,
+            workload::scattered(&bend, points, seed)?,
+        ),
+    ];
+    cases
+        .into_iter()
+        .map(|(name, path, pts)| {
+            let mut out: Vec<FrenetPoint> = Vec::with_capacity(pts.len());
+            let secs = fastest(repeats, || {
+                out.clear();
+                let mut sweep = path.sweep();
+                out.extend(pts.iter().filter_map(|&p| sweep.to_frenet(p).ok()));
+            });
+            let mismatch_count = pts
+                .iter()
+                .zip(&out)
+                .take(HARD_CHECKED)
+                .filter(|&(&p, f)| path.to_frenet_brute_force(p).ok().as_ref() != Some(f))
+                .count()
+                + pts.len().saturating_sub(out.len());
+            Ok(HardCase {
+                name: name.to_string(),
+                vertices: path.vertices().len(),
+                points: pts.len(),
+                forward_pts_per_s: pts.len() as f64 / secs,
+                mismatch_count,
+            })
+        })
+        .collect()
 }
 
 /// Times the transform on the benchmark workload of `points` trajectory points
@@ -118,6 +198,7 @@ pub fn bench_frenet(points: usize, seed: u64, repeats: usize) -> Result<FrenetBe
         s_vs_orthogonal_mean_m: 0.0,
         s_vs_orthogonal_max_m: 0.0,
         d_vs_orthogonal_max_m: 0.0,
+        hard: hard_cases(points, seed, repeats)?,
     };
     let (mut err_sum, mut ortho_sum, mut interior) = (0.0, 0.0, 0usize);
     let mut brute_iter = brute.iter();
@@ -208,6 +289,20 @@ impl std::fmt::Display for FrenetBenchReport {
             "  NaN/inf outputs {}, ambiguous points {}, sweep != brute force {}",
             r.nan_count, r.ambiguous_count, r.sweep_mismatch_count
         )?;
+        writeln!(
+            f,
+            "  hard cases (one thread; results checked against the brute force on the first {HARD_CHECKED}):"
+        )?;
+        for h in &r.hard {
+            writeln!(
+                f,
+                "    {:<46} {:>3} vertices  {:>7.2} M pts/s  != brute force {}",
+                h.name,
+                h.vertices,
+                m(h.forward_pts_per_s),
+                h.mismatch_count
+            )?;
+        }
         Ok(())
     }
 }

@@ -16,6 +16,8 @@ pub struct TrainBenchReport {
     pub model: String,
     /// The sample frame.
     pub frame: String,
+    /// The training device (`cpu`, `wgpu`, `wgpu-cpu`, `cuda`).
+    pub device: String,
     /// Synthetic scenarios generated (all of them are training samples here).
     pub scenarios: usize,
     /// The model's steps.
@@ -39,11 +41,13 @@ pub fn peak_rss_mib() -> Option<f64> {
 /// Generates `scenarios` synthetic scenes (seed `seed`), normalizes them into
 /// `frame`, and times `steps` training steps of `model` (its default config
 /// under `config`'s fields; the seed is `seed` unless `config` sets one) at
-/// `batch_size`, then LSTM ED+map's on the same samples.
+/// `batch_size`, then LSTM ED+map's on the same samples, both on `device`
+/// ([`models::train::device_named`]).
 ///
 /// # Errors
-/// An unknown or untrainable model, a bad config, generation, reading or
-/// normalization failing (every failure is listed).
+/// An unknown or untrainable model, a bad config, a device this build lacks,
+/// generation, reading or normalization failing (every failure is listed).
+#[allow(clippy::too_many_arguments)]
 pub fn bench_train(
     model: &str,
     frame: Frame,
@@ -52,7 +56,10 @@ pub fn bench_train(
     batch_size: usize,
     steps: usize,
     seed: u64,
+    device: &str,
 ) -> Result<TrainBenchReport> {
+    let device_name = device;
+    let device = models::train::device_named(device)?;
     let entry = models::find(model)?;
     let time = entry.time_steps.ok_or_else(|| {
         ExperimentError::Usage(format!("`{model}` has no training steps to time"))
@@ -107,10 +114,11 @@ pub fn bench_train(
         }
         Ok(samples)
     })?;
-    let timing = time(&config, &samples, batch_size, steps)?;
-    let baseline = baseline_time(&serde_json::json!({}), &samples, batch_size, steps)?;
+    let timing = time(&config, &samples, batch_size, steps, &device)?;
+    let baseline = baseline_time(&serde_json::json!({}), &samples, batch_size, steps, &device)?;
     Ok(TrainBenchReport {
         model: model.to_string(),
+        device: device_name.to_string(),
         frame: frame.as_str().to_string(),
         scenarios: samples.len(),
         epoch_10k_minutes: 10_000.0 / timing.samples_per_s.max(1e-12) / 60.0,
@@ -126,8 +134,14 @@ impl std::fmt::Display for TrainBenchReport {
         let r = self;
         writeln!(
             f,
-            "training steps: {} ({} parameters), {} frame, {} synthetic scenes, batch {}, {} steps after a warm-up step, one thread",
-            r.model, r.timing.parameters, r.frame, r.scenarios, r.timing.batch_size, r.timing.steps
+            "training steps: {} ({} parameters), {} frame, {} synthetic scenes, batch {}, {} steps after a warm-up step, device {}",
+            r.model,
+            r.timing.parameters,
+            r.frame,
+            r.scenarios,
+            r.timing.batch_size,
+            r.timing.steps,
+            r.device
         )?;
         writeln!(
             f,
