@@ -40,6 +40,37 @@ def trajectories(path: np.ndarray, total: int, length: int, rng) -> np.ndarray:
     return np.concatenate(out)
 
 
+def dense_winding() -> np.ndarray:
+    """The hard path of `frenetshift bench frenet`: 400 vertices 0.15 m apart,
+    winding (radii down to ~1.3 m), with a 12 m vertical stretch."""
+    s = (np.arange(1, 400) - 0.5) * 0.15
+    wave = lambda u: np.sin(2.0 * np.pi * u / 8.0)
+    h = np.where(s < 24.0, wave(s), np.where(s < 36.0, np.pi / 2.0, wave(s - 36.0)))
+    steps = 0.15 * np.stack([np.cos(h), np.sin(h)], axis=1)
+    return np.concatenate([[[4000.0, -2500.0]], [4000.0, -2500.0] + np.cumsum(steps, axis=0)])
+
+
+def along(path, n: int, offset: float, rng) -> np.ndarray:
+    """`n` 50-point trajectories at a constant ±offset along `path`."""
+    length = path.length
+    start = rng.uniform(0.0, 0.7 * length, n)
+    speed = rng.uniform(2.0, 15.0, n)
+    d = np.where(rng.uniform(size=n) < 0.5, -offset, offset)
+    s = (start[:, None] + speed[:, None] * 0.1 * np.arange(50)).ravel()
+    return path.to_cartesian(s, np.repeat(d, 50))
+
+
+def scattered(path, vertices: np.ndarray, n: int, rng) -> np.ndarray:
+    """Half a grid over the path's box grown by 10 m, half points within ±3 m of it, shuffled."""
+    lo, hi = vertices.min(0) - 10.0, vertices.max(0) + 10.0
+    side = int(np.ceil(np.sqrt(n // 2)))
+    gx, gy = np.meshgrid((np.arange(side) + 0.5) / side, (np.arange(side) + 0.5) / side)
+    grid = lo + np.stack([gx.ravel(), gy.ravel()], axis=1)[: n // 2] * (hi - lo)
+    near = path.to_cartesian(rng.uniform(0.0, path.length, n - len(grid)), rng.uniform(-3.0, 3.0, n - len(grid)))
+    pts = np.concatenate([grid, near])
+    return pts[rng.permutation(len(pts))]
+
+
 def numpy_reference(path: np.ndarray, points: np.ndarray):
     """The paper's algorithm, per point, numpy over the vertices."""
     seg = np.diff(path, axis=0)
@@ -111,6 +142,18 @@ def main() -> None:
     print(f"|s - s_reference| on interior points: median {np.median(agree):.2e} m")
     print(f"one 50-point trajectory per call: {per_call * 1e6:.1f} us per call")
     print(f"NaN in outputs: {int(np.isnan(s).sum() + np.isnan(d).sum() + np.isnan(back).sum())}")
+    # The hard cases (as `frenetshift bench frenet`; to_frenet uses every core on long inputs).
+    winding_vertices = dense_winding()
+    winding = fs.ReferencePath(winding_vertices)
+    bend = path
+    for name, p, pts in (
+        ("trajectories 1 m off the dense winding path", winding, along(winding, args.points // 50, 1.0, rng)),
+        ("trajectories 4 m off the S-bend", bend, along(bend, args.points // 50, 4.0, rng)),
+        ("scattered points, dense winding path", winding, scattered(winding, winding_vertices, args.points, rng)),
+        ("scattered points, S-bend", bend, scattered(bend, vertices, args.points, rng)),
+    ):
+        t = best_of(lambda: p.to_frenet(pts), 3)
+        print(f"{name}: {len(pts) / t / 1e6:.1f} M points/s")
 
 
 if __name__ == "__main__":
