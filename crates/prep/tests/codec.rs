@@ -3,12 +3,15 @@
 //! break each repetition it relies on; it is smaller than plain postcard; bad
 //! bytes are errors, never a panic.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use prep::codec::{decode, encode};
 use prep::{Frame, NormalizerConfig, Sample, SampleTransform, normalize};
 use scene::DatasetKind;
 use scene::dataset::{self, ReadOptions};
+
+mod support;
+use support::shared_data;
 
 /// Bit-for-bit equality: the plain postcard bytes of both (f32 and f64 as
 /// their bits, so −0.0 and 0.0 differ).
@@ -28,16 +31,15 @@ fn round_trip(s: &Sample, what: &str) -> usize {
     bytes.len()
 }
 
-fn shared(sub: &str) -> Option<PathBuf> {
-    let dir = common::manifest_dir(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data")
-        .join(sub);
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("SKIP: {} not found", dir.display());
-        None
-    }
+/// A generated INTERACTION-format release (3 locations, 30 vehicles over 40 s).
+fn interaction_release(dir: &Path) -> Vec<scene::Scenario> {
+    let spec = scene::interaction_synth::ReleaseSpec {
+        vehicles_per_file: 30,
+        duration_s: 40.0,
+        ..Default::default()
+    };
+    scene::interaction_synth::write_release(dir, &spec).expect("release");
+    scenarios(dir, DatasetKind::Interaction)
 }
 
 fn scenarios(dir: &Path, kind: DatasetKind) -> Vec<scene::Scenario> {
@@ -73,22 +75,16 @@ fn samples_of(scenes: &[scene::Scenario]) -> Vec<Sample> {
 #[test]
 fn real_and_generated_samples_round_trip_bit_for_bit_and_shrink() {
     let tmp = tempfile::tempdir().expect("tempdir");
-    let spec = scene::interaction_synth::ReleaseSpec {
-        vehicles_per_file: 30,
-        duration_s: 40.0,
-        ..Default::default()
-    };
-    scene::interaction_synth::write_release(tmp.path(), &spec).expect("release");
     let mut sets = vec![(
         "INTERACTION-format release".to_string(),
-        scenarios(tmp.path(), DatasetKind::Interaction),
+        interaction_release(tmp.path()),
     )];
     for (sub, kind) in [
         ("argoverse2", DatasetKind::Av2),
         ("commonroad", DatasetKind::CommonRoad),
         ("argoverse1", DatasetKind::Av1),
     ] {
-        if let Some(dir) = shared(sub) {
+        if let Some(dir) = shared_data(sub) {
             sets.push((sub.to_string(), scenarios(&dir, kind)));
         }
     }
@@ -116,13 +112,7 @@ fn real_and_generated_samples_round_trip_bit_for_bit_and_shrink() {
 /// A real sample with neighbours, lanes and several candidate paths.
 fn rich_sample() -> Sample {
     let tmp = tempfile::tempdir().expect("tempdir");
-    let spec = scene::interaction_synth::ReleaseSpec {
-        vehicles_per_file: 30,
-        duration_s: 40.0,
-        ..Default::default()
-    };
-    scene::interaction_synth::write_release(tmp.path(), &spec).expect("release");
-    let scenes = scenarios(tmp.path(), DatasetKind::Interaction);
+    let scenes = interaction_release(tmp.path());
     let config = NormalizerConfig::default();
     scenes
         .iter()

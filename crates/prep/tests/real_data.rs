@@ -2,24 +2,13 @@
 //! ground-truth future comes back within 1e-4 m on average (the paper's claim);
 //! and the cache writes, reads back and resumes.
 
-use std::path::PathBuf;
-
 use prep::cache::{Cache, config_key, preprocess};
 use prep::{Frame, NormalizerConfig, SampleTransform, normalize};
 use scene::DatasetKind;
 use scene::dataset::{self, ReadOptions};
 
-fn data_dir(sub: &str) -> Option<PathBuf> {
-    let dir = common::manifest_dir(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data")
-        .join(sub);
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("SKIP: {} not found", dir.display());
-        None
-    }
-}
+mod support;
+use support::shared_data as data_dir;
 
 fn scenarios(sub: &str, kind: DatasetKind) -> Vec<scene::Scenario> {
     let Some(dir) = data_dir(sub) else {

@@ -1,6 +1,22 @@
 //! What the prep test binaries share.
 
-use std::path::Path;
+#![allow(dead_code)] // each test binary uses a part
+
+use std::path::{Path, PathBuf};
+
+/// `../shared/data/<sub>` (the real sample files), or `None` with a SKIP
+/// message when the folder is absent.
+pub fn shared_data(sub: &str) -> Option<PathBuf> {
+    let dir = common::manifest_dir(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(sub);
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        eprintln!("SKIP: {} not found", dir.display());
+        None
+    }
+}
 
 /// An Argoverse 1 CSV (no map: the straight-line fallback frame), whose
 /// scenario id is the file stem; `shift` moves the agent so that every
