@@ -18,13 +18,14 @@ cargo build --release -p frenetshift --features "$feature"
 bin="${CARGO_TARGET_DIR:-target}/release/frenetshift"
 echo "device: $feature; batch $batch, $steps timed steps, $scenarios synthetic scenes, Frenet+ frame"
 printf '%-10s %14s %14s %8s\n' model "cpu samples/s" "gpu samples/s" ratio
+# samples/s of model $1 on device $2
+rate() {
+  "$bin" bench train --model "$1" --frame frenet --scenarios "$scenarios" \
+    --batch "$batch" --steps "$steps" --device "$2" --json |
+    python3 -c 'import json,sys; print(json.load(sys.stdin)["timing"]["samples_per_s"])'
+}
 for model in $models; do
-  rate() {
-    "$bin" bench train --model "$model" --frame frenet --scenarios "$scenarios" \
-      --batch "$batch" --steps "$steps" --device "$1" --json |
-      python3 -c 'import json,sys; print(json.load(sys.stdin)["timing"]["samples_per_s"])'
-  }
-  cpu=$(rate cpu)
-  gpu=$(rate "$feature")
+  cpu=$(rate "$model" cpu)
+  gpu=$(rate "$model" "$feature")
   python3 -c "print(f'{\"$model\":<10} {$cpu:>14,.1f} {$gpu:>14,.1f} {$gpu / $cpu:>7.2f}x')"
 done

@@ -649,7 +649,6 @@ pub fn time_steps<N: Network>(
     // same ones (each backend has its own generator), so losses compare.
     let mut model =
         seeded_init::<N>(&config.model, shape, config.seed, &training_device()).fork(device);
-    let device = device.clone();
     let parameters = model.num_params();
     let mut optim = optimizer(&config);
     let batches: Vec<Vec<usize>> = (0..)
@@ -669,7 +668,7 @@ pub fn time_steps<N: Network>(
             step: i,
             seed: config.seed,
         };
-        let loss = model.loss(&data, indices, at, &device);
+        let loss = model.loss(&data, indices, at, device);
         losses.push(scalar(loss.clone()));
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(config.learning_rate, model, grads);
