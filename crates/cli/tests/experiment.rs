@@ -115,7 +115,7 @@ fn experiment_over_seeds_reports_std_intervals_and_the_shift_gap() {
         "{table2}"
     );
     assert!(
-        table2.contains("Frenét+ against each model's original frame"),
+        table2.contains("Frenét+ against the model's original frame"),
         "{table2}"
     );
     // Outputs are pinned: a file of a finished job that is gone or edited

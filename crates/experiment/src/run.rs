@@ -116,7 +116,7 @@ pub fn load_normalizer_config(path: Option<&Path>, frame: Frame) -> Result<Norma
 }
 
 /// What a run directory holds besides its stamp (removed by an overwrite).
-pub const RUN_ENTRIES: [&str; 12] = [
+pub const RUN_ENTRIES: [&str; 13] = [
     "run.json",
     "config.json",
     "data.json",
@@ -130,7 +130,12 @@ pub const RUN_ENTRIES: [&str; 12] = [
     "last.optim.next",
     "best.model.next",
     "nn.index",
+    // The route classifier of a `frenet-routes` run.
+    ROUTES_FILE,
 ];
+
+/// The route classifier of a [`Frame::FrenetRoutes`] run, in its folder.
+pub const ROUTES_FILE: &str = "routes.json";
 
 /// Which training set a run uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -231,16 +236,24 @@ pub fn train_run(
             ))
         })?,
     };
-    let train: Vec<Sample> = bench
+    let mut train: Vec<Sample> = bench
         .samples_of(&normalizer, &train_entries, "the training set")?
         .into_iter()
         .map(|(s, _)| s)
         .collect();
-    let val: Vec<Sample> = bench
+    let mut val: Vec<Sample> = bench
         .samples(&normalizer, &[Subset::Val])?
         .into_iter()
         .map(|(s, _)| s)
         .collect();
+    if frame == Frame::FrenetRoutes {
+        // The route classifier learns from the training scenes' labels; the
+        // model learns each scene along its labelled route.
+        let classifier = models::routes::fit_classifier(&train)?;
+        write_json(&out.join(ROUTES_FILE), &classifier)?;
+        train = models::routes::label_views(&train)?;
+        val = models::routes::label_views(&val)?;
+    }
     let job = models::TrainJob {
         run: out,
         config,
@@ -364,7 +377,13 @@ pub fn predict_split(run: &Path, bench: &Benchmark, subset: Subset) -> Result<Sp
     } else {
         subset.as_str().to_string()
     };
-    let forecaster = (entry.load)(run)?;
+    let mut forecaster = (entry.load)(run)?;
+    if info.frame == Frame::FrenetRoutes {
+        forecaster = Box::new(models::RouteForecaster {
+            inner: forecaster,
+            classifier: read_json(&run.join(ROUTES_FILE), "a route classifier")?,
+        });
+    }
     let refs: Vec<&Sample> = samples.iter().map(|(s, _)| s).collect();
     let forecasts = forecaster.predict(&refs, K)?;
     if forecasts.len() != refs.len() {

@@ -34,9 +34,12 @@
 //! * [`batch`]: the batch builders the graph models share (agents, futures, lanes,
 //!   edge lists of one disjoint batch graph); [`tensor`]: the host ↔ tensor and
 //!   layer helpers they share (seeded dropout, segment softmax).
+//! * [`routes::RouteForecaster`]: any of them over the routes of a
+//!   `frenet-routes` sample, trained on each scene along its labelled route,
+//!   modes shared over routes by a learned route classifier.
 //!
 //! Backend: burn's `flex` CPU backend by default; `wgpu` and `cuda` are opt-in
-//! cargo features that CI does not build.
+//! cargo features (CI builds `wgpu` and runs it on Mesa's lavapipe; see docs/gpu.md).
 
 pub mod batch;
 pub mod config;
@@ -49,6 +52,7 @@ pub mod lstm_ed;
 pub mod nearest;
 pub mod network;
 pub mod registry;
+pub mod routes;
 pub mod tensor;
 pub mod train;
 pub mod wimp;
@@ -58,3 +62,4 @@ pub use error::{ConfigError, ModelError};
 pub use forecast::{Forecast, Forecaster, Mode};
 pub use network::{DataShape, Network, TrainStep, ValidScore};
 pub use registry::{ModelEntry, Preset, find, registry};
+pub use routes::RouteForecaster;

@@ -4,6 +4,13 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Most lane candidates a [`Frame::FrenetRoutes`] sample keeps as routes.
+pub const MAX_ROUTE_PATHS: usize = 6;
+/// Lane candidates a [`Frame::FrenetRoutes`] sample keeps when the config does
+/// not say ([`crate::NormalizerConfig::route_paths`]): real intersections have
+/// 3.0 candidates per scene, roundabouts 4.1.
+pub const DEFAULT_ROUTE_PATHS: usize = 4;
+
 /// Which frame samples are expressed in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
@@ -33,6 +40,19 @@ pub enum Frame {
         )
     )]
     FrenetShared,
+    /// Frenét+ that keeps the route open: the sample is the Frenét+ sample
+    /// (along the best path) holding the top [`crate::NormalizerConfig::route_paths`]
+    /// candidate paths and, last, the agent-centric straight path along the
+    /// focal heading (the Cartesian candidate); [`crate::routes`] expresses the
+    /// scene along each of them and learns which one the future follows. Not one
+    /// of the paper's frames (a variant, see [`Frame::VARIANTS`]).
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "Frenét+ over the top candidate paths and the Cartesian one, with a learned route choice (a variant)"
+        )
+    )]
+    FrenetRoutes,
 }
 
 /// How a lane-aligned frame ranks its candidate reference paths.
@@ -52,7 +72,7 @@ impl Frame {
     /// The paper's frames, in table order (the demo trains every model in each).
     pub const ALL: [Frame; 3] = [Frame::Cartesian, Frame::Frenet, Frame::ArgoNt];
     /// Frames beyond the paper, run on request (`experiment --frames`).
-    pub const VARIANTS: [Frame; 1] = [Frame::FrenetShared];
+    pub const VARIANTS: [Frame; 2] = [Frame::FrenetShared, Frame::FrenetRoutes];
 
     /// Its name in configs and on the command line.
     pub fn as_str(self) -> &'static str {
@@ -61,6 +81,7 @@ impl Frame {
             Frame::Frenet => "frenet",
             Frame::ArgoNt => "argo-nt",
             Frame::FrenetShared => "frenet-shared",
+            Frame::FrenetRoutes => "frenet-routes",
         }
     }
 
@@ -81,6 +102,7 @@ impl Frame {
             Frame::Frenet => Some((Ranking::S1S2, Projection::Interpolated)),
             Frame::ArgoNt => Some((Ranking::LanePolygons, Projection::Orthogonal)),
             Frame::FrenetShared => Some((Ranking::S1S2Shared, Projection::Interpolated)),
+            Frame::FrenetRoutes => Some((Ranking::S1S2, Projection::Interpolated)),
         }
     }
 }

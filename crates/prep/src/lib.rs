@@ -2,7 +2,8 @@
 //! the frames and what defines them ([`frame`]), candidate reference paths from
 //! the lane graph ([`candidates`]), S1 + S2 selection on the observed history
 //! only ([`select`]), the Cartesian and Frenét normalizers with their exact
-//! inverse ([`normalize`]), the sample cache ([`cache`]), and padded batches
+//! inverse ([`normalize`]), route choice over several candidate paths
+//! ([`routes`]), the sample cache ([`cache`]), and padded batches
 //! with their batched inverse ([`collate`]).
 //!
 //! ```no_run
@@ -23,10 +24,11 @@ pub mod collate;
 pub mod diagnose;
 pub mod frame;
 pub mod normalize;
+pub mod routes;
 pub mod select;
 
 pub use candidates::{CandidateConfig, CandidatePath, Candidates, candidate_paths};
-pub use frame::{Frame, Projection, Ranking};
+pub use frame::{DEFAULT_ROUTE_PATHS, Frame, MAX_ROUTE_PATHS, Projection, Ranking};
 pub use normalize::{
     FrameMap, LaneAttributes, NormalizerConfig, Sample, SampleTransform, normalize,
 };

@@ -40,6 +40,12 @@ pub struct NormalizerConfig {
     pub lane_radius_m: f64,
     /// Most lanes kept (nearest first).
     pub max_lanes: usize,
+    /// [`Frame::FrenetRoutes`]: lane candidates kept as routes, P (1 to
+    /// [`crate::frame::MAX_ROUTE_PATHS`], at most `top_k`); unset:
+    /// [`crate::frame::DEFAULT_ROUTE_PATHS`]. Other frames ignore it (and
+    /// leave it unset, so their cache keys do not change).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub route_paths: Option<usize>,
 }
 
 impl Default for NormalizerConfig {
@@ -52,6 +58,7 @@ impl Default for NormalizerConfig {
             max_neighbours: 64,
             lane_radius_m: 50.0,
             max_lanes: 128,
+            route_paths: None,
         }
     }
 }
@@ -62,6 +69,12 @@ pub const MAX_BRANCHES_PER_SEED: usize = 256;
 pub const MAX_SEARCH_DEPTH: usize = 200;
 
 impl NormalizerConfig {
+    /// [`Self::route_paths`], or [`crate::frame::DEFAULT_ROUTE_PATHS`] when unset.
+    pub fn route_paths_or_default(&self) -> usize {
+        self.route_paths
+            .unwrap_or(crate::frame::DEFAULT_ROUTE_PATHS)
+    }
+
     /// Rejects values normalization cannot use; nothing is clamped.
     ///
     /// # Errors
@@ -73,6 +86,19 @@ impl NormalizerConfig {
                 "top_k",
                 "must be at least 1 (the selected path), got 0".into(),
             );
+        }
+        if let Some(p) = self.route_paths {
+            let max = crate::frame::MAX_ROUTE_PATHS.min(self.top_k);
+            if !(1..=max).contains(&p) {
+                return bad(
+                    "route_paths",
+                    format!(
+                        "must be in 1..={max} (at most {} and at most top_k = {}), got {p}",
+                        crate::frame::MAX_ROUTE_PATHS,
+                        self.top_k
+                    ),
+                );
+            }
         }
         let c = &self.candidates;
         // Hard bounds of the candidate search: the work per scenario stays bounded
@@ -817,7 +843,12 @@ fn frenet_frame(
     let mut scores = Vec::new();
     let mut s_offsets = Vec::new();
     let mut chosen: Option<ReferencePath> = None;
-    let mut take = config.top_k;
+    let routes = config.frame == Frame::FrenetRoutes;
+    let mut take = if routes {
+        config.route_paths_or_default().min(config.top_k)
+    } else {
+        config.top_k
+    };
     if ranking == Ranking::S1S2Shared
         && let Some((lanes, path)) = shared_path(scenario, candidates, ranked)
     {
@@ -853,26 +884,34 @@ fn frenet_frame(
         }
     }
     let fallback = chosen.is_none();
+    // The straight path along the focal heading: the whole frame when no lane
+    // is usable, and the routes frame's last (Cartesian) candidate otherwise.
+    let mut push_straight = || -> Result<ReferencePath, PrepError> {
+        let last = observed[observed.len() - 1];
+        let (c, s) = (heading.cos(), heading.sin());
+        let h = FALLBACK_HALF_LENGTH_M;
+        let line = [
+            Point2::new(last.x - h * c, last.y - h * s),
+            Point2::new(last.x + h * c, last.y + h * s),
+        ];
+        let p = ReferencePath::new(&line)?;
+        paths.push(line.iter().map(|q| [q.x, q.y]).collect());
+        path_lanes.push(Vec::new());
+        scores.push(0.0);
+        s_offsets.push(match projection {
+            Projection::Interpolated => p.to_frenet(first)?.s,
+            Projection::Orthogonal => p.orthogonal_projection(first)?.0,
+        });
+        Ok(p)
+    };
     let path = match chosen {
-        Some(p) => p,
-        None => {
-            let last = observed[observed.len() - 1];
-            let (c, s) = (heading.cos(), heading.sin());
-            let h = FALLBACK_HALF_LENGTH_M;
-            let line = [
-                Point2::new(last.x - h * c, last.y - h * s),
-                Point2::new(last.x + h * c, last.y + h * s),
-            ];
-            let p = ReferencePath::new(&line)?;
-            paths.push(line.iter().map(|q| [q.x, q.y]).collect());
-            path_lanes.push(Vec::new());
-            scores.push(0.0);
-            s_offsets.push(match projection {
-                Projection::Interpolated => p.to_frenet(first)?.s,
-                Projection::Orthogonal => p.orthogonal_projection(first)?.0,
-            });
+        Some(p) => {
+            if routes {
+                push_straight()?;
+            }
             p
         }
+        None => push_straight()?,
     };
     let s_offset = s_offsets[0];
     Ok((

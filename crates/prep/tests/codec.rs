@@ -57,6 +57,7 @@ fn samples_of(scenes: &[scene::Scenario]) -> Vec<Sample> {
         Frame::Cartesian,
         Frame::ArgoNt,
         Frame::FrenetShared,
+        Frame::FrenetRoutes,
     ];
     frames
         .iter()

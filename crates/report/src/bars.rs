@@ -40,6 +40,7 @@ fn frame_label(frame: &str) -> String {
         "frenet" => "Frenét+".into(),
         "argo-nt" => "argo-nt (Argoverse +map)".into(),
         "frenet-shared" => "Frenét+ shared lanes".into(),
+        "frenet-routes" => "Frenét+ routes (learned)".into(),
         other => other.into(),
     }
 }

@@ -237,7 +237,7 @@ pub fn table2_document(rows: &[TableRow]) -> String {
     let mut table = table2_markdown(rows);
     let diff = frame_diff_markdown(rows);
     if !diff.is_empty() {
-        table += "\nFrenét+ against each model's original frame on the same unseen scenarios (K = 6, metres, negative = Frenét+ better), paired bootstrap over scenarios.\n\n";
+        table += "\nEach frame against the one in `against` on the same unseen scenarios (Frenét+ against the model's original frame, Frenét+ routes against Frenét+; K = 6, metres, negative = the row's frame better), paired bootstrap over scenarios.\n\n";
         table += &diff;
     }
     let gap = shift_gap_markdown(rows);

@@ -188,10 +188,11 @@ fn gap_interval(
     }
 }
 
-/// Frenét+ against the model's original frame on the same unseen scenarios:
-/// each scenario's (minADE, minFDE) at K = 6, averaged over its runs; the mean
-/// differences with paired bootstrap 95% intervals. `None` for other frames,
-/// for a model whose own frame is Frenét+, or without both pairs' errors.
+/// Frenét+ against the model's original frame, and Frenét+ routes against
+/// Frenét+, on the same unseen scenarios: each scenario's (minADE, minFDE) at
+/// K = 6, averaged over its runs; the mean differences with paired bootstrap
+/// 95% intervals. `None` for other frames, for a model whose own frame is
+/// Frenét+, or without both pairs' errors.
 ///
 /// # Errors
 /// The model is not registered.
@@ -200,8 +201,12 @@ fn frame_difference(
     errors: &HashMap<Pair<'_>, ScenarioErrors>,
     seed: u64,
 ) -> Result<Option<eval::FrameDiff>> {
-    let original = models::find(pair.model)?.original_frame;
-    if pair.frame != Frame::Frenet || original == Frame::Frenet {
+    let original = match pair.frame {
+        Frame::Frenet => models::find(pair.model)?.original_frame,
+        Frame::FrenetRoutes => Frame::Frenet,
+        _ => return Ok(None),
+    };
+    if original == pair.frame {
         return Ok(None);
     }
     let against = Pair {
