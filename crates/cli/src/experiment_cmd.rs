@@ -208,7 +208,10 @@ pub fn run_diagnose(args: &DiagnoseArgs) -> Result<()> {
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&d)?);
     } else {
-        outln!("{}", experiment::diagnose::diagnostics_markdown(&d, &[]));
+        outln!(
+            "{}",
+            experiment::diagnose::diagnostics_markdown(&d, &[], &[])
+        );
     }
     Ok(())
 }

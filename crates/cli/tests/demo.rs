@@ -32,7 +32,11 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
         serde_json::from_slice(&std::fs::read(r.join("results.json")).expect("results"))
             .expect("json");
     let rows = results["rows"].as_array().expect("rows");
-    assert_eq!(rows.len(), 15, "5 models x 3 frames");
+    assert_eq!(
+        rows.len(),
+        20,
+        "5 models x 4 frames (the paper's three and frenet-routes)"
+    );
     for row in rows {
         for key in ["model", "frame", "k"] {
             assert!(!row[key].is_null(), "row lacks {key}");

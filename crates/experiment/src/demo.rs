@@ -102,6 +102,15 @@ impl Profile {
 /// The models and frames of the demo.
 pub const DEMO_MODELS: [&str; 5] = ["nn", "lstm-ed", "hivt", "lanegcn", "wimp"];
 
+/// The demo's frames: the paper's three ([`Frame::ALL`]), then Frenét+ with a
+/// learned route choice ([`Frame::FrenetRoutes`]) as a separate row.
+pub const DEMO_FRAMES: [Frame; 4] = [
+    Frame::Cartesian,
+    Frame::Frenet,
+    Frame::ArgoNt,
+    Frame::FrenetRoutes,
+];
+
 /// HiVT's epochs in the quick profile (at its batch of 8).
 const HIVT_QUICK_EPOCHS: usize = 8;
 
@@ -232,13 +241,13 @@ pub fn run_demo(demo: &DemoSpec, log: Log<'_>) -> Result<ExperimentOutcome> {
     log(&format!(
         "[3/4] training and evaluating {} in {} frames",
         DEMO_MODELS.join(", "),
-        Frame::ALL.len()
+        DEMO_FRAMES.len()
     ));
     let spec = ExperimentSpec {
         bench,
         out: out.join("report"),
         models: DEMO_MODELS.iter().map(|m| (*m).to_string()).collect(),
-        frames: Frame::ALL.to_vec(),
+        frames: DEMO_FRAMES.to_vec(),
         config: profile.train_config(seed),
         overwrite,
         oracle: {

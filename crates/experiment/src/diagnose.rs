@@ -286,7 +286,11 @@ fn pct(c: &DiagnosisCounts, n: usize) -> String {
 }
 
 /// The diagnostics as Markdown: one table per grouping, then the split minFDE.
-pub fn diagnostics_markdown(d: &Diagnostics, splits: &[SelectionSplit]) -> String {
+pub fn diagnostics_markdown(
+    d: &Diagnostics,
+    splits: &[SelectionSplit],
+    routes: &[(String, crate::run::RouteChoice)],
+) -> String {
     let mut s = String::new();
     s.push_str(&format!(
         "# Reference-path diagnostics\n\n\
@@ -349,12 +353,42 @@ pub fn diagnostics_markdown(d: &Diagnostics, splits: &[SelectionSplit]) -> Strin
             ));
         }
     }
+    if !routes.is_empty() {
+        s.push_str(&route_choice_markdown(routes));
+    }
+    s
+}
+
+/// The `frenet-routes` route classifier against the S1 + S2 order.
+fn route_choice_markdown(routes: &[(String, crate::run::RouteChoice)]) -> String {
+    let mut s = String::from(
+        "\n## Route choice (frenet-routes)\n\n\
+         The learned route classifier against Frenét+'s S1 + S2 order on the scenes with two or more routes (the top lane candidates and the Cartesian one). \
+         Label: the lane route S1 + S2 ranks first on the whole track, future included, or the Cartesian route when the future's last point is more than 3 m from it (evaluation only).\n\n\
+         | scenes | with 2+ routes | routes (mean) | classifier top-1 | classifier top-2 | S1 + S2 order top-1 | Cartesian labels | no lane (one route) |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for (side, r) in routes {
+        s.push_str(&format!(
+            "| {side} | {} | {:.1} | {:.1}% | {:.1}% | {:.1}% | {:.1}% | {} |\n",
+            r.scenes,
+            r.routes_mean,
+            100.0 * r.top1,
+            100.0 * r.top2,
+            100.0 * r.s1s2_top1,
+            100.0 * r.cartesian_labels,
+            r.fallbacks
+        ));
+    }
     s
 }
 
 /// The diagnostics as tables of the report page: seen / unseen and per road
 /// family, then each pair's unseen minFDE split by stays / leaves.
-pub fn page_sections(d: &Diagnostics, splits: &[SelectionSplit]) -> Vec<report::html::Section> {
+pub fn page_sections(
+    d: &Diagnostics,
+    splits: &[SelectionSplit],
+    routes: &[(String, crate::run::RouteChoice)],
+) -> Vec<report::html::Section> {
     let row = cells;
     let mut rows = vec![
         row("seen (val_report)", &d.seen),
@@ -405,6 +439,39 @@ pub fn page_sections(d: &Diagnostics, splits: &[SelectionSplit]) -> Vec<report::
                 .collect(),
             note: "K = 6, metres; the same scenario groups for every frame (split by the Frenét+ selection).".into(),
             text_columns: 2,
+        });
+    }
+    if !routes.is_empty() {
+        out.push(report::html::Section {
+            title: "Route choice (frenet-routes)".into(),
+            header: [
+                "scenes",
+                "with 2+ routes",
+                "routes (mean)",
+                "classifier top-1",
+                "classifier top-2",
+                "S1 + S2 order top-1",
+                "Cartesian labels",
+            ]
+            .iter()
+            .map(|h| (*h).to_string())
+            .collect(),
+            rows: routes
+                .iter()
+                .map(|(side, r)| {
+                    vec![
+                        side.clone(),
+                        r.scenes.to_string(),
+                        format!("{:.1}", r.routes_mean),
+                        format!("{:.1}%", 100.0 * r.top1),
+                        format!("{:.1}%", 100.0 * r.top2),
+                        format!("{:.1}%", 100.0 * r.s1s2_top1),
+                        format!("{:.1}%", 100.0 * r.cartesian_labels),
+                    ]
+                })
+                .collect(),
+            note: "The learned route classifier against Frenét+'s S1 + S2 order; label: the lane route S1 + S2 ranks first on the whole track (future included, evaluation only), or the Cartesian route when the future ends more than 3 m from it.".into(),
+            text_columns: 1,
         });
     }
     out

@@ -423,6 +423,76 @@ pub fn predict_split(run: &Path, bench: &Benchmark, subset: Subset) -> Result<Sp
     })
 }
 
+/// How well a `frenet-routes` run's route classifier picks the route the
+/// future follows ([`prep::routes::oracle_route`], which reads the future: this
+/// is an evaluation, never an input), on the scenes with two or more routes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RouteChoice {
+    /// Scenes with a label and two or more routes.
+    pub scenes: usize,
+    /// Mean routes per such scene (lane candidates and the Cartesian one).
+    pub routes_mean: f64,
+    /// The classifier's most probable route is the label.
+    pub top1: f64,
+    /// The label is among its two most probable routes.
+    pub top2: f64,
+    /// The S1 + S2 order's first route (Frenét+'s choice) is the label.
+    pub s1s2_top1: f64,
+    /// Labels that are the Cartesian candidate (no kept lane explains the future).
+    pub cartesian_labels: f64,
+    /// Scenes with no usable lane (one route: the straight path), left out above.
+    pub fallbacks: usize,
+}
+
+/// [`RouteChoice`] of the run in `run` (a `frenet-routes` run) on `subset`.
+///
+/// # Errors
+/// Not a routes run, an unreadable run or benchmark, or a sample the route
+/// features cannot take.
+pub fn route_choice(run: &Path, bench: &Benchmark, subset: Subset) -> Result<RouteChoice> {
+    let info = RunInfo::load(run)?;
+    if info.frame != Frame::FrenetRoutes {
+        return Err(ExperimentError::Usage(format!(
+            "{}: a run in frame {}, route choice needs {}",
+            run.display(),
+            info.frame.as_str(),
+            Frame::FrenetRoutes.as_str()
+        )));
+    }
+    let classifier: prep::routes::RouteClassifier =
+        read_json(&run.join(ROUTES_FILE), "a route classifier")?;
+    let samples = bench.samples(&info.normalizer, &[subset])?;
+    let mut out = RouteChoice::default();
+    let (mut top1, mut top2, mut s1s2, mut cartesian, mut routes) = (0, 0, 0, 0, 0);
+    let data = |e: prep::PrepError| ExperimentError::Data(e.to_string());
+    for (s, _) in &samples {
+        let set = prep::routes::route_set(s).map_err(data)?;
+        let Some(label) = prep::routes::oracle_route(s).map_err(data)? else {
+            continue;
+        };
+        if set.count < 2 {
+            out.fallbacks += usize::from(set.lanes == 0);
+            continue;
+        }
+        let p = classifier.probabilities(&prep::routes::features(s).map_err(data)?);
+        let mut order: Vec<usize> = (0..p.len()).collect();
+        order.sort_by(|&a, &b| p[b].total_cmp(&p[a]).then(a.cmp(&b)));
+        out.scenes += 1;
+        routes += set.count;
+        top1 += usize::from(order[0] == label);
+        top2 += usize::from(order.iter().take(2).any(|&r| r == label));
+        s1s2 += usize::from(label == 0);
+        cartesian += usize::from(Some(label) == set.cartesian);
+    }
+    let share = |n: usize| n as f64 / out.scenes.max(1) as f64;
+    out.routes_mean = share(routes);
+    out.top1 = share(top1);
+    out.top2 = share(top2);
+    out.s1s2_top1 = share(s1s2);
+    out.cartesian_labels = share(cartesian);
+    Ok(out)
+}
+
 /// Writes `out/predictions.json` and `out/metrics.json` (atomically).
 ///
 /// # Errors

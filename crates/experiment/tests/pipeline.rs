@@ -128,3 +128,58 @@ fn a_plan_that_cannot_run_is_refused_before_the_benchmark_is_read() {
     assert!(err.to_string().contains("at least one"), "{err}");
     assert!(!dir.path().join("report").exists(), "nothing written");
 }
+
+#[test]
+fn the_routes_frame_trains_every_model_kind_through_the_seam_and_reports_its_route_choice() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spec = ExperimentSpec {
+        bench: bench(dir.path()),
+        out: dir.path().join("report"),
+        models: vec!["nn".into(), "lstm-ed".into()],
+        frames: vec![Frame::Frenet, Frame::FrenetRoutes],
+        config: serde_json::json!({"epochs": 1, "seed": 2}),
+        overwrite: false,
+        oracle: vec!["nn".into()],
+        seeds: Vec::new(),
+        about: Vec::new(),
+    };
+    let result = run_experiment(&spec, &|_| {}).expect("experiment");
+    assert_eq!(result.rows.len(), 4);
+    for row in &result.rows {
+        let name = format!("{}-{}", row.model, row.frame);
+        assert!(
+            row.unseen.min_fde.is_finite() && row.seen.count > 0,
+            "{name}"
+        );
+        if row.frame == "frenet-routes" {
+            let diff = row.diff_ci.as_ref().expect("routes against Frenét+");
+            assert_eq!(diff.against, "frenet", "{name}");
+            let run = spec.out.join("runs").join(&name);
+            let classifier: prep::routes::RouteClassifier = serde_json::from_str(
+                &std::fs::read_to_string(run.join("routes.json")).expect("routes.json"),
+            )
+            .expect("a route classifier");
+            assert_eq!(classifier.weights.len(), prep::routes::FEATURES);
+            assert!(classifier.weights.iter().all(|w| w.is_finite()));
+        }
+        if row.model == "nn" {
+            assert!(row.shift_gap_pct.is_some(), "{name}: the oracle's gap");
+        }
+    }
+    let diagnostics = std::fs::read_to_string(spec.out.join("diagnostics.md")).expect("md");
+    assert!(
+        diagnostics.contains("## Route choice (frenet-routes)"),
+        "{diagnostics}"
+    );
+    let results: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(spec.out.join("results.json")).expect("results.json"),
+    )
+    .expect("json");
+    let choice = results["route_choice"].as_array().expect("route choice");
+    assert_eq!(choice.len(), 2, "seen and unseen");
+    for side in choice {
+        let top1 = side[1]["top1"].as_f64().expect("top1");
+        let top2 = side[1]["top2"].as_f64().expect("top2");
+        assert!((0.0..=1.0).contains(&top1) && top1 <= top2, "{side}");
+    }
+}

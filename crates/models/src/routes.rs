@@ -8,6 +8,11 @@
 //! every mode with its route, so each returns to the city frame through its
 //! own path.
 //!
+//! Routes whose most probable modes end within
+//! [`routes::ROUTE_MERGE_M`] of a more probable route's are one route for the
+//! sharing ([`routes::merge_close_routes`]): a mode on that route is already
+//! within the miss threshold of theirs, so K goes where the routes part.
+//!
 //! A mode's probability is its route's probability times the mode's own
 //! within the route (renormalized over the modes taken; equal shares for a
 //! deterministic predictor); the modes come out most probable first.
@@ -63,14 +68,13 @@ pub struct RouteForecaster {
 
 impl Forecaster for RouteForecaster {
     fn predict(&self, samples: &[&Sample], k: usize) -> Result<Vec<Forecast>, ModelError> {
-        // Every sample's routes, their probabilities and mode shares.
+        // Every sample's routes and their probabilities.
         let mut views: Vec<Sample> = Vec::new();
-        let mut plans: Vec<Vec<(usize, f64, usize)>> = Vec::with_capacity(samples.len());
+        let mut probabilities: Vec<Vec<f64>> = Vec::with_capacity(samples.len());
         for s in samples {
             let p = self
                 .classifier
                 .probabilities(&routes::features(s).map_err(prep_error)?);
-            let shares = routes::allocate_modes(&p, k);
             let these = routes::views(s).map_err(prep_error)?;
             if these.len() != p.len() {
                 return Err(ModelError::Data(format!(
@@ -81,11 +85,7 @@ impl Forecaster for RouteForecaster {
                 )));
             }
             views.extend(these);
-            // Routes in probability order (ties by route), with their shares.
-            let mut plan: Vec<(usize, f64, usize)> =
-                (0..p.len()).map(|r| (r, p[r], shares[r])).collect();
-            plan.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-            plans.push(plan);
+            probabilities.push(p);
         }
         let refs: Vec<&Sample> = views.iter().collect();
         let forecasts = self.inner.predict(&refs, k)?;
@@ -98,14 +98,39 @@ impl Forecaster for RouteForecaster {
         }
         let mut first_view = 0;
         let mut out = Vec::with_capacity(samples.len());
-        for plan in &plans {
-            let routes_here = plan.len();
-            let own = &forecasts[first_view..first_view + routes_here];
-            first_view += routes_here;
-            out.push(combine(plan, own, k));
+        for p in &probabilities {
+            let here = first_view..first_view + p.len();
+            first_view += p.len();
+            let own = &forecasts[here.clone()];
+            // Where each route's most probable mode ends, city frame: routes
+            // that end together share their modes.
+            let ends: Vec<Option<frenet::Point2>> = own
+                .iter()
+                .zip(&views[here])
+                .map(|(f, v)| best_end(f, v))
+                .collect();
+            let merged = routes::merge_close_routes(p, &ends);
+            let shares = routes::allocate_modes(&merged, k);
+            // Routes in probability order (ties by route), with their shares.
+            let mut plan: Vec<(usize, f64, usize)> =
+                (0..p.len()).map(|r| (r, merged[r], shares[r])).collect();
+            plan.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+            out.push(combine(&plan, own, k));
         }
         Ok(out)
     }
+}
+
+/// The last point of `f`'s most probable mode (its first without
+/// probabilities) in the city frame, through `view`'s route.
+fn best_end(f: &Forecast, view: &Sample) -> Option<frenet::Point2> {
+    let m = match &f.probabilities {
+        Some(q) if q.len() == f.modes.len() && !q.is_empty() => routes::argmax(q),
+        _ => 0,
+    };
+    let last = f.modes.get(m)?.points_sample.last()?;
+    let map = view.transform.frame_map(0).ok()?;
+    map.to_city([f64::from(last[0]), f64::from(last[1])]).ok()
 }
 
 /// The modes of one sample from its routes' forecasts (`own[route]`), `plan`

@@ -454,6 +454,46 @@ fn solve(a: &[f64], b: &[f64]) -> Option<Vec<f64>> {
     x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
+/// Routes whose predictions end this close (metres, the Argoverse miss
+/// threshold) share their modes ([`merge_close_routes`]).
+pub const ROUTE_MERGE_M: f64 = 2.0;
+
+/// Route probabilities for sharing K when some routes end together: in
+/// probability order (ties to the earlier route), a route whose predicted
+/// endpoint (`ends`, city frame; `None`: unknown, never merged) lies within
+/// [`ROUTE_MERGE_M`] of a kept route's gives that route its probability and
+/// gets 0. A mode on the kept route is within the miss threshold of where the
+/// merged one ends, so a mode of its own would add little.
+pub fn merge_close_routes(probabilities: &[f64], ends: &[Option<Point2>]) -> Vec<f64> {
+    let n = probabilities.len();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| {
+        probabilities[b]
+            .total_cmp(&probabilities[a])
+            .then(a.cmp(&b))
+    });
+    let mut out = vec![0.0; n];
+    let mut kept: Vec<usize> = Vec::new();
+    for &r in &order {
+        let into = ends.get(r).copied().flatten().and_then(|e| {
+            kept.iter().copied().find(|&k| {
+                ends.get(k)
+                    .copied()
+                    .flatten()
+                    .is_some_and(|ke| ke.distance(e) <= ROUTE_MERGE_M)
+            })
+        });
+        match into {
+            Some(k) => out[k] += probabilities[r],
+            None => {
+                out[r] += probabilities[r];
+                kept.push(r);
+            }
+        }
+    }
+    out
+}
+
 /// Worth of a route's next mode against its previous one in [`allocate_modes`].
 pub const ROUTE_MODE_DECAY: f64 = 0.3;
 
@@ -510,6 +550,26 @@ mod tests {
         assert_eq!(allocate_modes(&[f64::NAN, 1.0], 2), vec![0, 2]);
         assert_eq!(allocate_modes(&[0.0, 0.0], 2), vec![1, 1]);
         assert_eq!(allocate_modes(&[0.3, 0.7], 0), vec![0, 0]);
+    }
+
+    #[test]
+    fn routes_that_end_together_share_their_modes() {
+        let at = |x: f64| Some(Point2::new(x, 0.0));
+        // Route 2 ends 1 m from route 0: merged into it; route 1 parts.
+        let p = [0.5, 0.3, 0.2];
+        let merged = merge_close_routes(&p, &[at(0.0), at(10.0), at(1.0)]);
+        assert_eq!(merged, vec![0.7, 0.3, 0.0]);
+        assert_eq!(allocate_modes(&merged, 6), vec![3, 3, 0]);
+        // Unknown ends never merge; the order is by probability.
+        assert_eq!(
+            merge_close_routes(&p, &[at(0.0), None, at(0.5)]),
+            vec![0.7, 0.3, 0.0]
+        );
+        assert_eq!(
+            merge_close_routes(&[0.2, 0.8], &[at(0.0), at(1.5)]),
+            vec![0.0, 1.0]
+        );
+        assert_eq!(merge_close_routes(&p, &[None, None, None]), p.to_vec());
     }
 
     #[test]

@@ -60,7 +60,7 @@ impl PySample {
     fn scenario_id(&self) -> &str {
         &self.inner.scenario_id
     }
-    /// The frame: `cartesian`, `frenet`, `argo-nt` or `frenet-shared`.
+    /// The frame: `cartesian`, `frenet`, `argo-nt`, `frenet-shared` or `frenet-routes`.
     #[getter]
     fn frame(&self) -> &'static str {
         self.inner.frame.as_str()
@@ -174,6 +174,37 @@ impl PySample {
             arr.into_pyarray(py).into_any()
         })
     }
+    /// A `frenet-routes` sample's scene along each of its routes (the top lane
+    /// candidates, then the Cartesian candidate): a list of `Sample`s, each in
+    /// its route's frame and holding that route alone, so that its
+    /// `denormalize` brings a prediction back through that route. Raises
+    /// `ValueError` for a sample of another frame.
+    fn route_views(&self, py: Python<'_>) -> PyResult<Vec<PySample>> {
+        let views = py
+            .detach(|| prep::routes::views(&self.inner))
+            .map_err(value_error)?;
+        Ok(views.into_iter().map(PySample::from).collect())
+    }
+
+    /// The route the whole focal track follows, an index into `route_views()`
+    /// (**reads the future: a training label only**), or `None` without a
+    /// future. Raises `ValueError` for a sample of another frame.
+    fn oracle_route(&self) -> PyResult<Option<usize>> {
+        prep::routes::oracle_route(&self.inner).map_err(value_error)
+    }
+
+    /// Route features from the observed history only, float64
+    /// `[routes, 13]` (`prep::routes::features`): what the route classifier
+    /// reads; a model's own route head may take them as extra inputs.
+    fn route_features<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let f = prep::routes::features(&self.inner).map_err(value_error)?;
+        let n = f.len();
+        let flat: Vec<f64> = f.into_iter().flatten().collect();
+        Ok(Array2::from_shape_vec((n, prep::routes::FEATURES), flat)
+            .map_err(value_error)?
+            .into_pyarray(py))
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Sample(scenario={:?}, frame={}, neighbours={}, lane_vectors={})",
@@ -186,10 +217,13 @@ impl PySample {
 }
 
 /// Normalizes a scenario into a sample. `frame`: `frenet` (Frenét+, the
-/// default), `cartesian` (agent-centric) or `argo-nt` (the original Argoverse
-/// "+map" heuristic). Other keyword arguments are `NormalizerConfig` fields
-/// (`top_k`, `max_neighbours`, `neighbour_radius_m`, `lane_radius_m`,
-/// `max_lanes`, `candidates={...}`); unknown ones raise `ValueError`.
+/// default), `cartesian` (agent-centric), `argo-nt` (the original Argoverse
+/// "+map" heuristic), `frenet-shared` or `frenet-routes` (Frenét+ holding the
+/// top `route_paths` candidates and the Cartesian one: see
+/// `Sample.route_views`). Other keyword arguments are `NormalizerConfig`
+/// fields (`top_k`, `route_paths`, `max_neighbours`, `neighbour_radius_m`,
+/// `lane_radius_m`, `max_lanes`, `candidates={...}`); unknown ones raise
+/// `ValueError`.
 #[pyfunction]
 #[pyo3(signature = (scenario, frame="frenet", **config))]
 pub(crate) fn normalize(
@@ -214,9 +248,12 @@ pub(crate) fn config_of(
     config: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<prep::NormalizerConfig> {
     let frame = prep::Frame::from_name(frame).ok_or_else(|| {
-        value_error(format!(
-            "unknown frame '{frame}' (cartesian, frenet, argo-nt, frenet-shared)"
-        ))
+        let names: Vec<&str> = prep::Frame::ALL
+            .iter()
+            .chain(&prep::Frame::VARIANTS)
+            .map(|f| f.as_str())
+            .collect();
+        value_error(format!("unknown frame '{frame}' ({})", names.join(", ")))
     })?;
     let mut cfg = match config {
         Some(c) if !c.is_empty() => {

@@ -250,6 +250,27 @@ def test_normalize_denormalize_round_trip(frame):
         fs.normalize(sc, frame="polar")
 
 
+@needs_shared
+def test_route_views_bring_every_route_back_to_the_city():
+    file = sorted((SHARED / "argoverse2").glob("*/scenario_*.parquet"))[0]
+    sc = fs.read_scenario(str(file))
+    sample = fs.normalize(sc, frame="frenet-routes", route_paths=3)
+    views = sample.route_views()
+    features = sample.route_features()
+    assert features.shape == (len(views), 13) and np.isfinite(features).all()
+    label = sample.oracle_route()
+    assert label is not None and 0 <= label < len(views)
+    truth = sc.positions[sc.focal, sc.obs_steps : sc.obs_steps + sc.pred_steps]
+    for view in views:
+        assert view.frame == "frenet-routes" and len(view.paths) == 1
+        city = view.denormalize(view.focal_future.astype(np.float64))
+        assert np.abs(city - truth).max() < 1e-2
+    with pytest.raises(ValueError, match="route_paths"):
+        fs.normalize(sc, frame="frenet-routes", route_paths=0)
+    with pytest.raises(ValueError, match="frenet-routes"):
+        fs.normalize(sc, frame="frenet").route_views()
+
+
 def test_metrics_follow_argoverse():
     gt = np.array([[1.0, 0.0], [2.0, 0.0]])
     modes = np.array([[[1.0, 1.0], [2.0, 1.0]], [[0.0, 0.0], [2.0, 0.5]]])

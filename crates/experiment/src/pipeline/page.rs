@@ -18,7 +18,8 @@ pub(crate) fn write_tables(plan: &Plan<'_>, scores: &Scores) -> Result<()> {
     let spec = plan.spec;
     write_file(
         &spec.out.join("diagnostics.md"),
-        crate::diagnose::diagnostics_markdown(&scores.diagnostics, &scores.splits).as_bytes(),
+        crate::diagnose::diagnostics_markdown(&scores.diagnostics, &scores.splits, &scores.routes)
+            .as_bytes(),
     )?;
     let table = report::tables::table2_document(&scores.rows);
     write_file(&spec.out.join("table2.md"), table.as_bytes())?;
@@ -33,6 +34,7 @@ pub(crate) fn write_tables(plan: &Plan<'_>, scores: &Scores) -> Result<()> {
         "rows": scores.rows,
         "diagnostics": scores.diagnostics,
         "selection_split": scores.splits,
+        "route_choice": scores.routes,
     });
     if !scores.per_seed.is_empty()
         && let Some(o) = results.as_object_mut()
@@ -158,7 +160,8 @@ pub(crate) fn write_page(
         ),
     ]
     .map(|(p, w)| (p.to_string(), w.to_string()));
-    let sections = crate::diagnose::page_sections(&scores.diagnostics, &scores.splits);
+    let sections =
+        crate::diagnose::page_sections(&scores.diagnostics, &scores.splits, &scores.routes);
     let html = report::html::index_html(&report::html::Page {
         title: "frenetshift report: seen vs unseen road layouts",
         run: &about,

@@ -1,15 +1,17 @@
 //! Stage 3: the jobs' results → Table II's rows: each seed's shift gap, the
 //! seeds averaged, the gap's paired intervals, Frenét+ against each model's own
-//! frame, and the reference-path diagnostics of the evaluated scenarios.
+//! frame, the reference-path diagnostics of the evaluated scenarios, and the
+//! route classifier's accuracy of a `frenet-routes` pair.
 
 use std::collections::HashMap;
 
 use eval::TableRow;
 use prep::Frame;
+use shift::Subset;
 
 use super::jobs::JobResults;
 use super::rows::on_fold_b;
-use super::spec::{Pair, Plan, RunKey, pair_name};
+use super::spec::{JobKind, Pair, Plan, RunKey, pair_name};
 use crate::diagnose::{
     Diagnostics, ScenarioError, ScenarioErrors, SelectionSplit, mean_scenario_errors,
 };
@@ -27,6 +29,9 @@ pub(crate) struct Scores {
     /// Every pair's unseen errors split by whether the future stays on the
     /// Frenét+ path.
     pub splits: Vec<SelectionSplit>,
+    /// The route classifier of the first `frenet-routes` pair, on the seen
+    /// (`val_report`) and unseen (`test`) scenes; empty without such a pair.
+    pub routes: Vec<(String, crate::run::RouteChoice)>,
 }
 
 /// Scores the plan's results: rows with their shift gaps and intervals, frame
@@ -61,11 +66,29 @@ pub(crate) fn score<'a>(
             ))
         })
         .collect();
+    let mut routes = Vec::new();
+    if let Some(job) = plan
+        .jobs
+        .iter()
+        .find(|j| j.kind == JobKind::Pair && j.run.pair.frame == Frame::FrenetRoutes)
+    {
+        let dir = plan.spec.out.join("runs").join(job.name());
+        for (side, subset) in [
+            ("seen (val_report)", Subset::ValReport),
+            ("unseen (test)", Subset::Test),
+        ] {
+            routes.push((
+                side.to_string(),
+                crate::run::route_choice(&dir, bench, subset)?,
+            ));
+        }
+    }
     Ok(Scores {
         rows,
         per_seed,
         diagnostics,
         splits,
+        routes,
     })
 }
 

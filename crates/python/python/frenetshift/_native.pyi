@@ -147,6 +147,13 @@ class Sample:
         """Top-k reference paths, city frame, best first (empty when Cartesian)."""
     def denormalize(self, modes: _Floats) -> npt.NDArray[np.float64]:
         """Sample-frame ``[K, T, 2]`` (or ``[T, 2]``) -> city frame, same shape."""
+    def route_views(self) -> List["Sample"]:
+        """A ``frenet-routes`` sample along each route (lane candidates, then the
+        Cartesian one), each holding its route alone."""
+    def oracle_route(self) -> Optional[int]:
+        """The route the whole track follows (reads the future: a training label)."""
+    def route_features(self) -> npt.NDArray[np.float64]:
+        """``[routes, 13]`` route features from the observed history only."""
 
 def read_scenario(
     path: _Path,

@@ -403,7 +403,7 @@ class FrenetShiftDataset(Dataset):
     """A map-style Dataset over split ``split`` (``train``, ``val``,
     ``val_report``, ``test``, ``test_a``, ``test_b``) of the shift benchmark
     folder ``bench``, in ``frame`` (``frenet``, ``cartesian``, ``argo-nt``,
-    ``frenet-shared``); ``normalizer``: NormalizerConfig fields (an unknown one
+    ``frenet-shared``, ``frenet-routes``); ``normalizer``: NormalizerConfig fields (an unknown one
     raises ``ValueError``). The split's samples are normalized into
     ``bench/cache`` on first use; ``build=False`` only reads, and raises
     ``ValueError`` if that cache was not built. Items are ``Sample`` objects;
