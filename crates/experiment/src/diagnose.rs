@@ -365,7 +365,7 @@ fn route_choice_markdown(routes: &[(String, crate::run::RouteChoice)]) -> String
         "\n## Route choice (frenet-routes)\n\n\
          The learned route classifier against Frenét+'s S1 + S2 order on the scenes with two or more routes (the top lane candidates and the Cartesian one). \
          Label: the lane route S1 + S2 ranks first on the whole track, future included, or the Cartesian route when the future's last point is more than 3 m from it (evaluation only).\n\n\
-         | scenes | with 2+ routes | routes (mean) | classifier top-1 | classifier top-2 | S1 + S2 order top-1 | Cartesian labels | no lane (one route) |\n|---|---|---|---|---|---|---|---|\n",
+         | split | scenes with 2+ routes | routes (mean) | classifier top-1 | classifier top-2 | S1 + S2 order top-1 | Cartesian labels | no lane (one route) |\n|---|---|---|---|---|---|---|---|\n",
     );
     for (side, r) in routes {
         s.push_str(&format!(
@@ -445,8 +445,8 @@ pub fn page_sections(
         out.push(report::html::Section {
             title: "Route choice (frenet-routes)".into(),
             header: [
-                "scenes",
-                "with 2+ routes",
+                "split",
+                "scenes with 2+ routes",
                 "routes (mean)",
                 "classifier top-1",
                 "classifier top-2",

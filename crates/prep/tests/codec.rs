@@ -8,10 +8,9 @@ use std::path::Path;
 use prep::codec::{decode, encode};
 use prep::{Frame, NormalizerConfig, Sample, SampleTransform, normalize};
 use scene::DatasetKind;
-use scene::dataset::{self, ReadOptions};
 
 mod support;
-use support::shared_data;
+use support::{interaction_scenes, scenarios, shared_data};
 
 /// Bit-for-bit equality: the plain postcard bytes of both (f32 and f64 as
 /// their bits, so −0.0 and 0.0 differ).
@@ -33,22 +32,7 @@ fn round_trip(s: &Sample, what: &str) -> usize {
 
 /// A generated INTERACTION-format release (3 locations, 30 vehicles over 40 s).
 fn interaction_release(dir: &Path) -> Vec<scene::Scenario> {
-    let spec = scene::interaction_synth::ReleaseSpec {
-        vehicles_per_file: 30,
-        duration_s: 40.0,
-        ..Default::default()
-    };
-    scene::interaction_synth::write_release(dir, &spec).expect("release");
-    scenarios(dir, DatasetKind::Interaction)
-}
-
-fn scenarios(dir: &Path, kind: DatasetKind) -> Vec<scene::Scenario> {
-    let files = dataset::list_files(dir, kind).expect("list");
-    let read = ReadOptions::for_dir(dir, kind, None).expect("read options");
-    files
-        .iter()
-        .flat_map(|f| dataset::read_file(f, kind, &read).expect("read"))
-        .collect()
+    interaction_scenes(dir, 30)
 }
 
 fn samples_of(scenes: &[scene::Scenario]) -> Vec<Sample> {

@@ -10,30 +10,9 @@ use frenet::Point2;
 use prep::routes::{self, FEATURES, RouteClassifier};
 use prep::{Frame, NormalizerConfig, PrepError, Sample, SampleTransform, normalize};
 use scene::DatasetKind;
-use scene::dataset::{self, ReadOptions};
 
 mod support;
-use support::shared_data;
-
-fn scenarios(dir: &Path, kind: DatasetKind) -> Vec<scene::Scenario> {
-    let files = dataset::list_files(dir, kind).expect("list");
-    let read = ReadOptions::for_dir(dir, kind, None).expect("read options");
-    files
-        .iter()
-        .flat_map(|f| dataset::read_file(f, kind, &read).expect("read"))
-        .collect()
-}
-
-/// A generated INTERACTION-format release: intersections and roundabouts.
-fn interaction_scenes(dir: &Path, vehicles: usize) -> Vec<scene::Scenario> {
-    let spec = scene::interaction_synth::ReleaseSpec {
-        vehicles_per_file: vehicles,
-        duration_s: 40.0,
-        ..Default::default()
-    };
-    scene::interaction_synth::write_release(dir, &spec).expect("release");
-    scenarios(dir, DatasetKind::Interaction)
-}
+use support::{interaction_scenes, scenarios, shared_data};
 
 fn all_scenes(tmp: &Path) -> Vec<(String, scene::Scenario)> {
     let mut out: Vec<(String, scene::Scenario)> = interaction_scenes(tmp, 30)

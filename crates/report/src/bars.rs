@@ -159,12 +159,14 @@ pub fn plot_domain_bars(
                     }))
                     .map_err(|e| err(&e))?;
             }
-            let value_font = ("sans-serif", 11).into_font();
+            // Four frames make the bars narrow: a smaller value keeps apart.
+            let value_px: i32 = if frames.len() > 3 { 9 } else { 11 };
+            let value_font = ("sans-serif", value_px).into_font();
             chart
                 .draw_series(bars.iter().map(|&(d, f, v)| {
                     let x = slot(d) + 0.08 + width * (f as f64 + 0.46);
                     EmptyElement::at((x, v))
-                        + Text::new(format!("{v:.2}"), (-10, -13), value_font.clone())
+                        + Text::new(format!("{v:.2}"), (-value_px, -13), value_font.clone())
                 }))
                 .map_err(|e| err(&e))?;
             // Domain numbers under the slots, in pixels below the plotting area.

@@ -4,6 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
+use scene::DatasetKind;
+use scene::dataset::{self, ReadOptions};
+
 /// `../shared/data/<sub>` (the real sample files), or `None` with a SKIP
 /// message when the folder is absent.
 pub fn shared_data(sub: &str) -> Option<PathBuf> {
@@ -32,4 +35,26 @@ pub fn write_av1(dir: &Path, stem: &str, shift: f64) -> std::path::PathBuf {
     let path = dir.join(format!("{stem}.csv"));
     std::fs::write(&path, s).expect("write csv");
     path
+}
+
+/// Every scenario of the `kind` files in `dir`.
+pub fn scenarios(dir: &Path, kind: DatasetKind) -> Vec<scene::Scenario> {
+    let files = dataset::list_files(dir, kind).expect("list");
+    let read = ReadOptions::for_dir(dir, kind, None).expect("read options");
+    files
+        .iter()
+        .flat_map(|f| dataset::read_file(f, kind, &read).expect("read"))
+        .collect()
+}
+
+/// A generated INTERACTION-format release in `dir` (a straight road, a merge
+/// and a roundabout; `vehicles` per file over 40 s), read back.
+pub fn interaction_scenes(dir: &Path, vehicles: usize) -> Vec<scene::Scenario> {
+    let spec = scene::interaction_synth::ReleaseSpec {
+        vehicles_per_file: vehicles,
+        duration_s: 40.0,
+        ..Default::default()
+    };
+    scene::interaction_synth::write_release(dir, &spec).expect("release");
+    scenarios(dir, DatasetKind::Interaction)
 }
