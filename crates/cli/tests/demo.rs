@@ -131,10 +131,11 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
     let o = frenetshift(&["demo", "--out", "demo", "--profile", "tiny"], d);
     assert!(o.status.success(), "{}", stderr(&o));
     let again = String::from_utf8_lossy(&o.stdout).into_owned();
-    // Every pair and NN+map's three oracles.
+    // Every pair and NN+map's oracles, one per frame.
+    let nn_oracles = rows.iter().filter(|r| r["model"] == "nn").count();
     assert_eq!(
         again.matches("already done").count(),
-        rows.len() + 3,
+        rows.len() + nn_oracles,
         "{again}"
     );
     // Outputs are pinned: a finished pair's predictions edited after the run
@@ -161,7 +162,12 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let log = String::from_utf8_lossy(&o.stdout).into_owned();
-    assert_eq!(log.matches("already done").count(), rows.len() + 2, "{log}");
+    // All but the rebuilt pair, and NN+map's oracles.
+    assert_eq!(
+        log.matches("already done").count(),
+        rows.len() - 1 + nn_oracles,
+        "{log}"
+    );
     assert_eq!(
         std::fs::read_to_string(&predictions).expect("predictions"),
         kept
@@ -285,9 +291,11 @@ fn tiny_demo_runs_end_to_end_and_resumes() {
     let o = with_oracle("lstm-ed");
     assert!(o.status.success(), "{}", stderr(&o));
     let added = String::from_utf8_lossy(&o.stdout).into_owned();
+    // Every pair and NN+map's oracles (one per frame) were done already.
+    let nn_oracles = rows.iter().filter(|r| r["model"] == "nn").count();
     assert_eq!(
         added.matches("already done").count(),
-        rows.len() + 3,
+        rows.len() + nn_oracles,
         "{added}"
     );
     let results: serde_json::Value = serde_json::from_slice(
